@@ -1,0 +1,73 @@
+# The two commands of the README: `make demo` and `make test`. Both set up
+# .venv themselves; `make setup` is idempotent and a no-op run takes seconds
+# (stamp files record what was installed from which inputs).
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+VENV_ABS := $(abspath $(VENV))
+PY := $(VENV_ABS)/bin/python
+BUILD := build
+STAMP_DEPS := $(VENV)/.stamp-deps
+STAMP_MSGS := $(VENV)/.stamp-msgs
+STAMP_PKGS := $(VENV)/.stamp-pkgs
+MSG_SOURCES := $(shell find remodel_msgs -type f -not -name '*~')
+CORE_MODULES := remodel_tactile/remodel_tactile/{errors,layout,protocol,wire_fit,refined_fit,offset,topics,link,plotting}.py \
+                sim_serial/sim_serial/{errors,tactile_physics,pty_port,virtual_finger}.py
+# Each test run gets a DDS domain of its own, limited to this machine.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: help setup test lint typecheck demo bench lock clean
+
+help:
+	@echo "make demo   - set up, then run the simulated tactile chain and write out/ (the main job)"
+	@echo "make test   - set up, then lint, type-check and run the whole test suite"
+	@echo "make setup  - create .venv, install pinned deps, build remodel_msgs, install the packages"
+	@echo "make bench  - run the benchmarks under bench/"
+
+setup: $(STAMP_PKGS)
+
+$(PY):
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11) and "ROS 2 Jazzy wheels need Python 3.11; set PYTHON=/path/to/python3.11")'
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP_DEPS): requirements.txt constraints.txt | $(PY)
+	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
+	@touch $@
+
+$(STAMP_MSGS): $(STAMP_DEPS) $(MSG_SOURCES)
+	@echo "building remodel_msgs into $(VENV) (about 30 s)"
+	AMENT_PREFIX_PATH=$(VENV_ABS) CMAKE_PREFIX_PATH=$(VENV_ABS) cmake -S remodel_msgs -B $(BUILD)/remodel_msgs \
+	    -DCMAKE_INSTALL_PREFIX=$(VENV_ABS) -DBUILD_TESTING=OFF -DPython3_EXECUTABLE=$(PY) > $(BUILD).cmake.log 2>&1 \
+	  && cmake --build $(BUILD)/remodel_msgs -j2 >> $(BUILD).cmake.log 2>&1 \
+	  && cmake --install $(BUILD)/remodel_msgs >> $(BUILD).cmake.log 2>&1 \
+	  || { tail -40 $(BUILD).cmake.log; echo "remodel_msgs build failed: full log in $(BUILD).cmake.log"; exit 1; }
+	@touch $@
+
+$(STAMP_PKGS): $(STAMP_MSGS) pyproject.toml
+	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $@
+
+lint: setup
+	$(VENV)/bin/ruff check .
+
+typecheck: setup
+	$(VENV)/bin/mypy $(CORE_MODULES)
+
+test: setup lint typecheck
+	$(PY) -m pytest
+
+demo: setup
+	$(VENV)/bin/tactile_demo --output-dir out
+
+bench: setup
+	$(PY) bench/wire_accuracy.py
+	$(PY) bench/tactile_rate.py
+
+lock: setup
+	(echo "# Every package of a working .venv, pinned (pip freeze --exclude-editable --all). Regenerate with 'make lock'."; \
+	 $(PY) -m pip freeze --all --exclude-editable | grep -vE '^pip==') > constraints.txt
+
+clean:
+	rm -rf $(BUILD) $(BUILD).cmake.log install log out
