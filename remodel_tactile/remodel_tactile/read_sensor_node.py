@@ -1,0 +1,332 @@
+"""read_sensor_node: find tactile fingers on serial ports, poll them, publish their voltages.
+
+Publishes, for every chosen finger on port /dev/ttyUSBX with ID FXXX
+(deliverable, Section 3.2):
+
+* ``TactileData_dev_ttyUSBX_FXXX_raw``: raw cell voltages (volts);
+* ``TactileData_dev_ttyUSBX_FXXX``: the same minus the per-cell offset, the
+  mean of the first ``offset_samples`` samples (published once it is known);
+* ``/diagnostics``: achieved rate, bad frames, lost replies, reconnects.
+
+Service ``~/zero_offset`` (std_srvs/Trigger) re-computes every offset.
+Each port is polled from its own thread, so the executor stays free for
+parameters, services and timers.
+"""
+
+from __future__ import annotations
+
+import array
+import sys
+import threading
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from remodel_msgs.msg import TactileSensorData
+
+from . import protocol as proto
+from .errors import ConfigurationError, LinkError, NoFingerFoundError, TactileError
+from .link import FoundFinger, TactileLink, candidate_ports, open_serial_port, scan_ports, select_fingers
+from .offset import OffsetEstimator
+from .ros_cli import ParamSpec, declare_parameters, run_node
+from .topics import tactile_topic
+
+PARAMS = [
+    ParamSpec("port_patterns", ["/dev/ttyUSB*", "/dev/ttyACM*"], "Glob patterns of the serial ports to scan for tactile fingers"),
+    ParamSpec("ports", [], "Ports to probe before the patterns, e.g. ['/dev/ttyUSB0'] or a simulator's port"),
+    ParamSpec("fingers", [], "Fingers to poll: IDs (F001), port:ID labels, or ['all']; empty: the only one found, else ask"),
+    ParamSpec("baudrate", 1000000, "Serial baud rate of the fingers", 9600, 4000000),
+    ParamSpec("rate_hz", 500.0, "Polling rate of every finger, Hz", 1.0, 2000.0),
+    ParamSpec("offset_samples", 50, "Samples averaged into the per-cell offset", 1, 1000000),
+    ParamSpec("reply_timeout_ms", 4.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0),
+    ParamSpec("identify_timeout_ms", 100.0, "Wait for an answer to the identify request on each port, ms", 5.0, 10000.0),
+    ParamSpec("reconnect_period_s", 0.5, "Retry period while a port is unplugged, s", 0.05, 60.0),
+    ParamSpec("legacy_finger_id", "F000", "ID given to a legacy finger, which reports none (4 characters)"),
+    ParamSpec("frame_id_prefix", "finger_", "header.frame_id is this prefix plus the finger ID"),
+    ParamSpec("diagnostics_period_s", 1.0, "Period of the /diagnostics report, s", 0.05, 60.0),
+    ParamSpec("interactive", True, "Ask on the terminal which fingers to use when several are found (only when stdin is a terminal)"),
+]
+
+TACTILE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+def ask_on_terminal(found: Sequence[FoundFinger]) -> list[FoundFinger]:
+    """The deliverable's 'asks the user to choose': a numbered list on stdin/stdout."""
+    print("Tactile fingers found:")
+    for k, finger in enumerate(found, start=1):
+        print(f"  {k}. {finger.label} ({finger.mode}, {finger.info.rows}x{finger.info.cols})")
+    while True:
+        answer = input("Choose fingers (numbers separated by commas, or 'a' for all): ").strip().lower()
+        if answer in ("a", "all"):
+            return list(found)
+        try:
+            picks = [int(tok) for tok in answer.replace(" ", "").split(",") if tok]
+        except ValueError:
+            picks = []
+        if picks and all(1 <= k <= len(found) for k in picks):
+            return [found[k - 1] for k in dict.fromkeys(picks)]
+        print(f"Please answer with numbers from 1 to {len(found)}, or 'a'.")
+
+
+class _FingerChannel:
+    """Publishers, offset and counters of one finger."""
+
+    def __init__(self, node: Node, finger: FoundFinger, offset_samples: int, frame_id: str) -> None:
+        self.finger = finger
+        self.frame_id = frame_id
+        self.raw_pub = node.create_publisher(TactileSensorData, tactile_topic(finger.port, finger.finger_id, True), TACTILE_QOS)
+        self.pub = node.create_publisher(TactileSensorData, tactile_topic(finger.port, finger.finger_id, False), TACTILE_QOS)
+        self.offset = OffsetEstimator(offset_samples, finger.info.cell_count)
+        self.published = 0
+        self.zero_requested = False
+
+    def message(self, stamp: object, volts: np.ndarray, offset_removed: bool) -> TactileSensorData:
+        msg = TactileSensorData()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.frame_id
+        msg.port = self.finger.port
+        msg.finger_id = self.finger.finger_id
+        msg.offset_removed = offset_removed
+        msg.rows = self.finger.info.rows
+        msg.cols = self.finger.info.cols
+        values = array.array("f")
+        values.frombytes(volts.astype(np.float32).tobytes())
+        msg.voltages = values
+        return msg
+
+
+class _PortWorker:
+    """Polls the chosen fingers of one port from a thread; reopens the port when it comes back."""
+
+    def __init__(self, node: ReadSensorNode, port: str, channels: list[_FingerChannel], params: dict[str, object]) -> None:
+        self.node = node
+        self.port = port
+        self.channels = channels
+        self.params = params
+        self.link: TactileLink | None = None
+        self.connected = False
+        self.reconnects = 0
+        self.last_error = ""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"tactile {port}", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        if self.link is not None:
+            self.link.close()
+
+    def _connect(self) -> TactileLink:
+        p = self.params
+        transport = open_serial_port(self.port, int(p["baudrate"]))  # type: ignore[call-overload]
+        link = TactileLink(
+            transport, self.port, time.monotonic,
+            reply_timeout_s=float(p["reply_timeout_ms"]) / 1000.0,  # type: ignore[arg-type]
+            legacy_finger_id=str(p["legacy_finger_id"]),
+        )
+        try:
+            present = {f.finger_id: f for f in link.identify(float(p["identify_timeout_ms"]) / 1000.0)}  # type: ignore[arg-type]
+        except TactileError:
+            link.close()
+            raise
+        for channel in self.channels:
+            if channel.finger.finger_id not in present:
+                link.close()
+                raise LinkError(f"{self.port}: finger {channel.finger.finger_id} no longer on this port")
+            channel.finger = present[channel.finger.finger_id]
+        if self.link is not None:  # keep cumulative counters across reconnects
+            link.stats = self.link.stats
+        return link
+
+    def _run(self) -> None:
+        period = 1.0 / float(self.params["rate_hz"])  # type: ignore[arg-type]
+        log = self.node.get_logger()
+        while not self._stop.is_set():
+            if self.link is None or not self.connected:
+                try:
+                    self.link = self._connect()
+                except TactileError as exc:
+                    if self.connected or not self.last_error:
+                        log.error(f"{self.port}: {exc}; retrying every {self.params['reconnect_period_s']} s")
+                    self.last_error = str(exc)
+                    self._stop.wait(float(self.params["reconnect_period_s"]))  # type: ignore[arg-type]
+                    continue
+                if self.last_error:
+                    self.reconnects += 1
+                    log.info(f"{self.port}: reconnected, polling {', '.join(c.finger.finger_id for c in self.channels)}")
+                self.connected = True
+                self.last_error = ""
+            try:
+                self._poll_forever(period)
+            except RCLError:
+                if not self.node.context.ok():
+                    return  # shut down (Ctrl-C, SIGTERM) while publishing: nothing left to do
+                raise
+            except LinkError as exc:
+                self.connected = False
+                self.last_error = str(exc)
+                log.error(f"{self.port}: {exc}; device unplugged? reconnecting every {self.params['reconnect_period_s']} s")
+                assert self.link is not None
+                self.link.close()
+
+    def _poll_forever(self, period: float) -> None:
+        link = self.link
+        assert link is not None
+        by_index = {c.finger.index: c for c in self.channels}
+        fingers = [c.finger for c in self.channels]
+        clock = self.node.get_clock()
+        next_poll = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if next_poll > now:
+                time.sleep(next_poll - now)
+            next_poll += period
+            if time.monotonic() - next_poll > period:
+                next_poll = time.monotonic()  # fell behind (a stall): resume the rate, do not burst
+            samples = link.poll(fingers)
+            stamp = clock.now().to_msg()
+            for sample in samples:
+                channel = by_index[sample.finger.index]
+                volts = proto.counts_to_volts(sample.counts)
+                channel.raw_pub.publish(channel.message(stamp, volts, False))
+                if channel.zero_requested:
+                    channel.offset.reset()
+                    channel.zero_requested = False
+                removed = channel.offset.update(volts)
+                if removed is not None:
+                    channel.pub.publish(channel.message(stamp, removed, True))
+                channel.published += 1
+
+
+class ReadSensorNode(Node):
+    """See the module docstring. Raises NoFingerFoundError / FingerSelectionError / ConfigurationError at start-up."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("read_sensor_node", **kwargs)  # type: ignore[arg-type]
+        self.params = declare_parameters(self, PARAMS)
+        legacy_id = str(self.params["legacy_finger_id"])
+        if len(legacy_id) != proto.FINGER_ID_SIZE or not legacy_id.isascii():
+            raise ConfigurationError("legacy_finger_id", f"'{legacy_id}' is not 4 ASCII characters such as F000")
+        ports = candidate_ports(self.params["port_patterns"], self.params["ports"])
+        if not ports:
+            raise NoFingerFoundError(
+                f"no serial port matches {list(self.params['port_patterns'])} or {list(self.params['ports'])}; "
+                "plug a finger in, or set 'ports' (e.g. to a simulator's port)"
+            )
+        self.get_logger().info(f"scanning {len(ports)} port(s): {', '.join(ports)}")
+        report = scan_ports(
+            ports, lambda path: open_serial_port(path, int(self.params["baudrate"])), time.monotonic,
+            identify_timeout_s=float(self.params["identify_timeout_ms"]) / 1000.0, legacy_finger_id=legacy_id,
+        )
+        for port, why in report.failures.items():
+            self.get_logger().debug(f"{port}: {why}")
+        if not report.found:
+            details = "; ".join(f"{p}: {w}" for p, w in report.failures.items())
+            raise NoFingerFoundError(f"no tactile finger answered on {len(ports)} scanned port(s) ({details})")
+        ask = ask_on_terminal if self.params["interactive"] and sys.stdin.isatty() else None
+        chosen = select_fingers(report.found, list(self.params["fingers"]), ask)
+        prefix = str(self.params["frame_id_prefix"])
+        self.workers: list[_PortWorker] = []
+        for port in dict.fromkeys(f.port for f in chosen):
+            channels = [
+                _FingerChannel(self, f, int(self.params["offset_samples"]), prefix + f.finger_id)
+                for f in chosen if f.port == port
+            ]
+            self.workers.append(_PortWorker(self, port, channels, self.params))
+        for worker in self.workers:
+            for channel in worker.channels:
+                self.get_logger().info(
+                    f"polling {channel.finger.label} ({channel.finger.mode}) at {self.params['rate_hz']} Hz on "
+                    f"{channel.raw_pub.topic_name} and {channel.pub.topic_name}"
+                )
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.zero_srv = self.create_service(Trigger, "~/zero_offset", self._on_zero)
+        self._last_diag = (time.monotonic(), {id(c): 0 for w in self.workers for c in w.channels})
+        self.create_timer(float(self.params["diagnostics_period_s"]), self._publish_diagnostics)
+        self.context.on_shutdown(self._stop_workers)
+        for worker in self.workers:
+            worker.start()
+
+    def _stop_workers(self) -> None:
+        for worker in self.workers:
+            worker.stop()
+
+    @property
+    def channels(self) -> list[_FingerChannel]:
+        return [c for w in self.workers for c in w.channels]
+
+    def _on_zero(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        for channel in self.channels:
+            channel.zero_requested = True
+        response.success = True
+        response.message = (
+            f"re-zeroing {len(self.channels)} finger(s) over the next {self.params['offset_samples']} samples"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        then, counts = self._last_diag
+        elapsed = max(now - then, 1e-6)
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        new_counts = {}
+        for worker in self.workers:
+            stats = worker.link.stats if worker.link is not None else None
+            for channel in worker.channels:
+                published = channel.published
+                new_counts[id(channel)] = published
+                rate = (published - counts.get(id(channel), 0)) / elapsed
+                status = DiagnosticStatus()
+                status.name = f"read_sensor_node: {channel.finger.label}"
+                status.hardware_id = channel.finger.label
+                if not worker.connected:
+                    status.level, status.message = DiagnosticStatus.ERROR, f"disconnected: {worker.last_error}"
+                elif rate < 0.9 * float(self.params["rate_hz"]):  # type: ignore[arg-type]
+                    status.level, status.message = DiagnosticStatus.WARN, f"rate {rate:.1f} Hz below target"
+                else:
+                    status.level, status.message = DiagnosticStatus.OK, "polling"
+                values = {
+                    "rate_hz": f"{rate:.2f}",
+                    "samples_published": str(published),
+                    "offset_ready": str(channel.offset.ready),
+                    "connected": str(worker.connected),
+                    "reconnects": str(worker.reconnects),
+                }
+                if stats is not None:
+                    values.update(
+                        bad_frames=str(stats.bad_frames), lost_replies=str(stats.timeouts),
+                        stale_replies=str(stats.stale_replies), error_replies=str(stats.error_replies),
+                        device_index_gaps=str(stats.index_gaps),
+                    )
+                status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+                msg.status.append(status)
+        self._last_diag = (now, new_counts)
+        self.diagnostics_pub.publish(msg)
+
+    def destroy_node(self) -> None:
+        if hasattr(self, "workers"):
+            self._stop_workers()
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(
+        ReadSensorNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "read_sensor_node",
+        argv, errors=(TactileError,),
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,342 @@
+"""Refined wire estimator: a calibrated model fit of the whole tactile map.
+
+The centroid method of Algorithm 1 is biased: near the pad's edges the
+pressure profile is cut off, and between cells the centroid is pulled toward
+the nearest row. This estimator instead fits all 25 cells with a line-load
+profile
+
+    dv_k = g_k * A * (1 + (delta_k / W)^2) ** -p,    delta_k = y_k cos(t) - x_k sin(t) - offset
+
+by Levenberg-Marquardt over (offset, angle t, log A, log W), starting from the
+seed estimate. The per-cell gains g_k, the profile exponent p, the silicone
+spread s (W^2 = s^2 + (D/2)^2) and the force law A = k F^e (D/2.5)^d are not
+known a priori: :func:`calibrate` learns them from recorded frames with known
+poses, as one would on a bench rig. The estimator then also gives the wire
+diameter (from W) and the contact force (from A).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import ConfigurationError
+from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
+from .wire_fit import SeedWireEstimator, WireFit
+
+
+@dataclass(frozen=True)
+class RefinedCalibration:
+    """What :func:`calibrate` learns about one finger. Saved as JSON."""
+
+    gains: tuple[float, ...] = field(default_factory=lambda: (1.0,) * 25)
+    profile_exponent: float = 1.5
+    spread_mm: float = 2.0
+    force_gain_v: float = 0.2  # k in A = k F^e (D / 2.5)^d, volts
+    force_exponent: float = 0.8
+    diameter_exponent: float = 0.3
+    frames_used: int = 0
+    note: str = "uncalibrated defaults"
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(asdict(self), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> RefinedCalibration:
+        try:
+            data = json.loads(Path(path).read_text())
+            data["gains"] = tuple(float(g) for g in data["gains"])
+            return cls(**data)
+        except (OSError, ValueError, TypeError, KeyError) as exc:
+            raise ConfigurationError("calibration_file", f"cannot read {path}: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class RefinedFit:
+    """Refined estimate for one frame (finger frame, mm, rad, N)."""
+
+    in_contact: bool
+    offset_mm: float
+    angle_rad: float
+    diameter_mm: float
+    force_n: float
+    amplitude_v: float
+    width_mm: float
+    iterations: int
+    rms_residual_v: float
+    seed: WireFit
+
+    def centreline_y_mm(self, x_mm: npt.ArrayLike) -> FloatArray:
+        x = np.asarray(x_mm, dtype=np.float64)
+        return np.asarray((self.offset_mm + math.sin(self.angle_rad) * x) / math.cos(self.angle_rad))
+
+
+def _wrap_angle(theta: float) -> float:
+    """Map a line angle to (-pi/2, pi/2] (a line has no direction)."""
+    theta = math.fmod(theta + math.pi / 2, math.pi)
+    if theta <= 0:
+        theta += math.pi
+    return theta - math.pi / 2
+
+
+class RefinedWireEstimator:
+    """Calibrated Levenberg-Marquardt fit of the tactile map; see the module docstring."""
+
+    def __init__(
+        self,
+        calibration: RefinedCalibration | None = None,
+        layout: PadLayout = DEFAULT_LAYOUT,
+        contact_threshold_v: float = 0.05,
+        max_iterations: int = 8,
+    ) -> None:
+        self.calibration = calibration or RefinedCalibration()
+        if len(self.calibration.gains) != layout.cell_count:
+            raise ConfigurationError("calibration_file", f"has {len(self.calibration.gains)} gains, pad has {layout.cell_count} cells")
+        self.layout = layout
+        self.seed = SeedWireEstimator(layout, contact_threshold_v=contact_threshold_v)
+        self.max_iterations = max_iterations
+        self._x, self._y = layout.cell_xy_mm()
+        self._gains = np.asarray(self.calibration.gains, dtype=np.float64)
+
+    def estimate(self, delta_v: npt.ArrayLike) -> RefinedFit:
+        """Fit one frame of offset-removed voltages (volts, cell order)."""
+        dv = np.asarray(delta_v, dtype=np.float64)
+        seed = self.seed.estimate(dv)
+        if not seed.in_contact:
+            return RefinedFit(False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, seed)
+        cal = self.calibration
+        offset, angle = seed.offset_mm, seed.angle_rad
+        width = math.hypot(cal.spread_mm, 1.25)
+        amplitude = max(float(np.max(dv / self._gains)), 1e-3)
+        starts = [offset]
+        # Near the pad's edge the cut-off profile has a second basin beyond
+        # the last row: start there too and keep the better fit.
+        edge_mm = 0.6 * float(np.max(np.abs(self.layout.row_y_mm)))
+        if abs(offset) > edge_mm:
+            starts.append(offset + math.copysign(self.layout.pitch_mm, offset))
+        best: tuple[float, float, float, float, int, float] | None = None
+        for start in starts:
+            result = fit_profile(
+                dv, self._x, self._y, self._gains, cal.profile_exponent,
+                start, angle, amplitude, width, self.max_iterations,
+            )
+            if best is None or result[5] < best[5]:
+                best = result
+        assert best is not None
+        offset, angle, amplitude, width, iterations, rms = best
+        diameter = 2.0 * math.sqrt(max(width * width - cal.spread_mm**2, 0.0))
+        force = 0.0
+        if diameter > 0 and amplitude > 0:
+            ratio = amplitude / (cal.force_gain_v * (diameter / 2.5) ** cal.diameter_exponent)
+            force = ratio ** (1.0 / cal.force_exponent)
+        return RefinedFit(True, offset, angle, diameter, force, amplitude, width, iterations, rms, seed)
+
+
+def _njit(func):  # type: ignore[no-untyped-def]
+    """Compile with numba when it is installed; the plain function is correct, only slower."""
+    try:
+        from numba import njit
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return func
+    return njit(cache=True, nogil=True)(func)
+
+
+@_njit
+def _lm_kernel(dv, x, y, gains, p, q, max_iterations, fix_pose):  # type: ignore[no-untyped-def]
+    """Levenberg-Marquardt on q = (offset, angle, log A, log W), in place. Returns (iterations, cost)."""
+    n = dv.size
+    npar = 2 if fix_pose else 4
+    f = np.empty(n)
+    r = np.empty(n)
+    e = np.empty(n)
+    jac = np.empty((n, 4))
+    trial = np.empty(4)
+
+    def evaluate(qq, f, r, e):  # type: ignore[no-untyped-def]
+        c = math.cos(qq[1])
+        s = math.sin(qq[1])
+        big_w = math.exp(qq[3])
+        amp = math.exp(qq[2])
+        cost = 0.0
+        for k in range(n):
+            rk = (y[k] * c - x[k] * s - qq[0]) / big_w
+            r[k] = rk
+            f[k] = gains[k] * amp * (1.0 + rk * rk) ** -p
+            e[k] = dv[k] - f[k]
+            cost += e[k] * e[k]
+        return cost
+
+    cost = evaluate(q, f, r, e)
+    lam = 1e-3
+    iterations = 0
+    f_t = np.empty(n)
+    r_t = np.empty(n)
+    e_t = np.empty(n)
+    for it in range(max_iterations):
+        iterations = it + 1
+        c = math.cos(q[1])
+        s = math.sin(q[1])
+        big_w = math.exp(q[3])
+        for k in range(n):
+            one_r2 = 1.0 + r[k] * r[k]
+            d_logw = f[k] * 2.0 * p * r[k] * r[k] / one_r2
+            if fix_pose:
+                jac[k, 0] = f[k]
+                jac[k, 1] = d_logw
+            else:
+                g = f[k] * 2.0 * p * r[k] / (one_r2 * big_w)
+                jac[k, 0] = g
+                jac[k, 1] = g * (y[k] * s + x[k] * c)
+                jac[k, 2] = f[k]
+                jac[k, 3] = d_logw
+        jtj = np.zeros((npar, npar))
+        jte = np.zeros(npar)
+        for k in range(n):
+            for a in range(npar):
+                jte[a] += jac[k, a] * e[k]
+                for b in range(npar):
+                    jtj[a, b] += jac[k, a] * jac[k, b]
+        improved = False
+        step_size = 0.0
+        for _ in range(6):
+            lhs = jtj.copy()
+            for a in range(npar):
+                lhs[a, a] += lam * (jtj[a, a] + 1e-12)
+            step = np.linalg.solve(lhs, jte)
+            for a in range(4):
+                trial[a] = q[a]
+            if fix_pose:
+                trial[2] += step[0]
+                trial[3] += step[1]
+            else:
+                for a in range(4):
+                    trial[a] += step[a]
+            trial[3] = min(max(trial[3], -1.0), 2.5)  # W in [0.37, 12] mm
+            cost_t = evaluate(trial, f_t, r_t, e_t)
+            if cost_t < cost:
+                for a in range(4):
+                    q[a] = trial[a]
+                f[:] = f_t
+                r[:] = r_t
+                e[:] = e_t
+                cost = cost_t
+                lam = max(lam * 0.3, 1e-7)
+                improved = True
+                step_size = np.max(np.abs(step))
+                break
+            lam *= 10.0
+        if not improved or step_size < 1e-5:
+            break
+    return iterations, cost
+
+
+def fit_profile(
+    dv: FloatArray, x: FloatArray, y: FloatArray, gains: FloatArray, p: float,
+    offset: float, angle: float, amplitude: float, width: float,
+    max_iterations: int, *, fix_pose: bool = False,
+) -> tuple[float, float, float, float, int, float]:
+    """Levenberg-Marquardt on (offset, angle, log A, log W); with ``fix_pose`` only (log A, log W).
+
+    Returns (offset_mm, angle_rad, amplitude_v, width_mm, iterations, rms_residual_v).
+    """
+    q = np.array([offset, angle, math.log(amplitude), math.log(width)])
+    iterations, cost = _lm_kernel(
+        np.ascontiguousarray(dv, dtype=np.float64), x, y, gains, float(p), q, int(max_iterations), bool(fix_pose)
+    )
+    rms = math.sqrt(cost / dv.size)
+    return float(q[0]), _wrap_angle(float(q[1])), math.exp(q[2]), math.exp(q[3]), int(iterations), rms
+
+
+@dataclass(frozen=True)
+class KnownContact:
+    """The known pose of a calibration frame (what the bench rig measured)."""
+
+    offset_mm: float
+    angle_rad: float
+    diameter_mm: float
+    force_n: float
+
+
+def calibrate(
+    frames_v: Sequence[npt.ArrayLike] | FloatArray,
+    poses: Sequence[KnownContact],
+    layout: PadLayout = DEFAULT_LAYOUT,
+    exponents: Sequence[float] = tuple(np.round(np.arange(0.8, 3.01, 0.1), 2)),
+    rounds: int = 3,
+) -> RefinedCalibration:
+    """Learn gains, profile exponent, spread and force law from frames with known poses.
+
+    ``frames_v`` are offset-removed voltages (volts, cell order), one per pose.
+    Alternates: per frame (amplitude, width) with the pose held; per-cell gains
+    as the median ratio of measured to predicted response; the exponent by a
+    grid search on the total residual. Then W^2 = s^2 + D^2/4 and
+    log A = log k + e log F + d log(D/2.5) by linear least squares.
+    """
+    frames = np.asarray(frames_v, dtype=np.float64)
+    if frames.ndim != 2 or frames.shape[1] != layout.cell_count or len(poses) != frames.shape[0]:
+        raise ValueError(f"need N frames of {layout.cell_count} cells and N poses, got {frames.shape} and {len(poses)}")
+    if frames.shape[0] < 20:
+        raise ValueError("calibration needs at least 20 frames")
+    x, y = layout.cell_xy_mm()
+    gains = np.ones(layout.cell_count)
+
+    def fit_all(p: float, gains: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        amps = np.empty(len(poses))
+        widths = np.empty(len(poses))
+        total = 0.0
+        for idx, (dv, pose) in enumerate(zip(frames, poses, strict=True)):
+            _, _, a, w, _, rms = fit_profile(
+                dv, x, y, gains, p, pose.offset_mm, pose.angle_rad,
+                max(float(dv.max()), 1e-3), 2.5, 12, fix_pose=True,
+            )
+            amps[idx], widths[idx] = a, w
+            total += rms * rms
+        return amps, widths, total
+
+    def predicted(p: float, amps: FloatArray, widths: FloatArray) -> FloatArray:
+        pred = np.empty_like(frames)
+        for idx, pose in enumerate(poses):
+            c, s = math.cos(pose.angle_rad), math.sin(pose.angle_rad)
+            r = (y * c - x * s - pose.offset_mm) / widths[idx]
+            pred[idx] = amps[idx] * (1.0 + r * r) ** -p
+        return pred
+
+    p = 1.5
+    for _ in range(rounds):
+        best = None
+        for cand in exponents:
+            _, _, total = fit_all(float(cand), gains)
+            if best is None or total < best[1]:
+                best = (float(cand), total)
+        assert best is not None
+        p = best[0]
+        amps, widths, _ = fit_all(p, gains)
+        pred = predicted(p, amps, widths)
+        strong = pred > 0.3 * pred.max(axis=1, keepdims=True)
+        ratios = np.where(strong, frames / np.maximum(pred, 1e-9), np.nan)
+        new_gains = np.nanmedian(ratios, axis=0)
+        new_gains = np.where(np.isfinite(new_gains), new_gains, 1.0)
+        gains = new_gains / np.median(new_gains)
+    amps, widths, _ = fit_all(p, gains)
+    diam = np.array([pose.diameter_mm for pose in poses])
+    force = np.array([pose.force_n for pose in poses])
+    spread_sq = float(np.median(widths**2 - diam**2 / 4.0))
+    spread = math.sqrt(max(spread_sq, 1e-6))
+    design = np.column_stack((np.ones(len(poses)), np.log(force), np.log(diam / 2.5)))
+    coef = np.linalg.lstsq(design, np.log(amps), rcond=None)[0]
+    return RefinedCalibration(
+        gains=tuple(float(g) for g in gains),
+        profile_exponent=p,
+        spread_mm=spread,
+        force_gain_v=float(math.exp(coef[0])),
+        force_exponent=float(coef[1]),
+        diameter_exponent=float(coef[2]),
+        frames_used=int(frames.shape[0]),
+        note="calibrated from frames with known poses",
+    )

@@ -1,0 +1,193 @@
+"""ROS-shell helpers shared by the suite's nodes: declared parameters, ``--help``, ``main()``.
+
+An empty string array cannot be passed to rclpy as an override (it is
+re-typed as a byte array); ``['']`` stands for it, and empty strings are
+dropped from every string-array parameter.
+
+Each node lists its parameters once as :class:`ParamSpec` values. From that
+list come the ``ParameterDescriptor`` (description, range, read-only), the
+start-up validation (an invalid value stops the node with a message naming
+the parameter), and a command line where ``--help`` prints every parameter
+and ``--name value`` is a shortcut for ``--ros-args -p name:=value``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.utilities import remove_ros_args
+
+from .errors import ConfigurationError
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter of a node."""
+
+    name: str
+    default: bool | int | float | str | list[str] | list[float] | list[int]
+    description: str
+    min_value: float | None = None
+    max_value: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        text = self.description
+        if self.choices:
+            text += f" (one of: {', '.join(self.choices)})"
+        desc = ParameterDescriptor(description=text, read_only=self.read_only)
+        if self.min_value is not None or self.max_value is not None:
+            lo = self.min_value if self.min_value is not None else -1e300
+            hi = self.max_value if self.max_value is not None else 1e300
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+            elif isinstance(self.default, float):
+                desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        if self.choices:
+            desc.additional_constraints = f"one of: {', '.join(self.choices)}"
+        return desc
+
+    def check(self, value: Any) -> str | None:
+        """Why ``value`` is invalid, or None. (rclpy itself enforces type and range.)"""
+        if self.choices and value not in self.choices:
+            return f"'{value}' is not one of {', '.join(self.choices)}"
+        return None
+
+    def help_line(self) -> str:
+        rng = ""
+        if self.min_value is not None or self.max_value is not None:
+            rng = f" [{self.min_value if self.min_value is not None else ''}..{self.max_value if self.max_value is not None else ''}]"
+        choices = f" {{{'|'.join(self.choices)}}}" if self.choices else ""
+        return f"  {self.name} (default {self.default!r}){rng}{choices}\n      {self.description}"
+
+
+def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """Declare every parameter; return their values. Raises ConfigurationError naming a bad one."""
+    values: dict[str, Any] = {}
+    for spec in specs:
+        # An empty list cannot tell rclpy its element type: declare string arrays by type.
+        default: Any = Parameter.Type.STRING_ARRAY if spec.default == [] else spec.default
+        try:
+            param = node.declare_parameter(spec.name, default, spec.descriptor())
+        except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException) as exc:
+            raise ConfigurationError(spec.name, str(exc)) from exc
+        value = [] if param.value is None and spec.default == [] else param.value
+        if isinstance(value, list) and all(isinstance(v, str) for v in value):
+            # rclpy re-types an empty-list override as a byte array, so [''] stands for [].
+            value = [v for v in value if v]
+        problem = spec.check(value)
+        if problem:
+            raise ConfigurationError(spec.name, problem)
+        values[spec.name] = value
+    by_name = {spec.name: spec for spec in specs}
+
+    def on_set(params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            spec = by_name.get(p.name)
+            problem = spec.check(p.value) if spec else None
+            if problem:
+                return SetParametersResult(successful=False, reason=f"{p.name}: {problem}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values
+
+
+def parse_command_line(
+    argv: Sequence[str], specs: Sequence[ParamSpec], prog: str, description: str
+) -> list[Parameter]:
+    """Parse ``--name value`` options (and ``--help``) into parameter overrides; ROS arguments are left to rclpy."""
+    epilog = "parameters (also settable as --ros-args -p name:=value):\n" + "\n".join(s.help_line() for s in specs)
+    parser = argparse.ArgumentParser(
+        prog=prog, description=description, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter,
+        usage=f"{prog} [--help] [--PARAMETER VALUE ...] [--ros-args ...]",
+    )
+    for spec in specs:
+        flag = "--" + spec.name.replace("_", "-")
+        kwargs: dict[str, Any] = {"dest": spec.name, "default": None, "help": argparse.SUPPRESS}
+        if isinstance(spec.default, bool):
+            kwargs["type"] = _parse_bool
+        elif isinstance(spec.default, list):
+            kwargs["nargs"] = "*"
+            kwargs["type"] = type(spec.default[0]) if spec.default else str
+        else:
+            kwargs["type"] = type(spec.default)
+        parser.add_argument(flag, **kwargs)
+    args = parser.parse_args(list(remove_ros_args(list(argv)))[1:])
+    overrides = []
+    for spec in specs:
+        value = getattr(args, spec.name)
+        if value is None:
+            continue
+        if isinstance(spec.default, list):
+            # Name the array type: rclpy would type an empty list as a byte array.
+            element = type(spec.default[0]) if spec.default else str
+            if not value and element is str:
+                value = [""]  # an empty override must still be typed: see declare_parameters
+            array_type = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
+                          int: Parameter.Type.INTEGER_ARRAY, bool: Parameter.Type.BOOL_ARRAY}[element]
+            overrides.append(Parameter(spec.name, array_type, list(value)))
+        else:
+            overrides.append(Parameter(spec.name, value=value))
+    return overrides
+
+
+def _parse_bool(text: str) -> bool:
+    lowered = text.lower()
+    if lowered in ("1", "true", "yes", "on"):
+        return True
+    if lowered in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"'{text}' is not true or false")
+
+
+def run_node(
+    factory: Callable[..., Node],
+    specs: Sequence[ParamSpec],
+    description: str,
+    argv: Sequence[str] | None = None,
+    errors: tuple[type[BaseException], ...] = (ConfigurationError,),
+    executor_factory: Callable[[], rclpy.executors.Executor] | None = None,
+) -> int:
+    """The Jazzy ``main()``: parse, init, spin until Ctrl-C or shutdown; a package error is logged and gives exit code 1."""
+    argv = list(sys.argv if argv is None else argv)
+    prog = argv[0].rsplit("/", 1)[-1] if argv else "node"
+    overrides = parse_command_line(argv, specs, prog, description)
+    rclpy.init(args=argv)
+    node: Node | None = None
+    code = 0
+    try:
+        node = factory(parameter_overrides=overrides)
+        if executor_factory is None:
+            rclpy.spin(node)
+        else:
+            executor = executor_factory()
+            executor.add_node(node)
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except errors as exc:
+        print(f"[{prog}] error: {exc}", file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

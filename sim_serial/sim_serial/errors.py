@@ -1,0 +1,19 @@
+"""Exception hierarchy of sim_serial: every error the package raises is a SimSerialError."""
+
+from __future__ import annotations
+
+
+class SimSerialError(Exception):
+    """Base class of every error raised by sim_serial."""
+
+
+class PortSetupError(SimSerialError):
+    """The pseudo-terminal or its stable path could not be created."""
+
+
+class DeviceConfigError(SimSerialError):
+    """A virtual device was configured with an invalid value; the message names it."""
+
+    def __init__(self, option: str, message: str) -> None:
+        super().__init__(f"option '{option}': {message}")
+        self.option = option

@@ -1,0 +1,251 @@
+"""A virtual tactile-finger board: one or more fingers on one serial link.
+
+The device logic (:meth:`VirtualTactileDevice.handle_bytes`) is a pure
+function of the bytes received and the device state; the I/O thread only
+moves bytes between it and a :class:`~sim_serial.pty_port.PtyPort`. Faults
+for tests (dropped bytes, flipped bits, garbage, a stall, unplug/replug) are
+applied to what goes out on the wire.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from remodel_tactile import protocol as proto
+from remodel_tactile.layout import DEFAULT_LAYOUT, PadLayout
+
+from .errors import DeviceConfigError
+from .pty_port import PtyPort
+from .tactile_physics import NO_CONTACT, FingerPhysics, SiliconeModel, WireContact
+
+FRAMED = "framed"
+LEGACY = "legacy"
+
+
+@dataclass
+class FaultConfig:
+    """Faults applied to each reply frame on its way out (probabilities per frame)."""
+
+    drop_byte_prob: float = 0.0
+    flip_bit_prob: float = 0.0
+    garbage_prob: float = 0.0
+    stalled: bool = False  # the device answers nothing
+
+    def validate(self) -> FaultConfig:
+        for name in ("drop_byte_prob", "flip_bit_prob", "garbage_prob"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise DeviceConfigError(name, f"{value} is not a probability")
+        return self
+
+
+@dataclass
+class DeviceStats:
+    requests: int = 0
+    legacy_polls: int = 0
+    samples_sent: int = 0
+    faults_injected: int = 0
+    bytes_dropped_full_buffer: int = 0
+
+
+class VirtualFinger:
+    """One finger of the board: its physics, its current contact, its sample counter."""
+
+    def __init__(self, finger_id: str, physics: FingerPhysics, contact: WireContact = NO_CONTACT) -> None:
+        if len(finger_id) != proto.FINGER_ID_SIZE or not finger_id.isascii():
+            raise DeviceConfigError("finger_ids", f"'{finger_id}' is not 4 ASCII characters such as F001")
+        self.finger_id = finger_id
+        self.physics = physics
+        self.contact = contact.validated()
+        self.sample_index = 0
+
+    @property
+    def info(self) -> proto.FingerInfo:
+        layout = self.physics.layout
+        return proto.FingerInfo(self.finger_id, layout.rows, layout.cols)
+
+
+class VirtualTactileDevice:
+    """A board with ``finger_ids`` on one pty at ``port_path``."""
+
+    def __init__(
+        self,
+        port_path: str,
+        finger_ids: list[str],
+        mode: str = FRAMED,
+        seed: int = 0,
+        layout: PadLayout = DEFAULT_LAYOUT,
+        silicone: SiliconeModel | None = None,
+        contact: WireContact = NO_CONTACT,
+    ) -> None:
+        if mode not in (FRAMED, LEGACY):
+            raise DeviceConfigError("protocol", f"'{mode}' is neither '{FRAMED}' nor '{LEGACY}'")
+        if not finger_ids:
+            raise DeviceConfigError("finger_ids", "a device needs at least one finger")
+        if len(set(finger_ids)) != len(finger_ids):
+            raise DeviceConfigError("finger_ids", f"duplicate IDs in {finger_ids}")
+        if mode == LEGACY and len(finger_ids) != 1:
+            raise DeviceConfigError("finger_ids", "a legacy device carries exactly one finger")
+        self.mode = mode
+        self.port = PtyPort(port_path)
+        self.fingers = [
+            VirtualFinger(fid, FingerPhysics(layout, silicone, seed=seed * 1009 + k), contact)
+            for k, fid in enumerate(finger_ids)
+        ]
+        self.faults = FaultConfig()
+        self.stats = DeviceStats()
+        self._noise_rng = np.random.default_rng(seed + 7)
+        self._fault_rng = np.random.default_rng(seed + 13)
+        self._decoder = proto.StreamDecoder(accept_legacy_poll=True)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # -- state --------------------------------------------------------------
+    def finger(self, finger_id: str) -> VirtualFinger:
+        for finger in self.fingers:
+            if finger.finger_id == finger_id:
+                return finger
+        raise DeviceConfigError("finger_id", f"no finger '{finger_id}' on this device")
+
+    def set_contact(self, contact: WireContact, finger_id: str | None = None) -> None:
+        """Change the wire on one finger (or on all when ``finger_id`` is None), at run time."""
+        contact = contact.validated()
+        targets = self.fingers if not finger_id else [self.finger(finger_id)]
+        for finger in targets:
+            finger.contact = contact  # one reference swap: atomic for the I/O thread
+
+    # -- the device logic (pure of I/O) ---------------------------------------
+    def handle_bytes(self, data: bytes) -> list[bytes]:
+        """Bytes in from the host -> reply messages out (each a frame or a legacy reply)."""
+        with self._lock:
+            if self.mode == LEGACY:
+                polls = data.count(proto.LEGACY_POLL)
+                self.stats.legacy_polls += polls
+                return [self._legacy_reply() for _ in range(polls)]
+            replies: list[bytes] = []
+            for item in self._decoder.feed(data):
+                if isinstance(item, proto.LegacyPoll):
+                    self.stats.legacy_polls += 1
+                    replies.append(self._legacy_reply())
+                    continue
+                self.stats.requests += 1
+                replies.extend(self._answer(item))
+            return replies
+
+    def _answer(self, frame: proto.Frame) -> list[bytes]:
+        t = proto.FrameType
+        if frame.type == t.IDENTIFY:
+            payload = proto.encode_identify_reply([f.info for f in self.fingers])
+            return [proto.encode_frame(t.IDENTIFY_REPLY, frame.addr, frame.seq, payload)]
+        if frame.type == t.POLL:
+            if frame.addr >= len(self.fingers):
+                return [self._error(frame, proto.DeviceError.BAD_ADDRESS)]
+            return [self._sample_frame(frame.addr, frame.seq)]
+        if frame.type == t.POLL_ALL:
+            return [self._sample_frame(k, frame.seq) for k in range(len(self.fingers))]
+        return [self._error(frame, proto.DeviceError.UNKNOWN_TYPE)]
+
+    def _error(self, frame: proto.Frame, code: proto.DeviceError) -> bytes:
+        return proto.encode_frame(proto.FrameType.ERROR, frame.addr, frame.seq, bytes((code,)))
+
+    def _sample_counts(self, finger: VirtualFinger) -> np.ndarray:
+        finger.sample_index = (finger.sample_index + 1) & 0xFFFF
+        self.stats.samples_sent += 1
+        return finger.physics.sample_counts(finger.contact, self._noise_rng)
+
+    def _sample_frame(self, index: int, seq: int) -> bytes:
+        finger = self.fingers[index]
+        counts = self._sample_counts(finger)
+        payload = proto.encode_sample(finger.sample_index, counts)
+        return proto.encode_frame(proto.FrameType.SAMPLE, index, seq, payload)
+
+    def _legacy_reply(self) -> bytes:
+        return proto.encode_counts(self._sample_counts(self.fingers[0]))
+
+    def apply_faults(self, message: bytes) -> bytes:
+        """The message as it leaves the device, after the configured faults."""
+        faults, rng = self.faults, self._fault_rng
+        out = bytearray(message)
+        if faults.garbage_prob and rng.random() < faults.garbage_prob:
+            out[0:0] = rng.integers(0, 256, int(rng.integers(1, 9)), dtype=np.uint8).tobytes()
+            self.stats.faults_injected += 1
+        if faults.drop_byte_prob and out and rng.random() < faults.drop_byte_prob:
+            del out[int(rng.integers(len(out)))]
+            self.stats.faults_injected += 1
+        if faults.flip_bit_prob and out and rng.random() < faults.flip_bit_prob:
+            out[int(rng.integers(len(out)))] ^= 1 << int(rng.integers(8))
+            self.stats.faults_injected += 1
+        return bytes(out)
+
+    # -- I/O ------------------------------------------------------------------
+    def start(self) -> None:
+        """Open the pty and serve it from a background thread."""
+        self.port.open()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._serve, name=f"virtual-finger {self.port.link_path}", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self.port.close()
+
+    def unplug(self) -> None:
+        """As pulling the USB cable: the port and its path vanish."""
+        self.stop()
+
+    def replug(self) -> None:
+        """As plugging it back: a new pty at the same path."""
+        self.start()
+
+    @property
+    def port_path(self) -> str:
+        return str(self.port.link_path)
+
+    def _serve(self) -> None:
+        fd = self.port.master_fd
+        assert fd is not None
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([fd], [], [], 0.05)
+                if not ready:
+                    continue
+                data = os.read(fd, 4096)
+            except OSError:
+                # EIO: no process holds the slave open right now; wait for one.
+                self._stop.wait(0.01)
+                continue
+            if not data or self.faults.stalled:
+                continue
+            out = b"".join(self.apply_faults(m) for m in self.handle_bytes(data))
+            self._write(fd, out)
+
+    def _write(self, fd: int, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            try:
+                written = os.write(fd, view)
+            except BlockingIOError:
+                # Nobody reads: a real UART would overrun and lose bytes too.
+                self.stats.bytes_dropped_full_buffer += len(view)
+                return
+            except OSError:
+                return
+            view = view[written:]
+
+    def __enter__(self) -> VirtualTactileDevice:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        with contextlib.suppress(Exception):
+            self.stop()
