@@ -2,28 +2,28 @@
 
 from setuptools import setup
 
-package_name = 'remodel_tactile'
+package_name = "remodel_tactile"
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version="0.1.0",
     packages=[package_name],
     data_files=[
-        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=['setuptools'],
+    install_requires=["setuptools"],
     zip_safe=True,
-    maintainer='REMODEL developers',
-    maintainer_email='remodel-dev@example.org',
-    description='REMODEL tactile fingers: serial driver, wire shape estimation, plotter',
-    license='Apache-2.0',
-    tests_require=['pytest'],
+    maintainer="REMODEL developers",
+    maintainer_email="remodel-dev@example.org",
+    description="REMODEL tactile fingers: serial driver, wire shape estimation, plotter",
+    license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
-        'console_scripts': [
-            'read_sensor_node = remodel_tactile.read_sensor_node:main',
-            'wire_params_node = remodel_tactile.wire_params_node:main',
-            'plotter = remodel_tactile.plotter:main',
+        "console_scripts": [
+            "read_sensor_node = remodel_tactile.read_sensor_node:main",
+            "wire_params_node = remodel_tactile.wire_params_node:main",
+            "plotter = remodel_tactile.plotter:main",
         ],
     },
 )

@@ -2,25 +2,24 @@
 
 from setuptools import setup
 
-package_name = 'remodel_vision'
+package_name = "remodel_vision"
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version="0.1.0",
     packages=[package_name],
     data_files=[
-        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=['setuptools'],
+    install_requires=["setuptools"],
     zip_safe=True,
-    maintainer='REMODEL developers',
-    maintainer_email='remodel-dev@example.org',
-    description='REMODEL cable detection and camera pose',
-    license='Apache-2.0',
-    tests_require=['pytest'],
+    maintainer="REMODEL developers",
+    maintainer_email="remodel-dev@example.org",
+    description="REMODEL cable detection and camera pose",
+    license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
-        'console_scripts': [
-        ],
+        "console_scripts": [],
     },
 )

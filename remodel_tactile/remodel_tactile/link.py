@@ -7,6 +7,7 @@ and the clock is passed in.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import os
 import select
@@ -77,10 +78,9 @@ class PySerialTransport:
             raise LinkError(f"flush failed: {exc}") from exc
 
     def close(self) -> None:
-        try:
+        # Closing a vanished port may fail; there is nothing left to do then.
+        with contextlib.suppress(Exception):
             self._port.close()  # type: ignore[attr-defined]
-        except Exception:  # noqa: S110 - closing a vanished port may fail; nothing to do
-            pass
 
 
 def open_serial_port(path: str, baudrate: int) -> PySerialTransport:
@@ -91,10 +91,8 @@ def open_serial_port(path: str, baudrate: int) -> PySerialTransport:
         port = serial.serial_for_url(path, baudrate=baudrate, timeout=0, write_timeout=0.5, exclusive=True)
     except (serial.SerialException, OSError, ValueError) as exc:
         raise LinkError(f"cannot open {path}: {exc}") from exc
-    try:
+    with contextlib.suppress(AttributeError, OSError, ValueError, NotImplementedError):
         port.set_low_latency_mode(True)  # FTDI and similar; pseudo-terminals refuse it
-    except (AttributeError, OSError, ValueError, NotImplementedError):
-        pass
     return PySerialTransport(port)
 
 

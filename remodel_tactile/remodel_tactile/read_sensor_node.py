@@ -22,7 +22,6 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
@@ -39,19 +38,31 @@ from .ros_cli import ParamSpec, declare_parameters, run_node
 from .topics import tactile_topic
 
 PARAMS = [
-    ParamSpec("port_patterns", ["/dev/ttyUSB*", "/dev/ttyACM*"], "Glob patterns of the serial ports to scan for tactile fingers"),
+    ParamSpec(
+        "port_patterns",
+        ["/dev/ttyUSB*", "/dev/ttyACM*"],
+        "Glob patterns of the serial ports to scan for tactile fingers",
+    ),
     ParamSpec("ports", [], "Ports to probe before the patterns, e.g. ['/dev/ttyUSB0'] or a simulator's port"),
-    ParamSpec("fingers", [], "Fingers to poll: IDs (F001), port:ID labels, or ['all']; empty: the only one found, else ask"),
+    ParamSpec(
+        "fingers", [], "Fingers to poll: IDs (F001), port:ID labels, or ['all']; empty: the only one found, else ask"
+    ),
     ParamSpec("baudrate", 1000000, "Serial baud rate of the fingers", 9600, 4000000),
     ParamSpec("rate_hz", 500.0, "Polling rate of every finger, Hz", 1.0, 2000.0),
     ParamSpec("offset_samples", 50, "Samples averaged into the per-cell offset", 1, 1000000),
     ParamSpec("reply_timeout_ms", 4.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0),
-    ParamSpec("identify_timeout_ms", 100.0, "Wait for an answer to the identify request on each port, ms", 5.0, 10000.0),
+    ParamSpec(
+        "identify_timeout_ms", 100.0, "Wait for an answer to the identify request on each port, ms", 5.0, 10000.0
+    ),
     ParamSpec("reconnect_period_s", 0.5, "Retry period while a port is unplugged, s", 0.05, 60.0),
     ParamSpec("legacy_finger_id", "F000", "ID given to a legacy finger, which reports none (4 characters)"),
     ParamSpec("frame_id_prefix", "finger_", "header.frame_id is this prefix plus the finger ID"),
     ParamSpec("diagnostics_period_s", 1.0, "Period of the /diagnostics report, s", 0.05, 60.0),
-    ParamSpec("interactive", True, "Ask on the terminal which fingers to use when several are found (only when stdin is a terminal)"),
+    ParamSpec(
+        "interactive",
+        True,
+        "Ask on the terminal which fingers to use when several are found (only when stdin is a terminal)",
+    ),
 ]
 
 TACTILE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
@@ -81,8 +92,12 @@ class _FingerChannel:
     def __init__(self, node: Node, finger: FoundFinger, offset_samples: int, frame_id: str) -> None:
         self.finger = finger
         self.frame_id = frame_id
-        self.raw_pub = node.create_publisher(TactileSensorData, tactile_topic(finger.port, finger.finger_id, True), TACTILE_QOS)
-        self.pub = node.create_publisher(TactileSensorData, tactile_topic(finger.port, finger.finger_id, False), TACTILE_QOS)
+        self.raw_pub = node.create_publisher(
+            TactileSensorData, tactile_topic(finger.port, finger.finger_id, True), TACTILE_QOS
+        )
+        self.pub = node.create_publisher(
+            TactileSensorData, tactile_topic(finger.port, finger.finger_id, False), TACTILE_QOS
+        )
         self.offset = OffsetEstimator(offset_samples, finger.info.cell_count)
         self.published = 0
         self.zero_requested = False
@@ -105,7 +120,9 @@ class _FingerChannel:
 class _PortWorker:
     """Polls the chosen fingers of one port from a thread; reopens the port when it comes back."""
 
-    def __init__(self, node: ReadSensorNode, port: str, channels: list[_FingerChannel], params: dict[str, object]) -> None:
+    def __init__(
+        self, node: ReadSensorNode, port: str, channels: list[_FingerChannel], params: dict[str, object]
+    ) -> None:
         self.node = node
         self.port = port
         self.channels = channels
@@ -130,7 +147,9 @@ class _PortWorker:
         p = self.params
         transport = open_serial_port(self.port, int(p["baudrate"]))  # type: ignore[call-overload]
         link = TactileLink(
-            transport, self.port, time.monotonic,
+            transport,
+            self.port,
+            time.monotonic,
             reply_timeout_s=float(p["reply_timeout_ms"]) / 1000.0,  # type: ignore[arg-type]
             legacy_finger_id=str(p["legacy_finger_id"]),
         )
@@ -163,7 +182,9 @@ class _PortWorker:
                     continue
                 if self.last_error:
                     self.reconnects += 1
-                    log.info(f"{self.port}: reconnected, polling {', '.join(c.finger.finger_id for c in self.channels)}")
+                    log.info(
+                        f"{self.port}: reconnected, polling {', '.join(c.finger.finger_id for c in self.channels)}"
+                    )
                 self.connected = True
                 self.last_error = ""
             try:
@@ -175,7 +196,9 @@ class _PortWorker:
             except LinkError as exc:
                 self.connected = False
                 self.last_error = str(exc)
-                log.error(f"{self.port}: {exc}; device unplugged? reconnecting every {self.params['reconnect_period_s']} s")
+                log.error(
+                    f"{self.port}: {exc}; device unplugged? reconnecting every {self.params['reconnect_period_s']} s"
+                )
                 assert self.link is not None
                 self.link.close()
 
@@ -225,8 +248,11 @@ class ReadSensorNode(Node):
             )
         self.get_logger().info(f"scanning {len(ports)} port(s): {', '.join(ports)}")
         report = scan_ports(
-            ports, lambda path: open_serial_port(path, int(self.params["baudrate"])), time.monotonic,
-            identify_timeout_s=float(self.params["identify_timeout_ms"]) / 1000.0, legacy_finger_id=legacy_id,
+            ports,
+            lambda path: open_serial_port(path, int(self.params["baudrate"])),
+            time.monotonic,
+            identify_timeout_s=float(self.params["identify_timeout_ms"]) / 1000.0,
+            legacy_finger_id=legacy_id,
         )
         for port, why in report.failures.items():
             self.get_logger().debug(f"{port}: {why}")
@@ -240,7 +266,8 @@ class ReadSensorNode(Node):
         for port in dict.fromkeys(f.port for f in chosen):
             channels = [
                 _FingerChannel(self, f, int(self.params["offset_samples"]), prefix + f.finger_id)
-                for f in chosen if f.port == port
+                for f in chosen
+                if f.port == port
             ]
             self.workers.append(_PortWorker(self, port, channels, self.params))
         for worker in self.workers:
@@ -306,8 +333,10 @@ class ReadSensorNode(Node):
                 }
                 if stats is not None:
                     values.update(
-                        bad_frames=str(stats.bad_frames), lost_replies=str(stats.timeouts),
-                        stale_replies=str(stats.stale_replies), error_replies=str(stats.error_replies),
+                        bad_frames=str(stats.bad_frames),
+                        lost_replies=str(stats.timeouts),
+                        stale_replies=str(stats.stale_replies),
+                        error_replies=str(stats.error_replies),
                         device_index_gaps=str(stats.index_gaps),
                     )
                 status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
@@ -323,8 +352,11 @@ class ReadSensorNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     return run_node(
-        ReadSensorNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "read_sensor_node",
-        argv, errors=(TactileError,),
+        ReadSensorNode,
+        PARAMS,
+        __doc__.split("\n\n")[0] if __doc__ else "read_sensor_node",
+        argv,
+        errors=(TactileError,),
     )
 
 

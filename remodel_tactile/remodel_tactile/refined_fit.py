@@ -33,28 +33,39 @@ from .wire_fit import SeedWireEstimator, WireFit
 
 @dataclass(frozen=True)
 class RefinedCalibration:
-    """What :func:`calibrate` learns about one finger. Saved as JSON."""
+    """What :func:`calibrate` learns about one finger (saved per finger ID by :func:`save_calibration_file`)."""
 
+    # Uncalibrated defaults: unit gains and a generic profile; calibrate() replaces them.
     gains: tuple[float, ...] = field(default_factory=lambda: (1.0,) * 25)
-    profile_exponent: float = 1.5
-    spread_mm: float = 2.0
+    profile_exponent: float = 2.0
+    spread_mm: float = 2.5
     force_gain_v: float = 0.2  # k in A = k F^e (D / 2.5)^d, volts
-    force_exponent: float = 0.8
-    diameter_exponent: float = 0.3
+    force_exponent: float = 1.0
+    diameter_exponent: float = 0.0
     frames_used: int = 0
     note: str = "uncalibrated defaults"
 
-    def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(asdict(self), indent=2) + "\n")
-
     @classmethod
-    def load(cls, path: str | Path) -> RefinedCalibration:
-        try:
-            data = json.loads(Path(path).read_text())
-            data["gains"] = tuple(float(g) for g in data["gains"])
-            return cls(**data)
-        except (OSError, ValueError, TypeError, KeyError) as exc:
-            raise ConfigurationError("calibration_file", f"cannot read {path}: {exc}") from exc
+    def from_dict(cls, data: dict[str, object]) -> RefinedCalibration:
+        values = dict(data)
+        values["gains"] = tuple(float(g) for g in values["gains"])  # type: ignore[attr-defined]
+        return cls(**values)  # type: ignore[arg-type]
+
+
+def save_calibration_file(path: str | Path, calibrations: dict[str, RefinedCalibration]) -> None:
+    """Write {finger_id: calibration} as JSON."""
+    Path(path).write_text(json.dumps({fid: asdict(cal) for fid, cal in calibrations.items()}, indent=2) + "\n")
+
+
+def load_calibration_file(path: str | Path) -> dict[str, RefinedCalibration]:
+    """Read {finger_id: calibration}; an empty path gives {}. Raises ConfigurationError naming 'calibration_file'."""
+    if not str(path):
+        return {}
+    try:
+        data = json.loads(Path(path).read_text())
+        return {str(fid): RefinedCalibration.from_dict(cal) for fid, cal in data.items()}
+    except (OSError, ValueError, TypeError, KeyError, AttributeError) as exc:
+        raise ConfigurationError("calibration_file", f"cannot read {path}: {exc}") from exc
 
 
 @dataclass(frozen=True)
@@ -97,7 +108,9 @@ class RefinedWireEstimator:
     ) -> None:
         self.calibration = calibration or RefinedCalibration()
         if len(self.calibration.gains) != layout.cell_count:
-            raise ConfigurationError("calibration_file", f"has {len(self.calibration.gains)} gains, pad has {layout.cell_count} cells")
+            raise ConfigurationError(
+                "calibration_file", f"has {len(self.calibration.gains)} gains, pad has {layout.cell_count} cells"
+            )
         self.layout = layout
         self.seed = SeedWireEstimator(layout, contact_threshold_v=contact_threshold_v)
         self.max_iterations = max_iterations
@@ -123,8 +136,16 @@ class RefinedWireEstimator:
         best: tuple[float, float, float, float, int, float] | None = None
         for start in starts:
             result = fit_profile(
-                dv, self._x, self._y, self._gains, cal.profile_exponent,
-                start, angle, amplitude, width, self.max_iterations,
+                dv,
+                self._x,
+                self._y,
+                self._gains,
+                cal.profile_exponent,
+                start,
+                angle,
+                amplitude,
+                width,
+                self.max_iterations,
             )
             if best is None or result[5] < best[5]:
                 best = result
@@ -237,9 +258,18 @@ def _lm_kernel(dv, x, y, gains, p, q, max_iterations, fix_pose):  # type: ignore
 
 
 def fit_profile(
-    dv: FloatArray, x: FloatArray, y: FloatArray, gains: FloatArray, p: float,
-    offset: float, angle: float, amplitude: float, width: float,
-    max_iterations: int, *, fix_pose: bool = False,
+    dv: FloatArray,
+    x: FloatArray,
+    y: FloatArray,
+    gains: FloatArray,
+    p: float,
+    offset: float,
+    angle: float,
+    amplitude: float,
+    width: float,
+    max_iterations: int,
+    *,
+    fix_pose: bool = False,
 ) -> tuple[float, float, float, float, int, float]:
     """Levenberg-Marquardt on (offset, angle, log A, log W); with ``fix_pose`` only (log A, log W).
 
@@ -251,6 +281,11 @@ def fit_profile(
     )
     rms = math.sqrt(cost / dv.size)
     return float(q[0]), _wrap_angle(float(q[1])), math.exp(q[2]), math.exp(q[3]), int(iterations), rms
+
+
+def warm_up() -> None:
+    """Compile the fit kernel (numba caches it on disk; `make setup` calls this once)."""
+    RefinedWireEstimator().estimate(np.full(DEFAULT_LAYOUT.cell_count, 0.2))
 
 
 @dataclass(frozen=True)
@@ -292,8 +327,17 @@ def calibrate(
         total = 0.0
         for idx, (dv, pose) in enumerate(zip(frames, poses, strict=True)):
             _, _, a, w, _, rms = fit_profile(
-                dv, x, y, gains, p, pose.offset_mm, pose.angle_rad,
-                max(float(dv.max()), 1e-3), 2.5, 12, fix_pose=True,
+                dv,
+                x,
+                y,
+                gains,
+                p,
+                pose.offset_mm,
+                pose.angle_rad,
+                max(float(dv.max()), 1e-3),
+                2.5,
+                12,
+                fix_pose=True,
             )
             amps[idx], widths[idx] = a, w
             total += rms * rms

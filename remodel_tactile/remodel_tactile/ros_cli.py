@@ -14,13 +14,17 @@ and ``--name value`` is a shortcut for ``--ros-args -p name:=value``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -73,7 +77,9 @@ class ParamSpec:
     def help_line(self) -> str:
         rng = ""
         if self.min_value is not None or self.max_value is not None:
-            rng = f" [{self.min_value if self.min_value is not None else ''}..{self.max_value if self.max_value is not None else ''}]"
+            lo = "" if self.min_value is None else self.min_value
+            hi = "" if self.max_value is None else self.max_value
+            rng = f" [{lo}..{hi}]"
         choices = f" {{{'|'.join(self.choices)}}}" if self.choices else ""
         return f"  {self.name} (default {self.default!r}){rng}{choices}\n      {self.description}"
 
@@ -110,13 +116,14 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
     return values
 
 
-def parse_command_line(
-    argv: Sequence[str], specs: Sequence[ParamSpec], prog: str, description: str
-) -> list[Parameter]:
+def parse_command_line(argv: Sequence[str], specs: Sequence[ParamSpec], prog: str, description: str) -> list[Parameter]:
     """Parse ``--name value`` options (and ``--help``) into parameter overrides; ROS arguments are left to rclpy."""
     epilog = "parameters (also settable as --ros-args -p name:=value):\n" + "\n".join(s.help_line() for s in specs)
     parser = argparse.ArgumentParser(
-        prog=prog, description=description, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter,
+        prog=prog,
+        description=description,
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         usage=f"{prog} [--help] [--PARAMETER VALUE ...] [--ros-args ...]",
     )
     for spec in specs:
@@ -141,8 +148,12 @@ def parse_command_line(
             element = type(spec.default[0]) if spec.default else str
             if not value and element is str:
                 value = [""]  # an empty override must still be typed: see declare_parameters
-            array_type = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
-                          int: Parameter.Type.INTEGER_ARRAY, bool: Parameter.Type.BOOL_ARRAY}[element]
+            array_type = {
+                str: Parameter.Type.STRING_ARRAY,
+                float: Parameter.Type.DOUBLE_ARRAY,
+                int: Parameter.Type.INTEGER_ARRAY,
+                bool: Parameter.Type.BOOL_ARRAY,
+            }[element]
             overrides.append(Parameter(spec.name, array_type, list(value)))
         else:
             overrides.append(Parameter(spec.name, value=value))
@@ -158,6 +169,39 @@ def _parse_bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"'{text}' is not true or false")
 
 
+class BackgroundSpinner:
+    """Spin an executor in a thread (for tools whose main thread draws or waits); join before destroying nodes."""
+
+    def __init__(self, executor: rclpy.executors.Executor) -> None:
+        self.executor = executor
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, name="ros spinner", daemon=True)
+
+    def _spin(self) -> None:
+        with contextlib.suppress(ExternalShutdownException, KeyboardInterrupt):
+            while not self._stop.is_set() and self.executor.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+
+    def __enter__(self) -> BackgroundSpinner:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)  # a node must not be destroyed under a spinning executor
+        self.executor.shutdown(timeout_sec=1.0)
+
+
+def wait_until(condition: Callable[[], bool], timeout_s: float, period_s: float = 0.02) -> bool:
+    """Poll ``condition`` until it holds or ``timeout_s`` passes; return its last value."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(period_s)
+    return bool(condition())
+
+
 def run_node(
     factory: Callable[..., Node],
     specs: Sequence[ParamSpec],
@@ -166,7 +210,10 @@ def run_node(
     errors: tuple[type[BaseException], ...] = (ConfigurationError,),
     executor_factory: Callable[[], rclpy.executors.Executor] | None = None,
 ) -> int:
-    """The Jazzy ``main()``: parse, init, spin until Ctrl-C or shutdown; a package error is logged and gives exit code 1."""
+    """The Jazzy ``main()``: parse, init, spin until Ctrl-C or shutdown.
+
+    A package error (``errors``) is printed and gives exit code 1.
+    """
     argv = list(sys.argv if argv is None else argv)
     prog = argv[0].rsplit("/", 1)[-1] if argv else "node"
     overrides = parse_command_line(argv, specs, prog, description)
@@ -183,6 +230,10 @@ def run_node(
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # A callback that was publishing when SIGINT/SIGTERM shut the context down.
+        if node is None or node.context.ok():
+            raise
     except errors as exc:
         print(f"[{prog}] error: {exc}", file=sys.stderr)
         code = 1

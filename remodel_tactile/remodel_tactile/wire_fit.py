@@ -54,29 +54,28 @@ class WireFit:
     @property
     def angle_rad(self) -> float:
         """Angle of the fitted line from the pad's x-axis, rad, in (-pi/2, pi/2]."""
-        if not self.in_contact:
-            return 0.0
-        if self.main_direction is MainDirection.HORIZONTAL:
-            return math.atan(self.m)
-        # x = m y + n: direction (m, 1); angle from x-axis.
-        angle = math.atan2(1.0, self.m)
-        return angle - math.pi if angle > math.pi / 2 else angle
+        return line_offset_angle(self.main_direction, self.m, self.n)[1] if self.in_contact else 0.0
 
     @property
     def offset_mm(self) -> float:
-        """Signed perpendicular distance from the pad centre to the fitted line, mm.
+        """Signed perpendicular distance from the pad centre to the fitted line, mm."""
+        return line_offset_angle(self.main_direction, self.m, self.n)[0] if self.in_contact else 0.0
 
-        Sign convention: positive when the line passes on the +y side of the
-        centre for a near-horizontal wire (the normal is (-sin, cos) of the angle).
-        """
-        if not self.in_contact:
-            return 0.0
-        theta = self.angle_rad
-        if self.main_direction is MainDirection.HORIZONTAL:
-            # Point (0, n) on the line.
-            return self.n * math.cos(theta)
-        # Point (n, 0) on the line.
-        return -self.n * math.sin(theta)
+
+def line_offset_angle(main_direction: int, m: float, n: float) -> tuple[float, float]:
+    """(offset_mm, angle_rad) of the line of equation (2), in the WireContact / WireEstimate convention.
+
+    HORIZONTAL: y = m x + n. VERTICAL: x = m y + n. The angle is from the
+    pad's x-axis in (-pi/2, pi/2]; the offset is the signed distance from the
+    pad centre along the normal (-sin, cos) of that angle.
+    """
+    if main_direction == MainDirection.HORIZONTAL:
+        theta = math.atan(m)
+        return n * math.cos(theta), theta  # the point (0, n) lies on the line
+    theta = math.atan2(1.0, m)  # direction (m, 1)
+    if theta > math.pi / 2:
+        theta -= math.pi
+    return -n * math.sin(theta), theta  # the point (n, 0) lies on the line
 
 
 _EMPTY = np.zeros(0)
@@ -85,9 +84,18 @@ _EMPTY = np.zeros(0)
 def no_contact(reason: str, h: float = 0.0, v: float = 0.0) -> WireFit:
     """The 'no wire on the pad' result."""
     return WireFit(
-        in_contact=False, main_direction=MainDirection.HORIZONTAL, h=h, v=v,
-        centroid_x_mm=_EMPTY, centroid_y_mm=_EMPTY,
-        m=0.0, n=0.0, a=0.0, b=0.0, c=0.0, reason=reason,
+        in_contact=False,
+        main_direction=MainDirection.HORIZONTAL,
+        h=h,
+        v=v,
+        centroid_x_mm=_EMPTY,
+        centroid_y_mm=_EMPTY,
+        m=0.0,
+        n=0.0,
+        a=0.0,
+        b=0.0,
+        c=0.0,
+        reason=reason,
     )
 
 
@@ -175,11 +183,20 @@ class SeedWireEstimator:
         if int(valid.sum()) < 2:
             return no_contact(
                 f"fewer than 2 {'columns' if direction is MainDirection.HORIZONTAL else 'rows'} with a positive sum",
-                h, v,
+                h,
+                v,
             )
         m, n, a, b, c = fitter.fit(valid, ordinates)
         return WireFit(
-            in_contact=True, main_direction=direction, h=h, v=v,
-            centroid_x_mm=centroid_x[valid], centroid_y_mm=centroid_y[valid],
-            m=m, n=n, a=a, b=b, c=c,
+            in_contact=True,
+            main_direction=direction,
+            h=h,
+            v=v,
+            centroid_x_mm=centroid_x[valid],
+            centroid_y_mm=centroid_y[valid],
+            m=m,
+            n=n,
+            a=a,
+            b=b,
+            c=c,
         )

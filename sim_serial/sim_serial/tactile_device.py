@@ -15,9 +15,9 @@ from dataclasses import replace
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
 
 from remodel_msgs.msg import WireContact as WireContactMsg
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
 
 from .errors import DeviceConfigError, SimSerialError
 from .tactile_physics import SiliconeModel, WireContact
@@ -26,7 +26,12 @@ from .virtual_finger import FRAMED, LEGACY, VirtualTactileDevice
 CONTACT_PARAMS = ("in_contact", "offset_mm", "angle_rad", "curvature_per_mm", "diameter_mm", "force_n")
 
 PARAMS = [
-    ParamSpec("port", "/tmp/remodel_sim/ttyUSB0", "Path of the virtual port (a symlink to the pty is made there)", read_only=True),
+    ParamSpec(
+        "port",
+        "/tmp/remodel_sim/ttyUSB0",
+        "Path of the virtual port (a symlink to the pty is made there)",
+        read_only=True,
+    ),
     ParamSpec("finger_count", 1, "Number of fingers on the link", 1, 16, read_only=True),
     ParamSpec("finger_ids", [], "Finger IDs (4 characters each); empty: F001, F002, ...", read_only=True),
     ParamSpec("protocol", FRAMED, "Link protocol", choices=(FRAMED, LEGACY), read_only=True),
@@ -38,6 +43,14 @@ PARAMS = [
     ParamSpec("curvature_per_mm", 0.0, "Curvature of the wire, 1/mm", -1.0, 1.0),
     ParamSpec("diameter_mm", 2.5, "Wire diameter, mm", 0.1, 10.0),
     ParamSpec("force_n", 2.0, "Pressing force, N", 0.0, 100.0),
+    ParamSpec(
+        "contact_delay_s",
+        1.0,
+        "The wire is pressed this long after start-up, so the driver can take its offset on a free pad, s",
+        0.0,
+        3600.0,
+        read_only=True,
+    ),
     ParamSpec("truth_rate_hz", 20.0, "Rate of the ground truth on sim/tactile_truth, Hz (0: off)", 0.0, 1000.0),
 ]
 
@@ -53,14 +66,20 @@ class TactileDeviceNode(Node):
             raise DeviceConfigError("finger_ids", f"{len(ids)} IDs given but finger_count is {p['finger_count']}")
         silicone = replace(SiliconeModel(), noise_fraction=float(p["noise_fraction"]))
         self.device = VirtualTactileDevice(
-            str(p["port"]), ids, mode=str(p["protocol"]), seed=int(p["seed"]),
-            silicone=silicone, contact=self._contact_from(p),
+            str(p["port"]),
+            ids,
+            mode=str(p["protocol"]),
+            seed=int(p["seed"]),
+            silicone=silicone,
+            contact=self._contact_from(p),
         )
         self.device.start()
         self.get_logger().info(
             f"{len(ids)} virtual finger(s) {', '.join(ids)} ({p['protocol']}) on {self.device.port_path} "
             f"-> {self.device.port.slave_name}"
         )
+        self._pressed = False
+        self._press_timer = self.create_timer(max(float(p["contact_delay_s"]), 1e-3), self._press)
         self.add_post_set_parameters_callback(self._on_params_set)
         self.create_subscription(WireContactMsg, "sim/set_contact", self._on_contact_msg, 10)
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/tactile_truth", 10)
@@ -78,15 +97,26 @@ class TactileDeviceNode(Node):
             force_n=float(values["force_n"]),  # type: ignore[arg-type]
         )
 
+    def _press(self) -> None:
+        self._press_timer.cancel()
+        self._pressed = True
+        self.device.set_contact(self._contact_from({name: self.get_parameter(name).value for name in CONTACT_PARAMS}))
+
     def _on_params_set(self, params: list[Parameter]) -> None:
-        if any(param.name in CONTACT_PARAMS for param in params):
+        if self._pressed and any(param.name in CONTACT_PARAMS for param in params):
             values = {name: self.get_parameter(name).value for name in CONTACT_PARAMS}
             self.device.set_contact(self._contact_from(values))
 
     def _on_contact_msg(self, msg: WireContactMsg) -> None:
+        self._press_timer.cancel()
+        self._pressed = True  # an explicit contact overrides the delayed press
         contact = WireContact(
-            in_contact=msg.in_contact, offset_mm=msg.offset_mm, angle_rad=msg.angle_rad,
-            curvature_per_mm=msg.curvature_per_mm, diameter_mm=msg.diameter_mm, force_n=msg.force_n,
+            in_contact=msg.in_contact,
+            offset_mm=msg.offset_mm,
+            angle_rad=msg.angle_rad,
+            curvature_per_mm=msg.curvature_per_mm,
+            diameter_mm=msg.diameter_mm,
+            force_n=msg.force_n,
         )
         try:
             self.device.set_contact(contact, msg.finger_id or None)
@@ -98,8 +128,13 @@ class TactileDeviceNode(Node):
         for finger in self.device.fingers:
             c = finger.contact
             msg = WireContactMsg(
-                finger_id=finger.finger_id, in_contact=c.in_contact, offset_mm=c.offset_mm, angle_rad=c.angle_rad,
-                curvature_per_mm=c.curvature_per_mm, diameter_mm=c.diameter_mm, force_n=c.force_n,
+                finger_id=finger.finger_id,
+                in_contact=c.in_contact,
+                offset_mm=c.offset_mm,
+                angle_rad=c.angle_rad,
+                curvature_per_mm=c.curvature_per_mm,
+                diameter_mm=c.diameter_mm,
+                force_n=c.force_n,
             )
             msg.header.stamp = stamp
             msg.header.frame_id = f"finger_{finger.finger_id}"
@@ -116,8 +151,11 @@ def main(argv: list[str] | None = None) -> int:
     from remodel_tactile.errors import TactileError
 
     return run_node(
-        TactileDeviceNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "tactile_device",
-        argv, errors=(SimSerialError, TactileError),
+        TactileDeviceNode,
+        PARAMS,
+        __doc__.split("\n\n")[0] if __doc__ else "tactile_device",
+        argv,
+        errors=(SimSerialError, TactileError),
     )
 
 

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-
 from remodel_tactile.layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 from remodel_tactile.protocol import ADC_FULL_SCALE_V, volts_to_counts
 
@@ -151,5 +150,3 @@ class FingerPhysics:
     def sample_counts(self, contact: WireContact, rng: np.random.Generator) -> npt.NDArray[np.uint16]:
         """One ADC sample: 12-bit counts over 3.3 V, saturated."""
         return volts_to_counts(self.sample_volts(contact, rng))
-
-

@@ -16,9 +16,9 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
+from remodel_tactile.layout import DEFAULT_LAYOUT, PadLayout
 
 from remodel_tactile import protocol as proto
-from remodel_tactile.layout import DEFAULT_LAYOUT, PadLayout
 
 from .errors import DeviceConfigError
 from .pty_port import PtyPort

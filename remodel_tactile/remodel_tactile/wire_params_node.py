@@ -1,0 +1,198 @@
+"""wire_params_node: the wire's line and parabola on each tactile finger (Algorithm 1 of D5.2).
+
+Subscribes to every offset-removed tactile topic ``TactileData_<port>_FXXX``
+it discovers (or only to the fingers named in ``fingers``) and publishes, per
+finger:
+
+* ``first_order_params_FXXX`` (FirstOrderParams): y = m x + n, eq. (2);
+* ``second_order_params_FXXX`` (SecondOrderParams): eq. (3) or (4);
+* ``centroids_FXXX`` (Centroids): eq. (7) or (8) and the main direction;
+* ``wire_estimate_FXXX`` (WireEstimate): the refined, calibrated estimate
+  with the wire's diameter and the contact force (when ``refined`` is true).
+
+A frame with no contact is published with ``in_contact`` false and zeros.
+"""
+
+from __future__ import annotations
+
+import array
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+
+from remodel_msgs.msg import Centroids, FirstOrderParams, SecondOrderParams, TactileSensorData, WireEstimate
+
+from .errors import TactileError
+from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up
+from .ros_cli import ParamSpec, declare_parameters, run_node
+from .topics import (
+    centroids_topic,
+    first_order_topic,
+    parse_tactile_topic,
+    second_order_topic,
+    wire_estimate_topic,
+)
+from .wire_fit import SeedWireEstimator, WireFit
+
+PARAMS = [
+    ParamSpec("fingers", [], "Finger IDs to process (F001 ...); empty: every finger whose tactile topic appears"),
+    ParamSpec("discovery_period_s", 1.0, "How often to look for new tactile topics, s", 0.05, 60.0),
+    ParamSpec(
+        "contact_threshold_v", 0.05, "No contact when every offset-removed voltage is below this, V", 0.0001, 3.3
+    ),
+    ParamSpec("refined", True, "Also publish the refined estimate on wire_estimate_FXXX"),
+    ParamSpec(
+        "calibration_file",
+        "",
+        "JSON calibration of the refined estimator, per finger ID (from tactile_calibrate); empty: uncalibrated",
+    ),
+    ParamSpec("max_iterations", 8, "Iterations of the refined fit per frame", 1, 100),
+]
+
+
+@dataclass
+class _Finger:
+    topic: str
+    seed: SeedWireEstimator
+    refined: RefinedWireEstimator | None
+    first_pub: object
+    second_pub: object
+    centroids_pub: object
+    estimate_pub: object | None
+    frames: int = 0
+
+
+class WireParamsNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("wire_params_node", **kwargs)  # type: ignore[arg-type]
+        self.params = declare_parameters(self, PARAMS)
+        self.calibrations = load_calibration_file(str(self.params["calibration_file"]))
+        self.fingers: dict[str, _Finger] = {}
+        self._warned: set[str] = set()
+        if self.params["refined"]:
+            warm_up()  # compile the refined fit now (seconds on a cold cache), not on the first frame
+        self.create_timer(float(self.params["discovery_period_s"]), self._discover)
+        self._discover()
+        self.get_logger().info(
+            "waiting for tactile topics"
+            + (f" of {', '.join(self.params['fingers'])}" if self.params["fingers"] else "")
+        )
+
+    def _discover(self) -> None:
+        wanted = set(self.params["fingers"])
+        for name, types in self.get_topic_names_and_types():
+            parsed = parse_tactile_topic(name)
+            if parsed is None or parsed[2] or "remodel_msgs/msg/TactileSensorData" not in types:
+                continue
+            finger_id = parsed[1]
+            if wanted and finger_id not in wanted:
+                continue
+            if finger_id in self.fingers:
+                if self.fingers[finger_id].topic != name and name not in self._warned:
+                    self._warned.add(name)
+                    self.get_logger().warning(
+                        f"finger {finger_id} also on {name}; keeping {self.fingers[finger_id].topic} "
+                        "(set 'fingers' or give the fingers distinct IDs)"
+                    )
+                continue
+            self._add_finger(finger_id, name)
+
+    def _add_finger(self, finger_id: str, topic: str) -> None:
+        threshold = float(self.params["contact_threshold_v"])
+        refined = None
+        if self.params["refined"]:
+            calibration = self.calibrations.get(finger_id)
+            if calibration is None:
+                self.get_logger().warning(
+                    f"{finger_id}: no calibration in '{self.params['calibration_file']}'; "
+                    "the refined estimate is uncalibrated (run tactile_calibrate)"
+                )
+            refined = RefinedWireEstimator(
+                calibration, contact_threshold_v=threshold, max_iterations=int(self.params["max_iterations"])
+            )
+        finger = _Finger(
+            topic=topic,
+            seed=SeedWireEstimator(contact_threshold_v=threshold),
+            refined=refined,
+            first_pub=self.create_publisher(FirstOrderParams, first_order_topic(finger_id), 10),
+            second_pub=self.create_publisher(SecondOrderParams, second_order_topic(finger_id), 10),
+            centroids_pub=self.create_publisher(Centroids, centroids_topic(finger_id), 10),
+            estimate_pub=self.create_publisher(WireEstimate, wire_estimate_topic(finger_id), 10) if refined else None,
+        )
+        self.fingers[finger_id] = finger
+        self.create_subscription(
+            TactileSensorData, topic, lambda msg, fid=finger_id: self._on_frame(fid, msg), qos_profile_sensor_data
+        )
+        self.get_logger().info(f"{finger_id}: fitting {topic}")
+
+    def _on_frame(self, finger_id: str, msg: TactileSensorData) -> None:
+        finger = self.fingers[finger_id]
+        layout = finger.seed.layout
+        volts = (
+            np.frombuffer(msg.voltages, dtype=np.float32)
+            if isinstance(msg.voltages, array.array)
+            else np.asarray(msg.voltages, dtype=np.float32)
+        )
+        if (msg.rows, msg.cols) != (layout.rows, layout.cols) or volts.size != layout.cell_count:
+            self.get_logger().error(
+                f"{finger_id}: dropped a frame of {volts.size} voltages for a {msg.rows}x{msg.cols} pad "
+                f"(this node fits {layout.rows}x{layout.cols} pads)",
+                throttle_duration_sec=5.0,
+            )
+            return
+        fit = finger.seed.estimate(volts)
+        header = msg.header
+        self._publish_seed(finger, finger_id, header, fit)
+        if finger.refined is not None and finger.estimate_pub is not None:
+            refined = finger.refined.estimate(volts)
+            estimate = WireEstimate(
+                finger_id=finger_id,
+                in_contact=refined.in_contact,
+                offset_mm=refined.offset_mm,
+                angle_rad=refined.angle_rad,
+                curvature_per_mm=0.0,
+                diameter_mm=refined.diameter_mm,
+                force_n=refined.force_n,
+            )
+            estimate.header = header
+            finger.estimate_pub.publish(estimate)  # type: ignore[attr-defined]
+        finger.frames += 1
+
+    @staticmethod
+    def _publish_seed(finger: _Finger, finger_id: str, header: object, fit: WireFit) -> None:
+        direction = int(fit.main_direction)
+        first = FirstOrderParams(
+            finger_id=finger_id, in_contact=fit.in_contact, main_direction=direction, m=fit.m, n=fit.n
+        )
+        second = SecondOrderParams(
+            finger_id=finger_id, in_contact=fit.in_contact, main_direction=direction, a=fit.a, b=fit.b, c=fit.c
+        )
+        centroids = Centroids(
+            finger_id=finger_id,
+            in_contact=fit.in_contact,
+            main_direction=direction,
+            x_mm=fit.centroid_x_mm.astype(np.float32).tolist(),
+            y_mm=fit.centroid_y_mm.astype(np.float32).tolist(),
+        )
+        for msg, pub in ((first, finger.first_pub), (second, finger.second_pub), (centroids, finger.centroids_pub)):
+            msg.header = header
+            pub.publish(msg)  # type: ignore[attr-defined]
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(
+        WireParamsNode,
+        PARAMS,
+        __doc__.split("\n\n")[0] if __doc__ else "wire_params_node",
+        argv,
+        errors=(TactileError,),
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""tactile_calibrate: a simulated bench rig for the refined wire estimator.
+
+As on a real rig, a wire of known diameter is pressed on the pad at known
+poses and forces; the frames are read through the real link (pseudo-terminal,
+protocol, offset removal) and :func:`remodel_tactile.refined_fit.calibrate`
+learns the finger's constants from them. The estimator never sees the
+simulator's hidden parameters: only frames and the poses the rig set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from remodel_tactile.link import TactileLink, open_serial_port
+from remodel_tactile.offset import OffsetEstimator
+from remodel_tactile.refined_fit import KnownContact, RefinedCalibration, calibrate, save_calibration_file
+
+from remodel_tactile import protocol as proto
+
+from .errors import SimSerialError
+from .tactile_physics import NO_CONTACT, WireContact
+from .virtual_finger import VirtualTactileDevice
+
+DEFAULT_DIAMETERS_MM = (1.0, 2.0, 2.5, 3.5)
+
+
+def random_poses(
+    count: int,
+    rng: np.random.Generator,
+    diameters_mm: Sequence[float] = DEFAULT_DIAMETERS_MM,
+    max_offset_mm: float = 8.0,
+    max_angle_rad: float = 0.5,
+    force_range_n: tuple[float, float] = (0.8, 4.0),
+) -> list[WireContact]:
+    """Poses a rig would visit: uniform offsets, angles and forces, the given wire diameters."""
+    return [
+        WireContact(
+            offset_mm=float(rng.uniform(-max_offset_mm, max_offset_mm)),
+            angle_rad=float(rng.uniform(-max_angle_rad, max_angle_rad)),
+            diameter_mm=float(rng.choice(np.asarray(diameters_mm))),
+            force_n=float(rng.uniform(*force_range_n)),
+        )
+        for _ in range(count)
+    ]
+
+
+def record_frames(
+    device: VirtualTactileDevice,
+    link: TactileLink,
+    finger_id: str,
+    poses: Sequence[WireContact],
+    offset_samples: int = 50,
+    frames_per_pose: int = 1,
+) -> np.ndarray:
+    """Offset-removed frames (volts), ``frames_per_pose`` averaged per pose, read through ``link``."""
+    finger = next(f for f in link.fingers if f.finger_id == finger_id)
+    device.set_contact(NO_CONTACT, finger_id)
+    offset = OffsetEstimator(offset_samples, finger.info.cell_count)
+    while not offset.ready:
+        for sample in link.poll([finger]):
+            offset.update(proto.counts_to_volts(sample.counts))
+    frames = np.empty((len(poses), finger.info.cell_count))
+    for k, pose in enumerate(poses):
+        device.set_contact(pose, finger_id)
+        acc: list[np.ndarray] = []
+        while len(acc) < frames_per_pose:
+            for sample in link.poll([finger]):
+                removed = offset.update(proto.counts_to_volts(sample.counts))
+                assert removed is not None
+                acc.append(removed)
+        frames[k] = np.mean(acc, axis=0)
+    device.set_contact(NO_CONTACT, finger_id)
+    return frames
+
+
+def calibrate_device_fingers(
+    finger_ids: Sequence[str], seed: int, pose_count: int = 300, pose_seed: int = 1, port_dir: str | None = None
+) -> dict[str, RefinedCalibration]:
+    """Run the rig on a virtual device equal to the one ``tactile_device`` makes with the same seed and IDs."""
+    rng = np.random.default_rng(pose_seed)
+    with tempfile.TemporaryDirectory(prefix="remodel_rig_", dir=port_dir) as tmp:
+        port = str(Path(tmp) / "ttyUSB0")
+        with VirtualTactileDevice(port, list(finger_ids), seed=seed) as device:
+            link = TactileLink(open_serial_port(port, 1_000_000), port, time.monotonic, reply_timeout_s=0.05)
+            try:
+                link.identify()
+                result = {}
+                for finger_id in finger_ids:
+                    poses = random_poses(pose_count, rng)
+                    frames = record_frames(device, link, finger_id, poses)
+                    known = [KnownContact(p.offset_mm, p.angle_rad, p.diameter_mm, p.force_n) for p in poses]
+                    result[finger_id] = calibrate(frames, known)
+                return result
+            finally:
+                link.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tactile_calibrate", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output", required=True, help="calibration JSON to write (for wire_params_node)")
+    parser.add_argument("--finger-ids", nargs="+", default=["F001"], help="finger IDs, as given to tactile_device")
+    parser.add_argument("--seed", type=int, default=0, help="the tactile_device's seed (default 0)")
+    parser.add_argument("--poses", type=int, default=300, help="poses recorded per finger (default 300)")
+    args = parser.parse_args(argv)
+    if args.poses < 20:
+        parser.error("--poses must be at least 20")
+    try:
+        start = time.monotonic()
+        calibrations = calibrate_device_fingers(args.finger_ids, args.seed, args.poses)
+        save_calibration_file(args.output, calibrations)
+    except SimSerialError as exc:
+        print(f"[tactile_calibrate] error: {exc}", file=sys.stderr)
+        return 1
+    for finger_id, cal in calibrations.items():
+        print(
+            f"{finger_id}: profile exponent {cal.profile_exponent:.2f}, spread {cal.spread_mm:.2f} mm, "
+            f"gains {min(cal.gains):.3f}..{max(cal.gains):.3f}, from {cal.frames_used} frames"
+        )
+    print(f"wrote {args.output} in {time.monotonic() - start:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

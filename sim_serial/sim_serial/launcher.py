@@ -1,0 +1,92 @@
+"""Start the suite's nodes as separate OS processes, each with its own log; stop them cleanly.
+
+Plain Python (no launch / launch_ros, which the pip route lacks). Nodes are
+started as ``python -m package.module`` with the current interpreter, so the
+same code runs on the pip route and in a colcon install.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    process: subprocess.Popen[bytes]
+    log_path: Path
+    _log: IO[bytes] = field(repr=False)
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def tail(self, lines: int = 15) -> str:
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+
+class ProcessGroup:
+    """A set of node processes; a context manager that stops them all on exit."""
+
+    def __init__(self, log_dir: str | os.PathLike[str], env: dict[str, str] | None = None) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = {**os.environ, **(env or {}), "PYTHONUNBUFFERED": "1"}
+        self.nodes: list[NodeProcess] = []
+
+    def start(self, name: str, module: str, args: Sequence[str] = ()) -> NodeProcess:
+        """Run ``python -m module args`` with its output in ``log_dir/name.log``."""
+        log_path = self.log_dir / f"{name}.log"
+        log = open(log_path, "wb")  # noqa: SIM115 - closed in stop()
+        process = subprocess.Popen(
+            [sys.executable, "-m", module, *args],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=self.env,
+            stdin=subprocess.DEVNULL,
+        )
+        node = NodeProcess(name, process, log_path, log)
+        self.nodes.append(node)
+        return node
+
+    def check_alive(self) -> None:
+        """Raise RuntimeError with the log's tail if a node has exited."""
+        for node in self.nodes:
+            if not node.alive():
+                raise RuntimeError(f"{node.name} exited with code {node.process.returncode}:\n{node.tail()}")
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """SIGINT (as Ctrl-C), then SIGTERM, then SIGKILL, newest first."""
+        for node in reversed(self.nodes):
+            if node.alive():
+                with contextlib.suppress(ProcessLookupError):
+                    node.process.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout_s
+        for node in reversed(self.nodes):
+            for sig in (None, signal.SIGTERM, signal.SIGKILL):
+                if sig is not None and node.alive():
+                    with contextlib.suppress(ProcessLookupError):
+                        node.process.send_signal(sig)
+                try:
+                    node.process.wait(timeout=max(deadline - time.monotonic(), 0.5))
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+            node._log.close()
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
