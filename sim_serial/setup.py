@@ -22,6 +22,8 @@ setup(
     entry_points={
         "console_scripts": [
             "tactile_device = sim_serial.tactile_device:main",
+            "tactile_calibrate = sim_serial.calibration_rig:main",
+            "tactile_demo = sim_serial.tactile_demo:main",
         ],
     },
 )

@@ -281,7 +281,8 @@ def _report(rows: list[Row], out: Path) -> None:
     seed_ang = np.mean([abs(r.seed_angle_rad - r.true_angle_rad) for r in rows])
     ref_ang = np.mean([abs(r.refined_angle_rad - r.true_angle_rad) for r in rows])
     print(
-        f"mean |error|: Algorithm 1 {seed_off:.3f} mm / {seed_ang:.4f} rad; refined {ref_off:.3f} mm / {ref_ang:.4f} rad"
+        f"mean abs error: Algorithm 1 {seed_off:.3f} mm, {seed_ang:.4f} rad; "
+        f"refined {ref_off:.3f} mm, {ref_ang:.4f} rad"
     )
     print(f"wrote {path}, {out / 'wire_shapes.png'}, {out / 'tactile_map.png'}")
 

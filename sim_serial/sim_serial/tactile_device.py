@@ -71,7 +71,6 @@ class TactileDeviceNode(Node):
             mode=str(p["protocol"]),
             seed=int(p["seed"]),
             silicone=silicone,
-            contact=self._contact_from(p),
         )
         self.device.start()
         self.get_logger().info(

@@ -85,7 +85,7 @@ class SiliconeModel:
         return math.hypot(self.spread_mm, diameter_mm / 2.0)
 
     def amplitude_v(self, force_n: float, diameter_mm: float) -> float:
-        return (
+        return float(
             self.volts_per_newton
             * max(force_n, 0.0) ** self.force_exponent
             * (diameter_mm / 2.5) ** self.diameter_exponent

@@ -9,6 +9,7 @@ applied to what goes out on the wire.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import os
 import select
@@ -83,7 +84,9 @@ class VirtualTactileDevice:
         layout: PadLayout = DEFAULT_LAYOUT,
         silicone: SiliconeModel | None = None,
         contact: WireContact = NO_CONTACT,
+        record_sent: int = 0,
     ) -> None:
+        """``record_sent`` > 0 keeps that many sent samples in :attr:`sent` (for tests and benchmarks)."""
         if mode not in (FRAMED, LEGACY):
             raise DeviceConfigError("protocol", f"'{mode}' is neither '{FRAMED}' nor '{LEGACY}'")
         if not finger_ids:
@@ -103,6 +106,9 @@ class VirtualTactileDevice:
         self._noise_rng = np.random.default_rng(seed + 7)
         self._fault_rng = np.random.default_rng(seed + 13)
         self._decoder = proto.StreamDecoder(accept_legacy_poll=True)
+        # (finger_id, sample_index) -> counts as sent, before any injected fault.
+        self.sent: collections.OrderedDict[tuple[str, int], np.ndarray] = collections.OrderedDict()
+        self._record_sent = record_sent
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -158,7 +164,12 @@ class VirtualTactileDevice:
     def _sample_counts(self, finger: VirtualFinger) -> np.ndarray:
         finger.sample_index = (finger.sample_index + 1) & 0xFFFF
         self.stats.samples_sent += 1
-        return finger.physics.sample_counts(finger.contact, self._noise_rng)
+        counts = finger.physics.sample_counts(finger.contact, self._noise_rng)
+        if self._record_sent:
+            self.sent[(finger.finger_id, finger.sample_index)] = counts
+            while len(self.sent) > self._record_sent:
+                self.sent.popitem(last=False)
+        return counts
 
     def _sample_frame(self, index: int, seq: int) -> bytes:
         finger = self.fingers[index]
