@@ -22,8 +22,8 @@ from sim_serial.virtual_finger import VirtualTactileDevice
 from remodel_tactile import protocol as proto
 
 
-def connect(port: str) -> TactileLink:
-    link = TactileLink(open_serial_port(port, 1_000_000), port, time.monotonic, reply_timeout_s=0.05)
+def connect(port: str, reply_timeout_s: float = 0.05) -> TactileLink:
+    link = TactileLink(open_serial_port(port, 1_000_000), port, time.monotonic, reply_timeout_s=reply_timeout_s)
     link.identify()
     return link
 
@@ -60,7 +60,7 @@ def test_legacy_finger_is_found_and_polled(port_dir):
 def test_faults_are_counted_and_never_accepted(port_dir, fault):
     port = str(port_dir / "ttyUSB0")
     with VirtualTactileDevice(port, ["F001", "F002"], contact=WireContact(), record_sent=5000) as dev:
-        link = connect(port)
+        link = connect(port, reply_timeout_s=0.015)
         setattr(dev.faults, fault, 0.3)
         accepted = 0
         for _ in range(300):

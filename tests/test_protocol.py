@@ -120,3 +120,13 @@ def test_a_flipped_bit_never_yields_a_wrong_frame(payload, bit):
     frames = proto.StreamDecoder().feed(bytes(frame))
     assert all(f.payload == payload and f.seq == 7 for f in frames), "CRC-16 detects every single-bit error"
     assert not frames
+
+
+def test_worked_frames_of_the_protocol_document():
+    """docs/tactile_protocol.md lists these frames; they must stay exactly so."""
+    assert proto.encode_frame(proto.FrameType.IDENTIFY, 0xFF, 0).hex(" ") == "a5 5a 01 ff 00 00 3d 17"
+    assert proto.encode_frame(proto.FrameType.POLL, 1, 7).hex(" ") == "a5 5a 02 01 07 00 c7 0f"
+    reply = proto.encode_frame(
+        proto.FrameType.IDENTIFY_REPLY, 0xFF, 0, proto.encode_identify_reply([proto.FingerInfo("F001")])
+    )
+    assert reply.hex(" ") == "a5 5a 81 ff 00 08 01 01 46 30 30 31 05 05 d8 58"

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -50,7 +51,7 @@ PARAMS = [
     ParamSpec("baudrate", 1000000, "Serial baud rate of the fingers", 9600, 4000000),
     ParamSpec("rate_hz", 500.0, "Polling rate of every finger, Hz", 1.0, 2000.0),
     ParamSpec("offset_samples", 50, "Samples averaged into the per-cell offset", 1, 1000000),
-    ParamSpec("reply_timeout_ms", 4.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0),
+    ParamSpec("reply_timeout_ms", 10.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0),
     ParamSpec(
         "identify_timeout_ms", 100.0, "Wait for an answer to the identify request on each port, ms", 5.0, 10000.0
     ),
@@ -65,6 +66,11 @@ PARAMS = [
     ),
 ]
 
+MAX_BACKLOG = 10  # polling periods the loop may catch up after a late reply
+
+# No QoS-event handlers on the 500 Hz publishers: rclpy re-adds each one to the wait set
+# on every wait of the executor, a cost paid per frame.
+QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 TACTILE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
@@ -93,10 +99,10 @@ class _FingerChannel:
         self.finger = finger
         self.frame_id = frame_id
         self.raw_pub = node.create_publisher(
-            TactileSensorData, tactile_topic(finger.port, finger.finger_id, True), TACTILE_QOS
+            TactileSensorData, tactile_topic(finger.port, finger.finger_id, True), TACTILE_QOS, event_callbacks=QUIET
         )
         self.pub = node.create_publisher(
-            TactileSensorData, tactile_topic(finger.port, finger.finger_id, False), TACTILE_QOS
+            TactileSensorData, tactile_topic(finger.port, finger.finger_id, False), TACTILE_QOS, event_callbacks=QUIET
         )
         self.offset = OffsetEstimator(offset_samples, finger.info.cell_count)
         self.published = 0
@@ -214,8 +220,10 @@ class _PortWorker:
             if next_poll > now:
                 time.sleep(next_poll - now)
             next_poll += period
-            if time.monotonic() - next_poll > period:
-                next_poll = time.monotonic()  # fell behind (a stall): resume the rate, do not burst
+            # A late reply delays the next polls: catch up (poll without sleeping) for up to
+            # MAX_BACKLOG periods, so the rate holds; after a longer stall resume without a burst.
+            if time.monotonic() - next_poll > MAX_BACKLOG * period:
+                next_poll = time.monotonic()
             samples = link.poll(fingers)
             stamp = clock.now().to_msg()
             for sample in samples:

@@ -117,10 +117,15 @@ class RefinedWireEstimator:
         self._x, self._y = layout.cell_xy_mm()
         self._gains = np.asarray(self.calibration.gains, dtype=np.float64)
 
-    def estimate(self, delta_v: npt.ArrayLike) -> RefinedFit:
-        """Fit one frame of offset-removed voltages (volts, cell order)."""
+    def estimate(self, delta_v: npt.ArrayLike, seed: WireFit | None = None) -> RefinedFit:
+        """Fit one frame of offset-removed voltages (volts, cell order).
+
+        ``seed``: Algorithm 1's result for this frame when the caller has it
+        already (it is the starting point); computed here otherwise.
+        """
         dv = np.asarray(delta_v, dtype=np.float64)
-        seed = self.seed.estimate(dv)
+        if seed is None:
+            seed = self.seed.estimate(dv)
         if not seed.in_contact:
             return RefinedFit(False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, seed)
         cal = self.calibration

@@ -154,16 +154,24 @@ class SeedWireEstimator:
 
     def estimate(self, delta_v: npt.ArrayLike) -> WireFit:
         """Run Algorithm 1 on one frame of offset-removed voltages (volts, cell order)."""
-        grid = self.layout.as_grid(delta_v)
-        if not np.all(np.isfinite(grid)):
+        layout = self.layout
+        dv = (
+            delta_v
+            if isinstance(delta_v, np.ndarray) and delta_v.dtype == np.float64
+            else np.asarray(delta_v, dtype=np.float64)
+        )
+        if dv.shape != (layout.cell_count,):
+            raise ValueError(f"expected {layout.cell_count} cell values, got shape {dv.shape}")
+        grid = dv.reshape(layout.rows, layout.cols)
+        peak = float(np.abs(dv).max())  # NaN propagates: one pass checks both
+        if not math.isfinite(peak):
             return no_contact("non-finite voltages in the frame")
-        if float(np.max(np.abs(grid))) < self.contact_threshold_v:
+        if peak < self.contact_threshold_v:
             return no_contact(f"all variations under {self.contact_threshold_v:g} V")
         column_sums = grid.sum(axis=0)  # sum over rows i for each column j
         row_sums = grid.sum(axis=1)  # sum over columns j for each row i
         h = float(column_sums.min())  # (5)
         v = float(row_sums.min())  # (6)
-        layout = self.layout
         if h > v:
             direction = MainDirection.HORIZONTAL
             valid = column_sums > self.min_sum_v

@@ -20,6 +20,7 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
@@ -36,6 +37,10 @@ from .topics import (
     wire_estimate_topic,
 )
 from .wire_fit import SeedWireEstimator, WireFit
+
+# No QoS-event handlers on the 500 Hz publishers: rclpy re-adds every handler to the
+# wait set on each wait, which made up most of this node's CPU (see docs/BENCHMARKS.md).
+QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 
 PARAMS = [
     ParamSpec("fingers", [], "Finger IDs to process (F001 ...); empty: every finger whose tactile topic appears"),
@@ -119,10 +124,14 @@ class WireParamsNode(Node):
             topic=topic,
             seed=SeedWireEstimator(contact_threshold_v=threshold),
             refined=refined,
-            first_pub=self.create_publisher(FirstOrderParams, first_order_topic(finger_id), 10),
-            second_pub=self.create_publisher(SecondOrderParams, second_order_topic(finger_id), 10),
-            centroids_pub=self.create_publisher(Centroids, centroids_topic(finger_id), 10),
-            estimate_pub=self.create_publisher(WireEstimate, wire_estimate_topic(finger_id), 10) if refined else None,
+            first_pub=self.create_publisher(FirstOrderParams, first_order_topic(finger_id), 10, event_callbacks=QUIET),
+            second_pub=self.create_publisher(
+                SecondOrderParams, second_order_topic(finger_id), 10, event_callbacks=QUIET
+            ),
+            centroids_pub=self.create_publisher(Centroids, centroids_topic(finger_id), 10, event_callbacks=QUIET),
+            estimate_pub=self.create_publisher(WireEstimate, wire_estimate_topic(finger_id), 10, event_callbacks=QUIET)
+            if refined
+            else None,
         )
         self.fingers[finger_id] = finger
         self.create_subscription(
@@ -149,7 +158,7 @@ class WireParamsNode(Node):
         header = msg.header
         self._publish_seed(finger, finger_id, header, fit)
         if finger.refined is not None and finger.estimate_pub is not None:
-            refined = finger.refined.estimate(volts)
+            refined = finger.refined.estimate(volts, seed=fit)
             estimate = WireEstimate(
                 finger_id=finger_id,
                 in_contact=refined.in_contact,

@@ -1,0 +1,201 @@
+"""Tactile chain rate, losses, latency and CPU, through the real nodes in separate processes.
+
+For 1, 2 and 4 fingers on one link: tactile_device (virtual fingers on a
+pty), read_sensor_node and wire_params_node each run in their own process;
+this process subscribes to every first_order_params_FXXX over DDS. Measured
+over --seconds per configuration, after a warm-up:
+
+* rate per finger through the whole chain (first_order_params received / s);
+* frames lost on the serial link (replies that never came, sample-index gaps)
+  and bad frames (CRC, length), from read_sensor_node's /diagnostics;
+* latency from the frame read (header stamp set by read_sensor_node) to the
+  first_order_params arriving here, p50 and p99;
+* CPU of each node process (from /proc), percent of one core.
+
+Prints a summary, then one JSON line.   python bench/tactile_rate.py [--seconds 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from remodel_tactile.ros_cli import wait_until
+from sim_serial.launcher import ProcessGroup
+
+from remodel_msgs.msg import FirstOrderParams
+
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS  # utime + stime
+
+
+class Probe(Node):
+    def __init__(self, finger_ids: list[str], context: Context) -> None:
+        super().__init__("tactile_rate_probe", context=context)
+        self.latencies: dict[str, list[float]] = {f: [] for f in finger_ids}
+        self.counting = False
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.history: list[tuple[float, dict[str, dict[str, str]]]] = []  # (receive time, latest per finger)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        for fid in finger_ids:
+            self.create_subscription(
+                FirstOrderParams, f"first_order_params_{fid}", lambda m, f=fid: self._on_params(f, m), qos
+            )
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+
+    def _on_params(self, finger_id: str, msg: FirstOrderParams) -> None:
+        if self.counting:
+            now = time.time_ns()
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self.latencies[finger_id].append((now - stamp) / 1e6)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.hardware_id.rsplit(":", 1)[-1]] = {kv.key: kv.value for kv in status.values}
+        self.history.append((time.monotonic(), {k: dict(v) for k, v in self.diagnostics.items()}))
+
+
+KEYS = ("samples_published", "lost_replies", "device_index_gaps", "bad_frames")
+
+
+def window_counters(probe: Probe, t0: float, t1: float) -> tuple[float, dict[str, dict[str, int]]]:
+    """Counter deltas between the first and the last diagnostics report inside [t0, t1], and their time span."""
+    inside = [(t, d) for t, d in probe.history if t0 <= t <= t1]
+    if len(inside) < 2:
+        raise RuntimeError("fewer than two diagnostics reports inside the window: measure longer")
+    (ta, a), (tb, b) = inside[0], inside[-1]
+    return tb - ta, {f: {k: int(b[f].get(k, 0)) - int(a[f].get(k, 0)) for k in KEYS} for f in b}
+
+
+def run_config(fingers: int, seconds: float, workdir: Path) -> dict[str, float]:
+    ids = [f"F{k + 1:03d}" for k in range(fingers)]
+    port = str(workdir / f"ttyUSB{fingers}")
+    with ProcessGroup(workdir / f"logs_{fingers}f") as group:
+        device = group.start(
+            "tactile_device",
+            "sim_serial.tactile_device",
+            [
+                "--port",
+                port,
+                "--finger-count",
+                str(fingers),
+                "--contact-delay-s",
+                "1.0",
+                "--offset-mm",
+                "1.0",
+                "--angle-rad",
+                "0.1",
+            ],
+        )
+        if not wait_until(lambda: os.path.exists(port), 20):
+            group.check_alive()
+            raise RuntimeError(f"{port} did not appear")
+        reader = group.start(
+            "read_sensor_node",
+            "remodel_tactile.read_sensor_node",
+            ["--ports", port, "--port-patterns", "--fingers", "all"],
+        )
+        fitter = group.start("wire_params_node", "remodel_tactile.wire_params_node", [])
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            probe = Probe(ids, context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(probe)
+
+            def spin_for(duration: float) -> None:
+                end = time.monotonic() + duration
+                while time.monotonic() < end:
+                    executor.spin_once(timeout_sec=0.01)
+
+            probe.counting = True
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not (
+                all(probe.latencies[f] for f in ids) and len(probe.diagnostics) == fingers
+            ):
+                spin_for(0.2)
+                group.check_alive()
+            if not all(probe.latencies[f] for f in ids):
+                raise RuntimeError(f"{fingers} finger(s): no first_order_params within 60 s")
+            spin_for(2.0)  # warm-up: offsets taken, wire pressed, DDS settled
+            for values in probe.latencies.values():
+                values.clear()
+            procs = {"tactile_device": device, "read_sensor_node": reader, "wire_params_node": fitter}
+            cpu0 = {name: cpu_seconds(p.process.pid) for name, p in procs.items()}
+            t0 = time.monotonic()
+            spin_for(seconds)
+            t1 = time.monotonic()
+            probe.counting = False
+            elapsed = t1 - t0
+            cpu1 = {name: cpu_seconds(p.process.pid) for name, p in procs.items()}
+            diag_span, delta = window_counters(probe, t0, t1)
+            group.check_alive()
+            probe.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+    rates = [len(probe.latencies[f]) / elapsed for f in ids]
+    lat = np.concatenate([np.asarray(probe.latencies[f]) for f in ids])
+    published = [delta[f]["samples_published"] / diag_span for f in ids]
+    return {
+        f"rate_hz_min_{fingers}f": round(min(rates), 2),
+        f"published_rate_hz_min_{fingers}f": round(min(published), 2),
+        f"rate_hz_mean_{fingers}f": round(float(np.mean(rates)), 2),
+        f"lost_frames_{fingers}f": sum(d["lost_replies"] + d["device_index_gaps"] for d in delta.values()),
+        f"bad_frames_{fingers}f": sum(d["bad_frames"] for d in delta.values()),
+        f"latency_p50_ms_{fingers}f": round(float(np.percentile(lat, 50)), 3),
+        f"latency_p99_ms_{fingers}f": round(float(np.percentile(lat, 99)), 3),
+        f"cpu_read_node_pct_{fingers}f": round(
+            100 * (cpu1["read_sensor_node"] - cpu0["read_sensor_node"]) / elapsed, 1
+        ),
+        f"cpu_wire_params_pct_{fingers}f": round(
+            100 * (cpu1["wire_params_node"] - cpu0["wire_params_node"]) / elapsed, 1
+        ),
+        f"cpu_device_pct_{fingers}f": round(100 * (cpu1["tactile_device"] - cpu0["tactile_device"]) / elapsed, 1),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="measurement window per configuration")
+    parser.add_argument("--fingers", type=int, nargs="+", default=[1, 2, 4])
+    args = parser.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 30))
+    results: dict[str, float] = {"seconds": args.seconds}
+    with tempfile.TemporaryDirectory(prefix="remodel_bench_") as tmp:
+        for n in args.fingers:
+            print(f"{n} finger(s): measuring for {args.seconds:g} s ...", flush=True)
+            r = run_config(n, args.seconds, Path(tmp))
+            results.update(r)
+            print(
+                f"  rate per finger min {r[f'rate_hz_min_{n}f']:.1f} Hz (target 500), lost {r[f'lost_frames_{n}f']}, "
+                f"bad {r[f'bad_frames_{n}f']}, latency p50 {r[f'latency_p50_ms_{n}f']:.3f} ms "
+                f"p99 {r[f'latency_p99_ms_{n}f']:.3f} ms"
+            )
+            print(f"  read_sensor_node's own count: {r[f'published_rate_hz_min_{n}f']:.1f} Hz per finger (min)")
+            print(
+                f"  CPU: read_sensor_node {r[f'cpu_read_node_pct_{n}f']}%, wire_params_node "
+                f"{r[f'cpu_wire_params_pct_{n}f']}%, tactile_device {r[f'cpu_device_pct_{n}f']}% of one core"
+            )
+    print(f"machine: {os.cpu_count()} cores, {platform.machine()}, CPython {platform.python_version()}")
+    print(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,139 @@
+"""Wire-fit accuracy and speed: Algorithm 1 of D5.2 against the refined estimator.
+
+Contacts: wires of 1, 2.5 and 3.5 mm, offsets up to +-8 mm, angles up to
++-0.5 rad, forces 1 to 4 N, 1 % noise, on one simulated finger (per-cell
+baselines and gains, 12-bit ADC). The refined estimator is first calibrated on
+the simulated bench rig (its own poses, read through a real pty); the test
+contacts are new. Prints a summary, then one JSON line.
+
+    python bench/wire_accuracy.py [--contacts 1000] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+from remodel_tactile.protocol import counts_to_volts
+from remodel_tactile.refined_fit import RefinedWireEstimator
+from remodel_tactile.wire_fit import SeedWireEstimator
+from sim_serial.calibration_rig import calibrate_device_fingers
+from sim_serial.tactile_physics import NO_CONTACT, FingerPhysics, SiliconeModel, WireContact
+
+DIAMETERS_MM = (1.0, 2.5, 3.5)
+
+
+def contacts(count: int, rng: np.random.Generator) -> list[WireContact]:
+    return [
+        WireContact(
+            offset_mm=float(rng.uniform(-8, 8)),
+            angle_rad=float(rng.uniform(-0.5, 0.5)),
+            diameter_mm=float(rng.choice(DIAMETERS_MM)),
+            force_n=float(rng.uniform(1, 4)),
+        )
+        for _ in range(count)
+    ]
+
+
+def time_per_frame_us(estimate, frames: np.ndarray, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for frame in frames:
+            estimate(frame)
+        best = min(best, (time.perf_counter() - start) / len(frames))
+    return best * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--contacts", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0, help="the finger's seed (as tactile_device --seed)")
+    parser.add_argument("--calibration-poses", type=int, default=300)
+    args = parser.parse_args()
+
+    start = time.monotonic()
+    calibration = calibrate_device_fingers(["F001"], args.seed, args.calibration_poses, pose_seed=1)["F001"]
+    calibration_s = time.monotonic() - start
+    # The same finger as the rig's device: finger index 0 of a device with this seed.
+    physics = FingerPhysics(seed=args.seed * 1009, silicone=SiliconeModel(noise_fraction=0.01))
+    rng = np.random.default_rng(12345)
+    offset = counts_to_volts(np.mean([physics.sample_counts(NO_CONTACT, rng) for _ in range(50)], axis=0))
+    truth = contacts(args.contacts, rng)
+    frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in truth], dtype=np.float64)
+
+    seed_est = SeedWireEstimator()
+    refined_est = RefinedWireEstimator(calibration)
+    refined_est.estimate(frames[0])  # compile outside the timing
+    seed_fits = [seed_est.estimate(f) for f in frames]
+    refined_fits = [refined_est.estimate(f) for f in frames]
+
+    def errors(fits, attr):  # type: ignore[no-untyped-def]
+        return np.array(
+            [
+                abs(getattr(f, attr) - getattr(c, attr)) if f.in_contact else np.nan
+                for f, c in zip(fits, truth, strict=True)
+            ]
+        )
+
+    seed_off, seed_ang = errors(seed_fits, "offset_mm"), errors(seed_fits, "angle_rad")
+    ref_off, ref_ang = errors(refined_fits, "offset_mm"), errors(refined_fits, "angle_rad")
+    diam = np.array([abs(f.diameter_mm - c.diameter_mm) for f, c in zip(refined_fits, truth, strict=True)])
+    force = np.array([abs(f.force_n - c.force_n) / c.force_n for f, c in zip(refined_fits, truth, strict=True)])
+    seed_us = time_per_frame_us(seed_est.estimate, frames)
+    refined_us = time_per_frame_us(refined_est.estimate, frames)
+    per_diameter = {}
+    for d in DIAMETERS_MM:
+        sel = np.array([c.diameter_mm == d for c in truth])
+        per_diameter[d] = (
+            np.nanmean(seed_off[sel]),
+            np.nanmean(ref_off[sel]),
+            np.nanmean(seed_ang[sel]),
+            np.nanmean(ref_ang[sel]),
+        )
+
+    print(
+        f"wire accuracy: {args.contacts} contacts, diameters {DIAMETERS_MM} mm, offsets +-8 mm, angles +-0.5 rad, "
+        f"1 % noise; refined estimator calibrated on {args.calibration_poses} rig poses in {calibration_s:.1f} s"
+    )
+    print(f"{'':>12} {'offset MAE':>11} {'offset p95':>11} {'angle MAE':>10} {'angle p95':>10} {'us/frame':>9}")
+    for name, off, ang, us in (("Algorithm 1", seed_off, seed_ang, seed_us), ("refined", ref_off, ref_ang, refined_us)):
+        print(
+            f"{name:>12} {np.nanmean(off):9.3f}mm {np.nanpercentile(off, 95):9.3f}mm {np.nanmean(ang):8.4f}rad "
+            f"{np.nanpercentile(ang, 95):8.4f}rad {us:9.1f}"
+        )
+    for d, (so, ro, sa, ra) in per_diameter.items():
+        print(f"  {d} mm wire: offset MAE {so:.3f} -> {ro:.3f} mm, angle MAE {sa:.4f} -> {ra:.4f} rad")
+    print(
+        f"refined diameter MAE {diam.mean():.3f} mm, force relative error {np.mean(force) * 100:.1f} %; "
+        f"no-contact answers: Algorithm 1 {int(np.isnan(seed_off).sum())}, refined {int(np.isnan(ref_off).sum())}"
+    )
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {platform.python_implementation()} "
+        f"{platform.python_version()}"
+    )
+    print(
+        json.dumps(
+            {
+                "contacts": args.contacts,
+                "seed_offset_mae_mm": round(float(np.nanmean(seed_off)), 4),
+                "seed_angle_mae_rad": round(float(np.nanmean(seed_ang)), 5),
+                "seed_offset_p95_mm": round(float(np.nanpercentile(seed_off, 95)), 4),
+                "refined_offset_mae_mm": round(float(np.nanmean(ref_off)), 4),
+                "refined_angle_mae_rad": round(float(np.nanmean(ref_ang)), 5),
+                "refined_offset_p95_mm": round(float(np.nanpercentile(ref_off, 95)), 4),
+                "refined_angle_p95_rad": round(float(np.nanpercentile(ref_ang, 95)), 5),
+                "refined_diameter_mae_mm": round(float(diam.mean()), 4),
+                "refined_force_rel_err": round(float(np.mean(force)), 4),
+                "fit_us_per_frame": round(seed_us, 2),
+                "refined_fit_us_per_frame": round(refined_us, 2),
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
