@@ -14,7 +14,8 @@ STAMP_MSGS := $(VENV)/.stamp-msgs
 STAMP_PKGS := $(VENV)/.stamp-pkgs
 MSG_SOURCES := $(shell find remodel_msgs -type f -not -name '*~')
 CORE_MODULES := remodel_tactile/remodel_tactile/{errors,layout,protocol,wire_fit,refined_fit,offset,topics,link,plotting}.py \
-                sim_serial/sim_serial/{errors,tactile_physics,pty_port,virtual_finger}.py
+                sim_serial/sim_serial/{errors,tactile_physics,pty_port,virtual_finger}.py \
+                remodel_vision/remodel_vision/{errors,image_conversion,cable_model}.py
 # Each test run gets a DDS domain of its own, limited to this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
@@ -47,6 +48,8 @@ $(STAMP_MSGS): $(STAMP_DEPS) $(MSG_SOURCES)
 
 $(STAMP_PKGS): $(STAMP_MSGS) pyproject.toml
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@# Compile the refined wire fit once (numba caches it beside the source).
+	$(PY) -c "from remodel_tactile.refined_fit import warm_up; warm_up()"
 	@touch $@
 
 lint: setup

@@ -38,7 +38,7 @@ def contacts(count: int, rng: np.random.Generator) -> list[WireContact]:
     ]
 
 
-def time_per_frame_us(estimate, frames: np.ndarray, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
+def time_per_frame_us(estimate, frames: np.ndarray, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
     best = float("inf")
     for _ in range(repeats):
         start = time.perf_counter()
@@ -128,8 +128,9 @@ def main() -> None:
                 "refined_angle_p95_rad": round(float(np.nanpercentile(ref_ang, 95)), 5),
                 "refined_diameter_mae_mm": round(float(diam.mean()), 4),
                 "refined_force_rel_err": round(float(np.mean(force)), 4),
-                "fit_us_per_frame": round(seed_us, 2),
-                "refined_fit_us_per_frame": round(refined_us, 2),
+                # The 50 us target is the refined estimator's, its own seed fit included.
+                "fit_us_per_frame": round(refined_us, 2),
+                "seed_fit_us_per_frame": round(seed_us, 2),
             }
         )
     )

@@ -23,6 +23,7 @@ from .errors import DeviceConfigError, SimSerialError
 from .tactile_physics import SiliconeModel, WireContact
 from .virtual_finger import FRAMED, LEGACY, VirtualTactileDevice
 
+# Named alike in the parameters, the WireContact message and the physics' WireContact.
 CONTACT_PARAMS = ("in_contact", "offset_mm", "angle_rad", "curvature_per_mm", "diameter_mm", "force_n")
 
 PARAMS = [
@@ -85,38 +86,22 @@ class TactileDeviceNode(Node):
         if float(p["truth_rate_hz"]) > 0:
             self.create_timer(1.0 / float(p["truth_rate_hz"]), self._publish_truth)
 
-    @staticmethod
-    def _contact_from(values: dict[str, object]) -> WireContact:
-        return WireContact(
-            in_contact=bool(values["in_contact"]),
-            offset_mm=float(values["offset_mm"]),  # type: ignore[arg-type]
-            angle_rad=float(values["angle_rad"]),  # type: ignore[arg-type]
-            curvature_per_mm=float(values["curvature_per_mm"]),  # type: ignore[arg-type]
-            diameter_mm=float(values["diameter_mm"]),  # type: ignore[arg-type]
-            force_n=float(values["force_n"]),  # type: ignore[arg-type]
-        )
-
     def _press(self) -> None:
         self._press_timer.cancel()
         self._pressed = True
-        self.device.set_contact(self._contact_from({name: self.get_parameter(name).value for name in CONTACT_PARAMS}))
+        self.device.set_contact(self._contact_from_parameters())
+
+    def _contact_from_parameters(self) -> WireContact:
+        return WireContact(**{name: self.get_parameter(name).value for name in CONTACT_PARAMS})
 
     def _on_params_set(self, params: list[Parameter]) -> None:
         if self._pressed and any(param.name in CONTACT_PARAMS for param in params):
-            values = {name: self.get_parameter(name).value for name in CONTACT_PARAMS}
-            self.device.set_contact(self._contact_from(values))
+            self.device.set_contact(self._contact_from_parameters())
 
     def _on_contact_msg(self, msg: WireContactMsg) -> None:
         self._press_timer.cancel()
         self._pressed = True  # an explicit contact overrides the delayed press
-        contact = WireContact(
-            in_contact=msg.in_contact,
-            offset_mm=msg.offset_mm,
-            angle_rad=msg.angle_rad,
-            curvature_per_mm=msg.curvature_per_mm,
-            diameter_mm=msg.diameter_mm,
-            force_n=msg.force_n,
-        )
+        contact = WireContact(**{name: getattr(msg, name) for name in CONTACT_PARAMS})
         try:
             self.device.set_contact(contact, msg.finger_id or None)
         except SimSerialError as exc:
@@ -125,15 +110,8 @@ class TactileDeviceNode(Node):
     def _publish_truth(self) -> None:
         stamp = self.get_clock().now().to_msg()
         for finger in self.device.fingers:
-            c = finger.contact
             msg = WireContactMsg(
-                finger_id=finger.finger_id,
-                in_contact=c.in_contact,
-                offset_mm=c.offset_mm,
-                angle_rad=c.angle_rad,
-                curvature_per_mm=c.curvature_per_mm,
-                diameter_mm=c.diameter_mm,
-                force_n=c.force_n,
+                finger_id=finger.finger_id, **{name: getattr(finger.contact, name) for name in CONTACT_PARAMS}
             )
             msg.header.stamp = stamp
             msg.header.frame_id = f"finger_{finger.finger_id}"
