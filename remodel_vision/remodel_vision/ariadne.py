@@ -1,0 +1,220 @@
+"""From a cable mask to ordered cables, in the manner of ARIADNE (De Gregorio, Palli, Di Stefano 2019).
+
+1. superpixels (SLIC) inside the mask;
+2. the region adjacency graph of the superpixels (regions that touch);
+3. endpoints: regions with one neighbour (or, for a closed walk, the two
+   farthest apart);
+4. a walk from each endpoint that, at every region, moves to the neighbour
+   that bends the path least, so that at a crossing it keeps to its own cable;
+   regions of an earlier walk may be crossed again, its endpoints not;
+5. each walk's region centroids, in order, give a spline (s = 0 on the left).
+
+Cables are returned left to right by their leftmost point. No rclpy here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from skimage.segmentation import slic
+
+from .cable_model import CableSpline, fit_cable_spline
+from .errors import NoCableError
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RegionGraph:
+    """Superpixels of the mask and which of them touch."""
+
+    labels: npt.NDArray[np.int32]  # 0 outside the mask, 1..N inside
+    centroids_px: FloatArray  # (N + 1, 2) (u, v); row 0 unused
+    sizes: npt.NDArray[np.int64]  # (N + 1,) pixels per region
+    neighbours: list[set[int]]  # index 0 unused
+
+    @property
+    def region_count(self) -> int:
+        return len(self.neighbours) - 1
+
+
+def region_graph(
+    mask: npt.NDArray[np.bool_], image: npt.NDArray[np.uint8] | None = None, region_size_px: float = 10.0
+) -> RegionGraph:
+    """SLIC superpixels restricted to ``mask`` and their adjacency (8-connected)."""
+    area = int(mask.sum())
+    if area == 0:
+        raise NoCableError("the mask is empty")
+    segments = max(int(area / region_size_px**2), 1)
+    source = image if image is not None else mask.astype(np.float64)
+    labels = slic(
+        source,
+        n_segments=segments,
+        compactness=10.0 if image is not None else 0.1,
+        mask=mask,
+        start_label=1,
+        channel_axis=-1 if source.ndim == 3 else None,
+        enforce_connectivity=True,
+    ).astype(np.int32)
+    count = int(labels.max())
+    flat = labels.ravel()
+    sizes = np.bincount(flat, minlength=count + 1)
+    vv, uu = np.indices(labels.shape)
+    centroids = np.zeros((count + 1, 2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroids[:, 0] = np.bincount(flat, uu.ravel(), count + 1) / sizes
+        centroids[:, 1] = np.bincount(flat, vv.ravel(), count + 1) / sizes
+    neighbours: list[set[int]] = [set() for _ in range(count + 1)]
+    for a, b in (
+        (labels[:, :-1], labels[:, 1:]),
+        (labels[:-1, :], labels[1:, :]),
+        (labels[:-1, :-1], labels[1:, 1:]),
+        (labels[:-1, 1:], labels[1:, :-1]),
+    ):
+        touching = (a != b) & (a > 0) & (b > 0)
+        pairs = np.unique(np.stack((a[touching], b[touching]), axis=1), axis=0)
+        for p, q in pairs:
+            neighbours[int(p)].add(int(q))
+            neighbours[int(q)].add(int(p))
+    return RegionGraph(labels, centroids, sizes, neighbours)
+
+
+def _components(graph: RegionGraph) -> list[list[int]]:
+    seen: set[int] = set()
+    parts = []
+    for start in range(1, graph.region_count + 1):
+        if start in seen or graph.sizes[start] == 0:
+            continue
+        stack, part = [start], []
+        seen.add(start)
+        while stack:
+            node = stack.pop()
+            part.append(node)
+            for nxt in graph.neighbours[node]:
+                if nxt not in seen:
+                    seen.add(nxt)
+                    stack.append(nxt)
+        parts.append(part)
+    return parts
+
+
+def _endpoints(graph: RegionGraph, part: list[int]) -> list[int]:
+    ends = [n for n in part if len(graph.neighbours[n]) == 1]
+    if ends or len(part) < 2:
+        return ends or part[:1]
+    # No region with one neighbour (a closed or blob-like part): the two farthest regions.
+    pts = graph.centroids_px[part]
+    d = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
+    i, j = np.unravel_index(int(np.argmax(d)), d.shape)
+    return [part[int(i)], part[int(j)]]
+
+
+def walk(graph: RegionGraph, start: int, blocked: set[int], max_turn_rad: float = math.radians(70)) -> list[int]:
+    """Regions from ``start`` onward, each time to the neighbour that turns least; never into ``blocked``."""
+    path = [start]
+    visited = {start}
+    direction: FloatArray | None = None
+    current = start
+    while True:
+        options = [n for n in graph.neighbours[current] if n not in visited and n not in blocked]
+        if not options:
+            return path
+        here = graph.centroids_px[current]
+        steps = graph.centroids_px[options] - here
+        lengths = np.hypot(steps[:, 0], steps[:, 1])
+        units = steps / np.maximum(lengths, 1e-9)[:, None]
+        if direction is None:
+            # First step: toward the bulk of the cable (the farthest reachable neighbour).
+            choice = int(np.argmax(lengths))
+        else:
+            turns = np.arccos(np.clip(units @ direction, -1.0, 1.0))
+            choice = int(np.argmin(turns))
+            if turns[choice] > max_turn_rad:
+                return path
+        current = options[choice]
+        # Smooth the heading a little so one crooked region does not derail the walk.
+        direction = units[choice] if direction is None else _normalise(0.4 * direction + 0.6 * units[choice])
+        visited.add(current)
+        path.append(current)
+
+
+def _normalise(v: FloatArray) -> FloatArray:
+    return v / max(float(np.hypot(v[0], v[1])), 1e-12)
+
+
+def extend_to_mask_ends(points_px: FloatArray, mask: npt.NDArray[np.bool_], step_px: float = 1.0) -> FloatArray:
+    """Prolong both ends of an ordered centreline along their tangent while still inside the mask.
+
+    The walk ends at the centroid of the last region, about half a region
+    short of where the cable leaves the image or ends; s is measured on the
+    whole visible cable.
+    """
+    height, width = mask.shape
+    out = [points_px]
+    for end, inner in ((0, min(3, len(points_px) - 1)), (-1, max(-4, -len(points_px)))):
+        tip = points_px[end]
+        direction = _normalise(tip - points_px[inner])
+        extra = []
+        probe = tip.copy()
+        for _ in range(int(4 * width)):
+            probe = probe + step_px * direction
+            u, v = int(np.rint(probe[0])), int(np.rint(probe[1]))
+            if not (0 <= u < width and 0 <= v < height) or not mask[v, u]:
+                break
+            extra.append(probe.copy())
+        if extra:
+            block = np.array([*extra[:: max(int(4 / step_px), 1)], extra[-1]])
+            out = [block[::-1], *out] if end == 0 else [*out, block]
+    return np.concatenate(out)
+
+
+@dataclass(frozen=True)
+class DetectedCable:
+    spline: CableSpline
+    regions: list[int]
+    centroids_px: FloatArray  # (N, 2) in walk order, left end first
+
+
+def detect_cables(
+    mask: npt.NDArray[np.bool_],
+    image: npt.NDArray[np.uint8] | None = None,
+    region_size_px: float = 10.0,
+    min_length_px: float = 40.0,
+) -> list[DetectedCable]:
+    """Every cable in ``mask``, left to right. Raises NoCableError when there is none."""
+    graph = region_graph(mask, image, region_size_px)
+    cables: list[DetectedCable] = []
+    for part in _components(graph):
+        ends = _endpoints(graph, part)
+        used_ends: set[int] = set()
+        taken: set[int] = set()
+        # Leftmost endpoints first, so each walk starts at a cable's left end where it can.
+        for start in sorted(ends, key=lambda n: graph.centroids_px[n, 0]):
+            if start in used_ends:
+                continue
+            path = walk(graph, start, blocked=used_ends - {start})
+            used_ends.add(start)
+            if path[-1] in ends:
+                used_ends.add(path[-1])
+            if len(path) < 3:
+                continue
+            pts = graph.centroids_px[path]
+            if float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) < min_length_px:
+                continue
+            if len(set(path) - taken) < 0.5 * len(path):
+                continue  # mostly regions of an earlier walk: the same cable walked back
+            taken.update(path)
+            pts = extend_to_mask_ends(pts, mask)
+            try:
+                spline = fit_cable_spline(pts, smoothing_px=2.0)
+            except NoCableError:
+                continue
+            ordered = pts if pts[0, 0] <= pts[-1, 0] else pts[::-1]
+            cables.append(DetectedCable(spline, path, ordered))
+    if not cables:
+        raise NoCableError("no elongated region in the mask is long enough to be a cable")
+    cables.sort(key=lambda c: float(c.spline.points(0.0)[0, 0]))
+    return cables

@@ -1,0 +1,133 @@
+"""The camera's pose from the ArUco marker on the finger (deliverable D5.2, Section 2.1, Figures 2-3).
+
+The camera sees the marker and gives its pose in the camera frame (PnP on the
+four corners); the robot's kinematics give the marker's pose in the world;
+together, equation (1):
+
+    transform_world_to_camera = transform_world_to_marker @ inverse(transform_camera_to_marker)
+
+Transforms are 4x4 homogeneous matrices, ``transform_a_to_b`` mapping
+coordinates in frame b to frame a (the pose of b in a). Metres. No rclpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from .cable_model import PinholeCamera
+from .errors import VisionError
+from .synthetic import ARUCO_DICTIONARY, marker_object_points
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class MarkerNotFoundError(VisionError):
+    """The marker is not in the image (or not with the expected id)."""
+
+
+@dataclass(frozen=True)
+class MarkerObservation:
+    marker_id: int
+    corners_px: FloatArray  # (4, 2), ArUco order
+    transform_camera_to_marker: FloatArray  # 4x4, the chosen solution
+    reprojection_error_px: float
+    # The other pose of the planar ambiguity (IPPE) and its error: for a small marker seen
+    # nearly face-on both fit the corners almost equally well.
+    alternative_transform: FloatArray | None = None
+    alternative_error_px: float = float("inf")
+
+
+def detect_marker(
+    image_rgb: npt.NDArray[np.uint8],
+    camera: PinholeCamera,
+    marker_id: int,
+    marker_size_m: float,
+    distortion: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0),
+    prior_rotation: FloatArray | None = None,
+) -> MarkerObservation:
+    """Find marker ``marker_id`` and solve its pose. Raises MarkerNotFoundError.
+
+    ``prior_rotation`` (3x3, marker in camera), e.g. from the robot's kinematics and a rough
+    camera pose, picks between the two poses of the planar ambiguity; without it the one with
+    the smaller reprojection error is taken.
+    """
+    grey = cv2.cvtColor(image_rgb, cv2.COLOR_RGB2GRAY)
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY), params)
+    corners, ids, _ = detector.detectMarkers(grey)
+    if ids is None or marker_id not in ids.ravel():
+        seen = [] if ids is None else sorted(int(i) for i in ids.ravel())
+        raise MarkerNotFoundError(f"marker {marker_id} not found (seen: {seen or 'none'})")
+    found = np.asarray(corners[int(np.nonzero(ids.ravel() == marker_id)[0][0])], dtype=np.float64).reshape(4, 2)
+    object_points = marker_object_points(marker_size_m)
+    dist = np.asarray(distortion, dtype=np.float64)
+    count, rvecs, tvecs, _ = cv2.solvePnPGeneric(
+        object_points, found, camera.matrix, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE
+    )
+    if count == 0:
+        raise MarkerNotFoundError(f"marker {marker_id}: PnP found no pose")
+    solutions = []
+    for rvec, tvec in zip(rvecs, tvecs, strict=True):
+        rvec, tvec = cv2.solvePnPRefineLM(object_points, found, camera.matrix, dist, rvec, tvec)
+        projected, _ = cv2.projectPoints(object_points, rvec, tvec, camera.matrix, dist)
+        error = float(np.sqrt(np.mean(np.sum((projected.reshape(4, 2) - found) ** 2, axis=1))))
+        transform = np.eye(4)
+        transform[:3, :3] = cv2.Rodrigues(rvec)[0]
+        transform[:3, 3] = tvec.ravel()
+        solutions.append((error, transform))
+    if prior_rotation is not None:
+        # The robot knows roughly how the finger faces the camera: take the nearer solution.
+        solutions.sort(key=lambda sol: transform_error(_with_rotation(prior_rotation), sol[1])[1])
+    else:
+        solutions.sort(key=lambda sol: sol[0])
+    (error, transform), *others = solutions
+    alternative = others[0] if others else (float("inf"), None)
+    return MarkerObservation(marker_id, found, transform, error, alternative[1], alternative[0])
+
+
+def _with_rotation(rotation: FloatArray) -> FloatArray:
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    return out
+
+
+def invert_transform(transform: FloatArray) -> FloatArray:
+    """Inverse of a rigid 4x4 transform."""
+    inverse = np.eye(4)
+    inverse[:3, :3] = transform[:3, :3].T
+    inverse[:3, 3] = -transform[:3, :3].T @ transform[:3, 3]
+    return inverse
+
+
+def camera_in_world(transform_world_to_marker: FloatArray, transform_camera_to_marker: FloatArray) -> FloatArray:
+    """Equation (1) solved for the camera: its pose in the world frame."""
+    return transform_world_to_marker @ invert_transform(transform_camera_to_marker)
+
+
+def average_transforms(transforms: Sequence[FloatArray]) -> FloatArray:
+    """Mean of rigid transforms: mean translation, chordal mean rotation (SVD projection of the mean matrix)."""
+    if not transforms:
+        raise ValueError("nothing to average")
+    stack = np.asarray(transforms, dtype=np.float64)
+    u, _, vt = np.linalg.svd(stack[:, :3, :3].mean(axis=0))
+    rotation = u @ vt
+    if np.linalg.det(rotation) < 0:  # keep a proper rotation
+        u[:, -1] *= -1
+        rotation = u @ vt
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    out[:3, 3] = stack[:, :3, 3].mean(axis=0)
+    return out
+
+
+def transform_error(a: FloatArray, b: FloatArray) -> tuple[float, float]:
+    """(translation difference in metres, rotation difference in radians) between two transforms."""
+    delta = invert_transform(a) @ b
+    angle = float(np.arccos(np.clip((np.trace(delta[:3, :3]) - 1) / 2, -1.0, 1.0)))
+    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), angle
