@@ -71,7 +71,7 @@ class Probe(Node):
         self.history.append((time.monotonic(), {k: dict(v) for k, v in self.diagnostics.items()}))
 
 
-KEYS = ("samples_published", "lost_replies", "device_index_gaps", "bad_frames")
+KEYS = ("samples_published", "lost_replies", "device_index_gaps", "bad_frames", "stale_replies")
 
 
 def window_counters(probe: Probe, t0: float, t1: float) -> tuple[float, dict[str, dict[str, int]]]:
@@ -156,7 +156,11 @@ def run_config(fingers: int, seconds: float, workdir: Path) -> dict[str, float]:
         f"rate_hz_min_{fingers}f": round(min(rates), 2),
         f"published_rate_hz_min_{fingers}f": round(min(published), 2),
         f"rate_hz_mean_{fingers}f": round(float(np.mean(rates)), 2),
-        f"lost_frames_{fingers}f": sum(d["lost_replies"] + d["device_index_gaps"] for d in delta.values()),
+        # A poll that gave no frame. (A reply that comes too late is one lost frame, and also shows as
+        # a stale reply and a gap in the device's sample index: those are reported, not added.)
+        f"lost_frames_{fingers}f": sum(d["lost_replies"] for d in delta.values()),
+        f"stale_replies_{fingers}f": sum(d["stale_replies"] for d in delta.values()),
+        f"device_index_gaps_{fingers}f": sum(d["device_index_gaps"] for d in delta.values()),
         f"bad_frames_{fingers}f": sum(d["bad_frames"] for d in delta.values()),
         f"latency_p50_ms_{fingers}f": round(float(np.percentile(lat, 50)), 3),
         f"latency_p99_ms_{fingers}f": round(float(np.percentile(lat, 99)), 3),
@@ -187,6 +191,10 @@ def main() -> None:
                 f"  rate per finger min {r[f'rate_hz_min_{n}f']:.1f} Hz (target 500), lost {r[f'lost_frames_{n}f']}, "
                 f"bad {r[f'bad_frames_{n}f']}, latency p50 {r[f'latency_p50_ms_{n}f']:.3f} ms "
                 f"p99 {r[f'latency_p99_ms_{n}f']:.3f} ms"
+            )
+            print(
+                f"  stale replies {r[f'stale_replies_{n}f']}, gaps in the device's sample index "
+                f"{r[f'device_index_gaps_{n}f']}"
             )
             print(f"  read_sensor_node's own count: {r[f'published_rate_hz_min_{n}f']:.1f} Hz per finger (min)")
             print(

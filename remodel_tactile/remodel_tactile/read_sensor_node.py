@@ -51,7 +51,7 @@ PARAMS = [
     ParamSpec("baudrate", 1000000, "Serial baud rate of the fingers", 9600, 4000000),
     ParamSpec("rate_hz", 500.0, "Polling rate of every finger, Hz", 1.0, 2000.0),
     ParamSpec("offset_samples", 50, "Samples averaged into the per-cell offset", 1, 1000000),
-    ParamSpec("reply_timeout_ms", 10.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0),
+    ParamSpec("reply_timeout_ms", 20.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0),
     ParamSpec(
         "identify_timeout_ms", 100.0, "Wait for an answer to the identify request on each port, ms", 5.0, 10000.0
     ),
@@ -66,7 +66,7 @@ PARAMS = [
     ),
 ]
 
-MAX_BACKLOG = 10  # polling periods the loop may catch up after a late reply
+MAX_BACKLOG = 25  # polling periods the loop may catch up after a late reply
 
 # No QoS-event handlers on the 500 Hz publishers: rclpy re-adds each one to the wait set
 # on every wait of the executor, a cost paid per frame.
