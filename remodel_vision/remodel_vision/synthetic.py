@@ -42,6 +42,8 @@ class SceneSpec:
     background: str = "drip"
     blur_sigma_px: tuple[float, float] = (0.0, 1.2)
     noise_std: tuple[float, float] = (0.0, 8.0)
+    curl_m: tuple[float, float] = (0.0, 0.0)  # amplitude of free bends in the image plane (loose cables)
+    loose_end_fraction: float = 0.0  # chance that a cable ends inside the image instead of at a support
     marker: bool = False
     marker_id: int = 7
     marker_size_m: float = 0.04
@@ -125,6 +127,16 @@ def _cable_points(spec: SceneSpec, index: int, rng: np.random.Generator) -> Floa
     points[:, 1:2] += 4 * sag * t * (1 - t)  # sag downward (+y in the optical frame)
     wiggle = rng.uniform(0, 0.01)
     points[:, 1] += wiggle * np.sin(2 * math.pi * rng.uniform(1, 3) * t[:, 0] + rng.uniform(0, 2 * math.pi))
+    curl = rng.uniform(*spec.curl_m)
+    if curl > 0:  # free bends: a few smooth sinusoids across and along the cable
+        for axis in (0, 1):
+            for _ in range(2):
+                freq = rng.uniform(0.5, 2.0)
+                points[:, axis] += curl / 2 * np.sin(2 * math.pi * freq * t[:, 0] + rng.uniform(0, 2 * math.pi))
+    if rng.random() < spec.loose_end_fraction:  # a loose cable: keep a random stretch of it
+        start = int(rng.uniform(0, 0.4) * len(points))
+        stop = int(rng.uniform(0.6, 1.0) * len(points))
+        points = points[start:stop]
     return np.asarray(points, dtype=np.float64)
 
 

@@ -1,0 +1,136 @@
+"""Cable segmentation: a small PyTorch encoder-decoder from an RGB image to a cable probability map.
+
+Sized for two CPU cores: the network runs at 320x240 and its probability map
+is resized back to the image. The trained weights ship with the package
+(``data/cable_seg.pt``, float16) together with the record of how they were
+trained (``data/cable_seg.json``); nothing is downloaded. Retrain with
+``train_segmentation`` (see docs/vision.md). No rclpy here.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+import torch
+from torch import nn
+from torch.nn import functional
+
+from .errors import VisionError
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+DEFAULT_WEIGHTS = DATA_DIR / "cable_seg.pt"
+NETWORK_SIZE = (320, 240)  # (width, height) the network sees
+MEAN = np.array([0.485, 0.456, 0.406], np.float32)
+STD = np.array([0.229, 0.224, 0.225], np.float32)
+
+
+class WeightsError(VisionError):
+    """The segmentation weights are missing or do not fit the network."""
+
+
+def _block(cin: int, cout: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, padding=1, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+        nn.Conv2d(cout, cout, 3, padding=1, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
+
+
+class CableNet(nn.Module):
+    """U-Net-like: four scales down, skip connections up, one logit per pixel."""
+
+    def __init__(self, widths: tuple[int, ...] = (12, 24, 32, 48)) -> None:
+        super().__init__()
+        self.widths = widths
+        self.down = nn.ModuleList()
+        cin = 3
+        for width in widths:
+            self.down.append(_block(cin, width))
+            cin = width
+        self.up = nn.ModuleList(_block(widths[k + 1] + widths[k], widths[k]) for k in reversed(range(len(widths) - 1)))
+        self.head = nn.Conv2d(widths[0], 1, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        skips = []
+        for k, block in enumerate(self.down):
+            x = block(x if k == 0 else functional.max_pool2d(x, 2))
+            skips.append(x)
+        for block, skip in zip(self.up, reversed(skips[:-1]), strict=True):
+            x = functional.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            x = block(torch.cat((x, skip), dim=1))
+        logits: torch.Tensor = self.head(x)
+        return logits
+
+
+def to_network_input(images_rgb: list[npt.NDArray[np.uint8]]) -> torch.Tensor:
+    """Resize to the network size and normalise: (N, 3, 240, 320) float32."""
+    batch = np.stack([cv2.resize(img, NETWORK_SIZE, interpolation=cv2.INTER_AREA) for img in images_rgb])
+    batch = (batch.astype(np.float32) / 255.0 - MEAN) / STD
+    return torch.from_numpy(batch.transpose(0, 3, 1, 2).copy())
+
+
+@dataclass(frozen=True)
+class TrainingRecord:
+    """What the shipped weights were trained on (read from data/cable_seg.json)."""
+
+    data: dict[str, object]
+
+
+class CableSegmenter:
+    """The trained network, ready for inference on the CPU."""
+
+    def __init__(self, weights: str | Path = DEFAULT_WEIGHTS, threshold: float = 0.5, threads: int = 2) -> None:
+        path = Path(weights)
+        if not path.is_file():
+            raise WeightsError(f"no segmentation weights at {path}: train them with train_segmentation")
+        try:
+            checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+            self.net = CableNet(tuple(checkpoint["widths"]))
+            self.net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
+        except (RuntimeError, KeyError, ValueError, EOFError, pickle.UnpicklingError) as exc:
+            raise WeightsError(f"{path} does not hold CableNet weights: {exc}") from exc
+        self.net.eval()
+        self.threshold = threshold
+        torch.set_num_threads(threads)
+        record = path.with_suffix(".json")
+        self.record = TrainingRecord(json.loads(record.read_text()) if record.is_file() else {})
+
+    @torch.inference_mode()
+    def probability(self, image_rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+        """Cable probability per pixel, (H, W) in [0, 1], at the image's own size."""
+        if image_rgb.ndim != 3 or image_rgb.shape[2] != 3 or image_rgb.dtype != np.uint8:
+            raise VisionError(f"expected an (H, W, 3) uint8 RGB image, got {image_rgb.shape} {image_rgb.dtype}")
+        logits = self.net(to_network_input([image_rgb]))[0, 0].numpy()
+        prob = 1.0 / (1.0 + np.exp(-logits))
+        height, width = image_rgb.shape[:2]
+        return np.asarray(cv2.resize(prob, (width, height), interpolation=cv2.INTER_LINEAR), dtype=np.float32)
+
+    def mask(self, image_rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.bool_]:
+        return self.probability(image_rgb) > self.threshold
+
+
+def colour_threshold_mask(image_rgb: npt.NDArray[np.uint8], saturation_min: int = 110) -> npt.NDArray[np.bool_]:
+    """A simple baseline: strongly coloured pixels are cable (what the network must beat)."""
+    hsv = cv2.cvtColor(image_rgb, cv2.COLOR_RGB2HSV)
+    return np.asarray((hsv[..., 1] >= saturation_min) & (hsv[..., 2] >= 40), dtype=bool)
+
+
+def iou(predicted: npt.NDArray[np.bool_], truth: npt.NDArray[np.bool_]) -> float:
+    """TP / (TP + FP + FN); 1 when both are empty."""
+    union = np.logical_or(predicted, truth).sum()
+    return float(np.logical_and(predicted, truth).sum() / union) if union else 1.0
+
+
+def dice(predicted: npt.NDArray[np.bool_], truth: npt.NDArray[np.bool_]) -> float:
+    """2 TP / (2 TP + FP + FN); 1 when both are empty."""
+    total = predicted.sum() + truth.sum()
+    return float(2 * np.logical_and(predicted, truth).sum() / total) if total else 1.0

@@ -1,0 +1,210 @@
+"""train_segmentation: train the cable segmentation network on the CPU, reproducibly.
+
+Data: a pool of synthetic scenes rendered by :mod:`remodel_vision.synthetic`
+(cluttered backgrounds, curled and loose cables, markers) and, with
+``--real-data``, the *training* split of the real photographs (the
+validation split is never seen). Crops of 160x120 from images at the network
+size (320x240), flips and colour jitter. Loss: binary cross-entropy plus soft
+Dice. Writes the weights (float16) and, beside them, a JSON record of the
+data, the seed and the losses.
+
+    train_segmentation --real-data ../shared/datasets            # the shipped weights
+    train_segmentation --output my_lab.pt --real-data my_images   # see docs/vision.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.nn import functional
+
+from .datasets import DatasetError, cables_dataset, segmentation_real
+from .segmentation import DEFAULT_WEIGHTS, MEAN, NETWORK_SIZE, STD, CableNet
+from .synthetic import SceneSpec, render_scene
+
+WIDTHS = (8, 16, 32, 48)
+CROP = (160, 120)  # (width, height)
+
+
+def synthetic_pool(count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` scenes at the network size: images (N, H, W, 3) uint8, masks (N, H, W) float32."""
+    specs = [
+        SceneSpec(cables=1, background="drip", marker=True),
+        SceneSpec(cables=3, background="drip", diameter_m=(0.004, 0.012), curl_m=(0.0, 0.12), loose_end_fraction=0.6),
+        SceneSpec(cables=2, background="texture", diameter_m=(0.003, 0.012), curl_m=(0.0, 0.08)),
+        SceneSpec(
+            cables=4, background="pattern", diameter_m=(0.004, 0.014), curl_m=(0.02, 0.15), loose_end_fraction=0.8
+        ),
+        SceneSpec(cables=5, background="plain", diameter_m=(0.005, 0.014), curl_m=(0.0, 0.1), loose_end_fraction=0.5),
+    ]
+    images, masks = [], []
+    k = 0
+    while len(images) < count:
+        k += 1
+        try:
+            scene = render_scene(specs[k % len(specs)], rng)
+        except ValueError:
+            continue  # a loose, curled cable left the frame: draw another scene
+        images.append(cv2.resize(scene.image, NETWORK_SIZE, interpolation=cv2.INTER_AREA))
+        masks.append(cv2.resize(scene.mask_all.astype(np.float32), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
+        _progress("rendering synthetic scenes", len(images), count)
+    return np.stack(images), (np.stack(masks) > 0.3).astype(np.float32)
+
+
+def real_pool(root: str) -> tuple[np.ndarray, np.ndarray, dict[str, list[str]]]:
+    """The training split of both real datasets at the network size, and the names used (and held out)."""
+    images, masks = [], []
+    record: dict[str, list[str]] = {}
+    for name, loader in (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real)):
+        train = loader(root, "train")
+        record[f"{name}_train"] = [s.name for s in train]
+        record[f"{name}_validation_never_trained_on"] = [s.name for s in loader(root, "val")]
+        for sample in train:
+            images.append(cv2.resize(sample.image_rgb(), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
+            resized = cv2.resize(sample.mask().astype(np.float32), NETWORK_SIZE, interpolation=cv2.INTER_AREA)
+            masks.append((resized > 0.3).astype(np.float32))
+    return np.stack(images), np.stack(masks), record
+
+
+def augment_batch(
+    images: np.ndarray, masks: np.ndarray, count: int, rng: np.random.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``count`` random crops with flips, scale and colour jitter, normalised for the network."""
+    height, width = masks.shape[1:]
+    xs, ys = [], []
+    for _ in range(count):
+        k = int(rng.integers(len(images)))
+        scale = rng.uniform(0.6, 1.0)
+        cw, ch = int(width * scale), int(height * scale)
+        x0, y0 = int(rng.integers(0, width - cw + 1)), int(rng.integers(0, height - ch + 1))
+        img = cv2.resize(images[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=cv2.INTER_AREA)
+        msk = cv2.resize(masks[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=cv2.INTER_AREA) > 0.3
+        if rng.random() < 0.5:
+            img, msk = img[:, ::-1], msk[:, ::-1]
+        if rng.random() < 0.3:
+            img, msk = img[::-1], msk[::-1]
+        img = img.astype(np.float32) / 255.0
+        img = img[..., rng.permutation(3)] if rng.random() < 0.5 else img  # cables come in every colour
+        img = np.clip((img - 0.5) * rng.uniform(0.7, 1.3) + 0.5 + rng.uniform(-0.15, 0.15), 0, 1)
+        xs.append(((img - MEAN) / STD).transpose(2, 0, 1))
+        ys.append(msk[None].astype(np.float32))
+    return torch.from_numpy(np.ascontiguousarray(np.stack(xs))), torch.from_numpy(np.ascontiguousarray(np.stack(ys)))
+
+
+def loss_fn(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    bce = functional.binary_cross_entropy_with_logits(logits, target, pos_weight=torch.tensor(3.0))
+    prob = torch.sigmoid(logits)
+    inter = (prob * target).sum(dim=(1, 2, 3))
+    soft_dice = 1 - (2 * inter + 1) / (prob.sum(dim=(1, 2, 3)) + target.sum(dim=(1, 2, 3)) + 1)
+    return bce + soft_dice.mean()
+
+
+def _progress(label: str, done: int, total: int, extra: str = "", start: float | None = None) -> None:
+    width = 30
+    filled = int(width * done / total)
+    eta = ""
+    if start is not None and done:
+        eta = f" ETA {(time.monotonic() - start) / done * (total - done):4.0f} s"
+    sys.stderr.write(f"\r{label}: [{'#' * filled}{'.' * (width - filled)}] {done}/{total}{eta} {extra}")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def train(args: argparse.Namespace) -> dict[str, object]:
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(args.threads)
+    rng = np.random.default_rng(args.seed)
+    start = time.monotonic()
+    syn_images, syn_masks = synthetic_pool(args.synthetic, rng)
+    real_images = real_masks = None
+    data_record: dict[str, object] = {"synthetic_scenes": args.synthetic, "synthetic_seed": args.seed}
+    if args.real_data:
+        real_images, real_masks, names = real_pool(args.real_data)
+        data_record.update(real_data=str(args.real_data), **names)
+    net = CableNet(WIDTHS)
+    optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=args.lr, total_steps=args.iterations)
+    losses: list[float] = []
+    train_start = time.monotonic()
+    net.train()
+    for step in range(args.iterations):
+        if real_images is not None:
+            half = args.batch // 2
+            xs, ys = augment_batch(syn_images, syn_masks, args.batch - half, rng)
+            xr, yr = augment_batch(real_images, real_masks, half, rng)
+            x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
+        else:
+            x, y = augment_batch(syn_images, syn_masks, args.batch, rng)
+        loss = loss_fn(net(x), y)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        schedule.step()
+        losses.append(loss.item())
+        if (step + 1) % 10 == 0 or step + 1 == args.iterations:
+            _progress("training", step + 1, args.iterations, f"loss {np.mean(losses[-50:]):.3f}", train_start)
+    output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
+    torch.save({"widths": list(WIDTHS), "state_dict": state}, output)
+    record = {
+        "network": f"CableNet{WIDTHS}",
+        "parameters": sum(p.numel() for p in net.parameters()),
+        "input_size": list(NETWORK_SIZE),
+        "crop": list(CROP),
+        "iterations": args.iterations,
+        "batch": args.batch,
+        "learning_rate": args.lr,
+        "seed": args.seed,
+        "data": data_record,
+        "loss_first_50": round(float(np.mean(losses[:50])), 4),
+        "loss_last_50": round(float(np.mean(losses[-50:])), 4),
+        "seconds": round(time.monotonic() - start, 1),
+        "torch": torch.__version__,
+        "machine": f"{platform.machine()}, {torch.get_num_threads()} threads",
+    }
+    output.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="train_segmentation",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 1)[1],
+    )
+    parser.add_argument("--output", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped ones)")
+    parser.add_argument("--real-data", default="", help="folder laid out like ../shared/datasets (train split used)")
+    parser.add_argument("--synthetic", type=int, default=400, help="synthetic scenes in the pool (default 400)")
+    parser.add_argument("--iterations", type=int, default=2000)
+    parser.add_argument("--batch", type=int, default=8)
+    parser.add_argument("--lr", type=float, default=3e-3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args(argv)
+    if args.iterations < 1 or args.batch < 2 or args.synthetic < 1:
+        parser.error("--iterations, --synthetic must be positive and --batch at least 2")
+    try:
+        record = train(args)
+    except DatasetError as exc:
+        print(f"[train_segmentation] error: {exc}", file=sys.stderr)
+        return 1
+    print(
+        f"wrote {args.output} and its record; loss {record['loss_first_50']} -> {record['loss_last_50']} "
+        f"in {record['seconds']} s"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
