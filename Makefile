@@ -69,6 +69,7 @@ bench: setup
 	$(PY) bench/wire_accuracy.py
 	$(PY) bench/tactile_rate.py
 	$(PY) bench/vision_real.py --data ../shared/datasets
+	$(PY) bench/vision_synth.py
 
 lock: setup
 	(echo "# Every package of a working .venv, pinned (pip freeze --exclude-editable --all). Regenerate with 'make lock'."; \

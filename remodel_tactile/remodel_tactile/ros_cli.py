@@ -208,7 +208,6 @@ def run_node(
     description: str,
     argv: Sequence[str] | None = None,
     errors: tuple[type[BaseException], ...] = (ConfigurationError,),
-    executor_factory: Callable[[], rclpy.executors.Executor] | None = None,
 ) -> int:
     """The Jazzy ``main()``: parse, init, spin until Ctrl-C or shutdown.
 
@@ -222,12 +221,7 @@ def run_node(
     code = 0
     try:
         node = factory(parameter_overrides=overrides)
-        if executor_factory is None:
-            rclpy.spin(node)
-        else:
-            executor = executor_factory()
-            executor.add_node(node)
-            executor.spin()
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:

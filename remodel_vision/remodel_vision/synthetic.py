@@ -225,8 +225,10 @@ def _marker_plate_mask(camera: PinholeCamera, transform: FloatArray, spec: Scene
     return plate > 0
 
 
-def render_scene(spec: SceneSpec, rng: np.random.Generator) -> Scene:
-    """Render one scene of ``spec`` with ``rng``."""
+def render_scene(
+    spec: SceneSpec, rng: np.random.Generator, transform_camera_to_marker: FloatArray | None = None
+) -> Scene:
+    """Render one scene of ``spec`` with ``rng``; the marker at the given pose, or a random one."""
     cam = spec.camera
     image = _background(spec.background, cam.height, cam.width, rng).astype(np.float64)
     transform = corners = None
@@ -245,7 +247,11 @@ def render_scene(spec: SceneSpec, rng: np.random.Generator) -> Scene:
         points3d.append(points[visible])
         diameters.append(diameter)
     if spec.marker:  # the finger is in front of the cables and the background
-        transform = marker_transform(rng, spec.distance_m)
+        transform = (
+            marker_transform(rng, spec.distance_m)
+            if transform_camera_to_marker is None
+            else (np.asarray(transform_camera_to_marker, dtype=np.float64))
+        )
         corners = _draw_marker(image8, cam, transform, spec)
         plate = _marker_plate_mask(cam, transform, spec)
         masks = [m & ~plate for m in masks]

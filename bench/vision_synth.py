@@ -1,0 +1,150 @@
+"""Grasp frame and camera pose on new synthetic scenes, through the whole vision chain.
+
+Grasp: on --scenes renders of the deliverable's set-up (one cable suspended
+at a known distance in front of a drip-painting print), the shipped network's
+mask, the superpixel graph walk and the spline give the grasp frame; errors
+against the renderer's truth: grasp point (pixels, and millimetres at the
+known distance) and grasp axis (degrees). Camera pose: the marker on the
+finger seen from --arm-poses arm poses, --frames frames each (new noise
+every frame), PnP per frame (the ambiguity settled by a rough prior: the
+installed camera pose known to 10 degrees), equation (1) with the marker's
+world pose, averaged; error of the averaged camera pose (mm, degrees) over
+--estimates independent estimates. Prints a summary, then one JSON line.
+
+    python bench/vision_synth.py [--scenes 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import time
+
+import cv2
+import numpy as np
+from remodel_vision.ariadne import detect_cables
+from remodel_vision.cable_model import grasp_frame_in_image
+from remodel_vision.errors import NoCableError
+from remodel_vision.marker_pose import (
+    MarkerNotFoundError,
+    average_transforms,
+    camera_in_world,
+    detect_marker,
+    invert_transform,
+    transform_error,
+)
+from remodel_vision.segmentation import CableSegmenter
+from remodel_vision.synthetic import SceneSpec, marker_transform, render_scene
+
+
+def rotation(rvec: list[float]) -> np.ndarray:
+    return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0]
+
+
+def grasp_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegmenter) -> dict[str, float]:
+    spec = SceneSpec(cables=1, background="drip", diameter_m=(0.003, 0.008))
+    px, mm, deg, missed = [], [], [], 0
+    for k in range(scenes):
+        scene = render_scene(spec, rng)
+        try:
+            cables = detect_cables(segmenter.mask(scene.image))
+        except NoCableError:
+            missed += 1
+            continue
+        truth = scene.grasp
+        # The cable the renderer placed: the detected one nearest to its grasp point.
+        frames = [grasp_frame_in_image(c.spline) for c in cables]
+        frame = min(frames, key=lambda f: float(np.hypot(*(f.origin_px - truth.origin_px))))
+        px.append(float(np.hypot(*(frame.origin_px - truth.origin_px))))
+        predicted = scene.camera.back_project(frame.origin_px, spec.distance_m)
+        mm.append(float(np.linalg.norm(predicted - scene.grasp_point_camera_m)) * 1000)
+        cos = float(np.clip(frame.x_axis @ truth.x_axis, -1, 1))
+        deg.append(math.degrees(math.acos(cos)))
+        if (k + 1) % 50 == 0:
+            print(f"  grasp: {k + 1}/{scenes} scenes", flush=True)
+    return {
+        "grasp_scenes": scenes,
+        "grasp_missed": missed,
+        "grasp_point_err_px_median": round(float(np.median(px)), 3),
+        "grasp_point_err_px_p90": round(float(np.percentile(px, 90)), 3),
+        "grasp_point_err_mm_median": round(float(np.median(mm)), 3),
+        "grasp_axis_err_deg_median": round(float(np.median(deg)), 3),
+        "grasp_axis_err_deg_p90": round(float(np.percentile(deg, 90)), 3),
+    }
+
+
+def camera_pose_errors(estimates: int, arm_poses: int, frames: int, rng: np.random.Generator) -> dict[str, float]:
+    spec = SceneSpec(cables=1, background="drip", marker=True)
+    world_to_camera = np.eye(4)
+    world_to_camera[:3, :3] = rotation([math.pi / 2 + 0.1, 0.0, 0.2])
+    world_to_camera[:3, 3] = [0.9, -0.4, 0.5]
+    guess = world_to_camera.copy()  # where the camera was installed, known to about 10 degrees
+    guess[:3, :3] = world_to_camera[:3, :3] @ rotation([0.12, -0.08, 0.1])
+    t_err, r_err, frame_t, frame_r, missed = [], [], [], [], 0
+    for _ in range(estimates):
+        per_frame = []
+        for _ in range(arm_poses):
+            camera_to_marker = marker_transform(rng, spec.distance_m)  # the arm puts the finger here
+            world_to_marker = world_to_camera @ camera_to_marker  # what forward kinematics reports
+            prior = (invert_transform(guess) @ world_to_marker)[:3, :3]
+            for _ in range(frames):
+                scene = render_scene(spec, rng, camera_to_marker)
+                try:
+                    obs = detect_marker(
+                        scene.image, scene.camera, spec.marker_id, spec.marker_size_m, prior_rotation=prior
+                    )
+                except MarkerNotFoundError:
+                    missed += 1
+                    continue
+                estimate = camera_in_world(world_to_marker, obs.transform_camera_to_marker)
+                per_frame.append(estimate)
+                ft, fr = transform_error(estimate, world_to_camera)
+                frame_t.append(ft)
+                frame_r.append(fr)
+        te, re = transform_error(average_transforms(per_frame), world_to_camera)
+        t_err.append(te)
+        r_err.append(re)
+    return {
+        "camera_pose_estimates": estimates,
+        "camera_pose_frames_each": arm_poses * frames,
+        "marker_missed": missed,
+        "camera_pose_err_mm_median": round(float(np.median(t_err)) * 1000, 3),
+        "camera_pose_err_deg_median": round(math.degrees(float(np.median(r_err))), 4),
+        "camera_pose_single_frame_err_mm_median": round(float(np.median(frame_t)) * 1000, 3),
+        "camera_pose_single_frame_err_deg_median": round(math.degrees(float(np.median(frame_r))), 4),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenes", type=int, default=200)
+    parser.add_argument("--estimates", type=int, default=5)
+    parser.add_argument("--arm-poses", type=int, default=4)
+    parser.add_argument("--frames", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=777, help="not the training seed: these scenes are new")
+    args = parser.parse_args()
+    rng = np.random.default_rng(args.seed)
+    start = time.monotonic()
+    results = grasp_errors(args.scenes, rng, CableSegmenter())
+    print(
+        f"grasp frame on {args.scenes} scenes ({results['grasp_missed']} without a cable found): point "
+        f"{results['grasp_point_err_px_median']:.2f} px / {results['grasp_point_err_mm_median']:.2f} mm median "
+        f"(p90 {results['grasp_point_err_px_p90']:.2f} px), axis {results['grasp_axis_err_deg_median']:.2f} deg "
+        f"median (p90 {results['grasp_axis_err_deg_p90']:.2f})"
+    )
+    results.update(camera_pose_errors(args.estimates, args.arm_poses, args.frames, rng))
+    print(
+        f"camera pose from the marker, {args.arm_poses} arm poses x {args.frames} frames averaged, "
+        f"{args.estimates} estimates: {results['camera_pose_err_mm_median']:.2f} mm, "
+        f"{results['camera_pose_err_deg_median']:.3f} deg median (single frames: "
+        f"{results['camera_pose_single_frame_err_mm_median']:.2f} mm, "
+        f"{results['camera_pose_single_frame_err_deg_median']:.3f} deg; markers missed {results['marker_missed']})"
+    )
+    print(f"machine: {platform.machine()}, CPython {platform.python_version()}, {time.monotonic() - start:.0f} s")
+    print(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()
