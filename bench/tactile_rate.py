@@ -32,6 +32,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from remodel_tactile.fast_lane import FastLane
 from remodel_tactile.ros_cli import wait_until
 from sim_serial.launcher import ProcessGroup
 
@@ -53,10 +54,10 @@ class Probe(Node):
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.history: list[tuple[float, dict[str, dict[str, str]]]] = []  # (receive time, latest per finger)
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        # The measuring subscriber should load the shared cores as little as it can: the fast lane.
+        self.lane = FastLane(self)
         for fid in finger_ids:
-            self.create_subscription(
-                FirstOrderParams, f"first_order_params_{fid}", lambda m, f=fid: self._on_params(f, m), qos
-            )
+            self.lane.add(FirstOrderParams, f"first_order_params_{fid}", qos, lambda m, f=fid: self._on_params(f, m))
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
 
     def _on_params(self, finger_id: str, msg: FirstOrderParams) -> None:
@@ -146,6 +147,7 @@ def run_config(fingers: int, seconds: float, workdir: Path) -> dict[str, float]:
             cpu1 = {name: cpu_seconds(p.process.pid) for name, p in procs.items()}
             diag_span, delta = window_counters(probe, t0, t1)
             group.check_alive()
+            probe.lane.stop()
             probe.destroy_node()
         finally:
             rclpy.try_shutdown(context=context)

@@ -73,9 +73,11 @@ def test_read_sensor_node_publishes_raw_and_offset_removed(ros_context, executor
             assert raw[0].port == port and raw[0].finger_id == "F001" and not raw[0].offset_removed
             assert removed[0].offset_removed and len(removed[0].voltages) == 25
             assert raw[0].header.frame_id == "finger_F001"
-            # The offset is the mean of the first 50 raw samples; later frames have it removed.
+            # Every offset-removed frame is its raw frame minus the node's offset (the mean of its
+            # first 50 samples: tests/test_offset.py), matched by stamp.
             by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): np.asarray(m.voltages) for m in raw}
-            offset = np.mean([np.asarray(m.voltages) for m in raw[:50]], axis=0)
+            offset = node.channels[0].offset.offset_v
+            assert offset is not None and np.all((offset > 0.3) & (offset < 1.3))  # the cells' baselines
             matched = 0
             for m in removed[:30]:
                 key = (m.header.stamp.sec, m.header.stamp.nanosec)
@@ -94,7 +96,7 @@ def test_read_sensor_node_publishes_raw_and_offset_removed(ros_context, executor
             values = {kv.key: kv.value for kv in status.values}
             assert values["bad_frames"] == "0" and values["connected"] == "True"
             # Published voltages are exactly what the device sent.
-            sent = {tuple(c) for c in dev.sent.values()}
+            sent = {tuple(c) for c in dev.sent_snapshot().values()}
             for m in raw[:200]:
                 assert tuple(np.rint(np.asarray(m.voltages) / VOLTS_PER_COUNT).astype(int)) in sent
         finally:
@@ -124,7 +126,7 @@ def test_corrupt_frames_are_counted_never_published(ros_context, executor, port_
                 return 0
 
             assert spin_until(executor, lambda: diag_bad() > 10, 5)
-            sent = {tuple(c) for (fid, _), c in dev.sent.items() if fid == "F002"}
+            sent = {tuple(c) for (fid, _), c in dev.sent_snapshot().items() if fid == "F002"}
             for m in rec.got[raw_topic]:
                 assert tuple(np.rint(np.asarray(m.voltages) / VOLTS_PER_COUNT).astype(int)) in sent
         finally:

@@ -38,6 +38,8 @@ from .offset import OffsetEstimator
 from .ros_cli import ParamSpec, declare_parameters, run_node
 from .topics import tactile_topic
 
+GIL_SWITCH_INTERVAL_S = 0.0005
+
 PARAMS = [
     ParamSpec(
         "port_patterns",
@@ -229,13 +231,14 @@ class _PortWorker:
             for sample in samples:
                 channel = by_index[sample.finger.index]
                 volts = proto.counts_to_volts(sample.counts)
-                channel.raw_pub.publish(channel.message(stamp, volts, False))
                 if channel.zero_requested:
                     channel.offset.reset()
                     channel.zero_requested = False
                 removed = channel.offset.update(volts)
+                # The offset-removed frame first: it is what wire_params_node waits for.
                 if removed is not None:
                     channel.pub.publish(channel.message(stamp, removed, True))
+                channel.raw_pub.publish(channel.message(stamp, volts, False))
                 channel.published += 1
 
 
@@ -245,6 +248,9 @@ class ReadSensorNode(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__("read_sensor_node", **kwargs)  # type: ignore[arg-type]
         self.params = declare_parameters(self, PARAMS)
+        # The 500 Hz thread shares the GIL with the executor's thread: hand it over every 0.5 ms
+        # instead of CPython's 5 ms, so a timer callback cannot hold a frame up for that long.
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         legacy_id = str(self.params["legacy_finger_id"])
         if len(legacy_id) != proto.FINGER_ID_SIZE or not legacy_id.isascii():
             raise ConfigurationError("legacy_finger_id", f"'{legacy_id}' is not 4 ASCII characters such as F000")

@@ -27,6 +27,7 @@ from rclpy.qos import qos_profile_sensor_data
 from remodel_msgs.msg import Centroids, FirstOrderParams, SecondOrderParams, TactileSensorData, WireEstimate
 
 from .errors import TactileError
+from .fast_lane import FastLane
 from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up
 from .ros_cli import ParamSpec, declare_parameters, run_node
 from .topics import (
@@ -41,6 +42,8 @@ from .wire_fit import SeedWireEstimator, WireFit
 # No QoS-event handlers on the 500 Hz publishers: rclpy re-adds every handler to the
 # wait set on each wait, which made up most of this node's CPU (see docs/BENCHMARKS.md).
 QUIET = PublisherEventCallbacks(use_default_callbacks=False)
+
+GIL_SWITCH_INTERVAL_S = 0.0005
 
 PARAMS = [
     ParamSpec("fingers", [], "Finger IDs to process (F001 ...); empty: every finger whose tactile topic appears"),
@@ -79,6 +82,10 @@ class WireParamsNode(Node):
         self.calibrations = load_calibration_file(str(self.params["calibration_file"]))
         self.fingers: dict[str, _Finger] = {}
         self._warned: set[str] = set()
+        self.fast_lane = FastLane(self)
+        # The 500 Hz thread shares the GIL with the executor's thread: hand it over every 0.5 ms
+        # instead of CPython's 5 ms, so a timer callback cannot hold a frame up for that long.
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         if self.params["refined"]:
             warm_up()  # compile the refined fit now (seconds on a cold cache), not on the first frame
         self.create_timer(float(self.params["discovery_period_s"]), self._discover)
@@ -134,8 +141,9 @@ class WireParamsNode(Node):
             else None,
         )
         self.fingers[finger_id] = finger
-        self.create_subscription(
-            TactileSensorData, topic, lambda msg, fid=finger_id: self._on_frame(fid, msg), qos_profile_sensor_data
+        # The 500 Hz frames go through the fast lane, not the executor (see fast_lane.py).
+        self.fast_lane.add(
+            TactileSensorData, topic, qos_profile_sensor_data, lambda msg, fid=finger_id: self._on_frame(fid, msg)
         )
         self.get_logger().info(f"{finger_id}: fitting {topic}")
 
@@ -191,6 +199,12 @@ class WireParamsNode(Node):
         for msg, pub in ((first, finger.first_pub), (second, finger.second_pub), (centroids, finger.centroids_pub)):
             msg.header = header
             pub.publish(msg)  # type: ignore[attr-defined]
+
+    def destroy_node(self) -> None:
+        lane = getattr(self, "fast_lane", None)
+        if lane is not None:
+            lane.stop()
+        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -127,6 +127,11 @@ class VirtualTactileDevice:
         for finger in targets:
             finger.contact = contact  # one reference swap: atomic for the I/O thread
 
+    def sent_snapshot(self) -> dict[tuple[str, int], np.ndarray]:
+        """A copy of :attr:`sent`, taken while the I/O thread cannot add to it."""
+        with self._lock:
+            return dict(self.sent)
+
     # -- the device logic (pure of I/O) ---------------------------------------
     def handle_bytes(self, data: bytes) -> list[bytes]:
         """Bytes in from the host -> reply messages out (each a frame or a legacy reply)."""
