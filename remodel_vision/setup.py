@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "train_segmentation = remodel_vision.train_segmentation:main",
+            "dlo_detector_node = remodel_vision.dlo_detector_node:main",
         ],
     },
 )

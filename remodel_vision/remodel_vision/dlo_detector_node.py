@@ -1,0 +1,184 @@
+"""dlo_detector_node: the cable in the camera image and the grasp frame on it (deliverable, Section 2.1).
+
+Subscribes to ``image`` (sensor_msgs/Image) and ``camera_info``
+(sensor_msgs/CameraInfo), and to ``camera_pose`` (PoseStamped, the camera in
+the world, latched) when a camera_pose_node publishes it. For each image:
+
+* ``cable_mask`` (mono8 Image, Figure 5): the network's mask;
+* ``cable_detection`` (remodel_msgs/CableDetection): the chosen cable's
+  spline (control points and samples in pixels, s = 0 on the left), the grasp
+  point and angle in the image, the grasp pose in the camera frame and, when
+  the camera pose is known, in the world; or ``cable_found: false`` and why;
+* ``grasp_pose`` / ``grasp_pose_world`` (PoseStamped): the grasp frame;
+* ``debug_image`` (rgb8 Image, Figures 6 and 7): splines and grasp frame drawn.
+
+A blank, corrupt or cable-free image gives ``cable_found: false`` with a
+message, never an exception.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from geometry_msgs.msg import Pose, PoseStamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from remodel_tactile.errors import TactileError
+from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import CameraInfo, Image
+
+from remodel_msgs.msg import CableDetection
+
+from .ariadne import DetectedCable, detect_cables
+from .cable_model import GraspFrameImage, PinholeCamera, grasp_frame_in_image, grasp_pose_in_camera
+from .drawing import draw_detection
+from .errors import NoCableError, VisionError
+from .image_conversion import array_to_image, to_rgb8
+from .segmentation import DEFAULT_WEIGHTS, CableSegmenter
+
+PARAMS = [
+    ParamSpec("weights", "", "Segmentation weights (.pt from train_segmentation); empty: the shipped ones"),
+    ParamSpec("threshold", 0.5, "Probability above which a pixel is cable", 0.01, 0.99),
+    ParamSpec("cable_index", 0, "Which cable to grasp, counted left to right by their left ends", 0, 100),
+    ParamSpec("camera_distance_m", 0.6, "Known distance from the camera to the cable plane, m", 0.05, 10.0),
+    ParamSpec("region_size_px", 10.0, "Superpixel size of the graph walk, pixels", 3.0, 100.0),
+    ParamSpec("publish_debug_image", True, "Publish debug_image with the splines and the grasp frame"),
+]
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def pose_from(position: np.ndarray, rotation: np.ndarray) -> Pose:
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
+    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (
+        float(x),
+        float(y),
+        float(z),
+        float(w),
+    )
+    return pose
+
+
+def transform_from(pose: Pose) -> np.ndarray:
+    transform = np.eye(4)
+    q = pose.orientation
+    transform[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+    transform[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
+    return transform
+
+
+class DloDetectorNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("dlo_detector_node", **kwargs)  # type: ignore[arg-type]
+        self.params = declare_parameters(self, PARAMS)
+        self.segmenter = CableSegmenter(self.params["weights"] or DEFAULT_WEIGHTS, float(self.params["threshold"]))
+        self.camera: PinholeCamera | None = None
+        self.transform_world_to_camera: np.ndarray | None = None
+        self.world_frame = "world"
+        self.mask_pub = self.create_publisher(Image, "cable_mask", 5)
+        self.detection_pub = self.create_publisher(CableDetection, "cable_detection", 5)
+        self.grasp_pub = self.create_publisher(PoseStamped, "grasp_pose", LATCHED)
+        self.grasp_world_pub = self.create_publisher(PoseStamped, "grasp_pose_world", LATCHED)
+        self.debug_pub = self.create_publisher(Image, "debug_image", 2)
+        self.create_subscription(CameraInfo, "camera_info", self._on_camera_info, qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, "camera_pose", self._on_camera_pose, LATCHED)
+        self.create_subscription(Image, "image", self._on_image, qos_profile_sensor_data)
+        self.get_logger().info(
+            f"segmentation weights {self.params['weights'] or DEFAULT_WEIGHTS} "
+            f"({self.segmenter.record.data.get('iterations', '?')} training iterations); waiting for images"
+        )
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        k = msg.k
+        if k[0] <= 0 or k[4] <= 0:
+            self.get_logger().error("camera_info has no focal length; ignored", throttle_duration_sec=10.0)
+            return
+        self.camera = PinholeCamera(k[0], k[4], k[2], k[5], msg.width, msg.height)
+
+    def _on_camera_pose(self, msg: PoseStamped) -> None:
+        self.transform_world_to_camera = transform_from(msg.pose)
+        self.world_frame = msg.header.frame_id or "world"
+
+    def _on_image(self, msg: Image) -> None:
+        detection = CableDetection()
+        detection.header = msg.header
+        try:
+            image = to_rgb8(msg)
+        except VisionError as exc:
+            detection.message = f"no cable: corrupt or unsupported image ({exc})"
+            self.detection_pub.publish(detection)
+            self.get_logger().warning(detection.message, throttle_duration_sec=5.0)
+            return
+        mask = self.segmenter.mask(image)
+        mask_msg = array_to_image((mask * 255).astype(np.uint8), "mono8", msg.header.frame_id)
+        mask_msg.header = msg.header
+        self.mask_pub.publish(mask_msg)
+        try:
+            cables = detect_cables(mask, region_size_px=float(self.params["region_size_px"]))
+        except NoCableError as exc:
+            cables, detection.message = [], f"no cable: {exc}"
+        index = int(self.params["cable_index"])
+        chosen = frame = None
+        if cables and index >= len(cables):
+            detection.message = f"no cable {index}: {len(cables)} found (cable_index counts from 0 at the left)"
+        elif cables:
+            chosen = index
+            cable = cables[index]
+            frame = grasp_frame_in_image(cable.spline)
+            self._fill(detection, cable, frame, len(cables), index)
+        if self.params["publish_debug_image"]:
+            debug = array_to_image(draw_detection(image, cables, chosen, frame), "rgb8", msg.header.frame_id)
+            debug.header = msg.header
+            self.debug_pub.publish(debug)
+        self.detection_pub.publish(detection)
+
+    def _fill(
+        self, detection: CableDetection, cable: DetectedCable, frame: GraspFrameImage, count: int, index: int
+    ) -> None:
+        spline = cable.spline
+        detection.cable_found = True
+        detection.cable_index, detection.cable_count = index, count
+        control = spline.control_points_px
+        detection.control_points_u_px, detection.control_points_v_px = control[:, 0].tolist(), control[:, 1].tolist()
+        s, pts = spline.sample(50)
+        detection.samples_s, detection.samples_u_px, detection.samples_v_px = (
+            s.tolist(),
+            pts[:, 0].tolist(),
+            pts[:, 1].tolist(),
+        )
+        detection.grasp_u_px, detection.grasp_v_px = (float(v) for v in frame.origin_px)
+        detection.grasp_angle_rad = float(frame.angle_rad)
+        if self.camera is None:
+            detection.message = "no camera_info yet: grasp pose in pixels only"
+            return
+        position, rotation = grasp_pose_in_camera(frame, self.camera, float(self.params["camera_distance_m"]))
+        detection.grasp_pose_camera.header = detection.header
+        detection.grasp_pose_camera.pose = pose_from(position, rotation)
+        self.grasp_pub.publish(detection.grasp_pose_camera)
+        if self.transform_world_to_camera is not None:
+            world = self.transform_world_to_camera @ np.block([[rotation, position[:, None]], [np.zeros((1, 3)), 1]])
+            detection.grasp_pose_world_valid = True
+            detection.grasp_pose_world.header.stamp = detection.header.stamp
+            detection.grasp_pose_world.header.frame_id = self.world_frame
+            detection.grasp_pose_world.pose = pose_from(world[:3, 3], world[:3, :3])
+            self.grasp_world_pub.publish(detection.grasp_pose_world)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(
+        DloDetectorNode,
+        PARAMS,
+        __doc__.split("\n\n")[0] if __doc__ else "dlo_detector_node",
+        argv,
+        errors=(VisionError, TactileError),
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
