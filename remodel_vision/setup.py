@@ -24,6 +24,7 @@ setup(
         "console_scripts": [
             "train_segmentation = remodel_vision.train_segmentation:main",
             "dlo_detector_node = remodel_vision.dlo_detector_node:main",
+            "sim_camera_node = remodel_vision.sim_camera_node:main",
         ],
     },
 )

@@ -197,6 +197,12 @@ def _draw_marker(image: ImageRGB, camera: PinholeCamera, transform: FloatArray, 
     return project(corners_3d)
 
 
+def with_sensor_noise(image: ImageRGB, std: float, rng: np.random.Generator) -> ImageRGB:
+    """The image with fresh Gaussian sensor noise (std in grey levels): one camera frame of a still scene."""
+    noisy = image.astype(np.float64) + rng.normal(0.0, std, image.shape)
+    return np.clip(noisy, 0, 255).astype(np.uint8)
+
+
 def _longest_visible_run(polyline: FloatArray, camera: PinholeCamera) -> slice:
     inside = (
         (polyline[:, 0] >= 0)

@@ -1,0 +1,104 @@
+"""sim_camera_node: a simulated 2D camera looking at the deliverable's set-up (Figure 1).
+
+Renders one scene (:mod:`remodel_vision.synthetic`: the cable suspended at
+``distance_m``, the background, the finger's marker) and publishes it at
+``rate_hz`` on ``image`` (rgb8) with ``camera_info``, each frame with fresh
+sensor noise. For evaluation only, the true grasp frame goes out on
+``sim/grasp_truth`` (PoseStamped, camera frame); no node of the real
+pipeline subscribes to it.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from remodel_tactile.errors import TactileError
+from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from sensor_msgs.msg import CameraInfo, Image
+
+from .cable_model import grasp_pose_in_camera
+from .dlo_detector_node import LATCHED, pose_from
+from .errors import VisionError
+from .image_conversion import array_to_image
+from .synthetic import BACKGROUNDS, SceneSpec, render_scene, with_sensor_noise
+
+PARAMS = [
+    ParamSpec("rate_hz", 5.0, "Frames per second", 0.1, 60.0),
+    ParamSpec("seed", 0, "Seed of the scene and of the noise", 0, 2**31 - 1, read_only=True),
+    ParamSpec("background", "drip", "Behind the cable", choices=BACKGROUNDS, read_only=True),
+    ParamSpec("cables", 1, "Cables in the scene", 1, 10, read_only=True),
+    ParamSpec("marker", True, "Show the ArUco marker on the finger", read_only=True),
+    ParamSpec("distance_m", 0.6, "Camera to the cable supports, m", 0.2, 5.0, read_only=True),
+    ParamSpec("noise_std", 3.0, "Sensor noise per frame, grey levels", 0.0, 50.0),
+    ParamSpec("frame_id", "camera_optical", "Frame of the images (x right, y down, z forward)", read_only=True),
+]
+
+
+class SimCameraNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("sim_camera_node", **kwargs)  # type: ignore[arg-type]
+        p = declare_parameters(self, PARAMS)
+        self.rng = np.random.default_rng(int(p["seed"]))
+        spec = SceneSpec(
+            cables=int(p["cables"]),
+            background=str(p["background"]),
+            marker=bool(p["marker"]),
+            distance_m=float(p["distance_m"]),
+            noise_std=(0.0, 0.0),
+            blur_sigma_px=(0.0, 0.6),
+        )
+        self.scene = render_scene(spec, self.rng)
+        cam = self.scene.camera
+        self.info = CameraInfo(
+            width=cam.width,
+            height=cam.height,
+            distortion_model="plumb_bob",
+            d=[0.0] * 5,
+            k=[cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0],
+            r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p=[cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        )
+        self.info.header.frame_id = str(p["frame_id"])
+        self.image_pub = self.create_publisher(Image, "image", qos_profile_sensor_data)
+        self.info_pub = self.create_publisher(CameraInfo, "camera_info", qos_profile_sensor_data)
+        self.truth_pub = self.create_publisher(PoseStamped, "sim/grasp_truth", LATCHED)
+        truth = PoseStamped()
+        truth.header.frame_id = self.info.header.frame_id
+        position, rotation = grasp_pose_in_camera(self.scene.grasp, cam, float(p["distance_m"]))
+        truth.pose = pose_from(position, rotation)
+        self.truth_pub.publish(truth)
+        self.frames = 0
+        self.create_timer(1.0 / float(p["rate_hz"]), self._publish)
+        self.get_logger().info(
+            f"simulated camera {cam.width}x{cam.height}, f = {cam.fx:.0f} px, {p['cables']} cable(s) at "
+            f"{p['distance_m']} m over '{p['background']}', {p['rate_hz']} Hz on {self.image_pub.topic_name}"
+        )
+
+    def _publish(self) -> None:
+        stamp = self.get_clock().now().to_msg()
+        std = float(self.get_parameter("noise_std").value)
+        image = array_to_image(with_sensor_noise(self.scene.image, std, self.rng), "rgb8", self.info.header.frame_id)
+        image.header.stamp = self.info.header.stamp = stamp
+        self.info_pub.publish(self.info)
+        self.image_pub.publish(image)
+        self.frames += 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(
+        SimCameraNode,
+        PARAMS,
+        __doc__.split("\n\n")[0] if __doc__ else "sim_camera_node",
+        argv,
+        errors=(VisionError, TactileError),
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

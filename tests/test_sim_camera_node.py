@@ -1,0 +1,63 @@
+"""sim_camera_node publishes a still scene with fresh noise and its CameraInfo; the detector finds its cable."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from remodel_vision.dlo_detector_node import LATCHED, DloDetectorNode
+from remodel_vision.image_conversion import image_to_array
+from remodel_vision.sim_camera_node import SimCameraNode
+from sensor_msgs.msg import CameraInfo, Image
+
+from remodel_msgs.msg import CableDetection
+from tests.conftest import spin_until
+
+
+class Viewer(Node):
+    def __init__(self, context) -> None:
+        super().__init__("viewer", context=context)
+        self.images: list[Image] = []
+        self.infos: list[CameraInfo] = []
+        self.truth: list[PoseStamped] = []
+        self.detections: list[CableDetection] = []
+        self.create_subscription(Image, "image", self.images.append, qos_profile_sensor_data)
+        self.create_subscription(CameraInfo, "camera_info", self.infos.append, qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, "sim/grasp_truth", self.truth.append, LATCHED)
+        self.create_subscription(CableDetection, "cable_detection", self.detections.append, 10)
+
+
+def test_simulated_camera_feeds_the_detector(ros_context, executor):
+    camera = SimCameraNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("rate_hz", value=10.0),
+            Parameter("background", value="plain"),
+            Parameter("marker", value=False),
+        ],
+    )
+    detector = DloDetectorNode(context=ros_context)
+    viewer = Viewer(ros_context)
+    for node in (camera, detector, viewer):
+        executor.add_node(node)
+    try:
+        assert spin_until(executor, lambda: len(viewer.images) >= 2 and viewer.infos and viewer.truth, 15)
+        first, second = (image_to_array(m).astype(int) for m in viewer.images[:2])
+        assert first.shape == (480, 640, 3)
+        difference = np.abs(first - second)
+        assert 0 < difference.mean() < 10  # the same scene, new noise
+        info = viewer.infos[-1]
+        assert (info.width, info.height) == (640, 480) and info.k[0] == pytest.approx(camera.scene.camera.fx)
+        assert info.header.frame_id == viewer.images[0].header.frame_id == "camera_optical"
+        assert spin_until(executor, lambda: any(d.grasp_pose_camera.pose.position.z > 0 for d in viewer.detections), 20)
+        det = next(d for d in viewer.detections if d.grasp_pose_camera.pose.position.z > 0)
+        assert det.cable_found
+        truth = viewer.truth[0].pose.position
+        found = det.grasp_pose_camera.pose.position
+        assert np.hypot(found.x - truth.x, found.y - truth.y) < 0.02  # within 2 cm at 0.6 m
+    finally:
+        detector.destroy_node()
+        camera.destroy_node()
