@@ -53,12 +53,5 @@ class PadLayout:
         y = np.repeat(self.row_y_mm, self.cols)
         return x, y
 
-    def as_grid(self, values: npt.ArrayLike) -> FloatArray:
-        """Reshape a flat cell vector (cell order) into a (rows, cols) grid, [i-1, j-1] = cell (i, j)."""
-        flat = np.asarray(values, dtype=np.float64)
-        if flat.shape != (self.cell_count,):
-            raise ValueError(f"expected {self.cell_count} cell values, got shape {flat.shape}")
-        return flat.reshape(self.rows, self.cols)
-
 
 DEFAULT_LAYOUT = PadLayout()

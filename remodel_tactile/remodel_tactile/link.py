@@ -63,12 +63,8 @@ class PySerialTransport:
                 ready, _, _ = select.select([self._fd], [], [], max(timeout_s, 0.0))
                 if not ready:
                     return b""
-                waiting = self._port.in_waiting  # type: ignore[attr-defined]
-                return bytes(self._port.read(max(waiting, 1)))  # type: ignore[attr-defined]
             return bytes(self._port.read(max(self._port.in_waiting, 1)))  # type: ignore[attr-defined]
-        except LinkError:
-            raise
-        except Exception as exc:
+        except Exception as exc:  # pyserial raises SerialException, OSError or termios errors
             raise LinkError(f"read failed (device unplugged?): {exc}") from exc
 
     def discard_input(self) -> None:

@@ -83,10 +83,6 @@ class RefinedFit:
     rms_residual_v: float
     seed: WireFit
 
-    def centreline_y_mm(self, x_mm: npt.ArrayLike) -> FloatArray:
-        x = np.asarray(x_mm, dtype=np.float64)
-        return np.asarray((self.offset_mm + math.sin(self.angle_rad) * x) / math.cos(self.angle_rad))
-
 
 def _wrap_angle(theta: float) -> float:
     """Map a line angle to (-pi/2, pi/2] (a line has no direction)."""

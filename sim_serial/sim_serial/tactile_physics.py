@@ -56,12 +56,6 @@ class WireContact:
             raise DeviceConfigError("angle_rad", "must be finite")
         return self
 
-    def centreline_y_mm(self, x_mm: npt.ArrayLike) -> FloatArray:
-        """y of the (straight part of the) centreline at x, for drawing near-horizontal wires."""
-        x = np.asarray(x_mm, dtype=np.float64)
-        c, s = math.cos(self.angle_rad), math.sin(self.angle_rad)
-        return np.asarray((self.offset_mm + s * x) / c if abs(c) > 1e-9 else np.full_like(x, np.nan))
-
 
 NO_CONTACT = WireContact(in_contact=False)
 
