@@ -20,6 +20,8 @@ setup(
     license="Apache-2.0",
     tests_require=["pytest"],
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "pg70_node = remodel_grasp.pg70_node:main",
+        ],
     },
 )

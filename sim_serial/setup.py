@@ -24,6 +24,7 @@ setup(
             "tactile_device = sim_serial.tactile_device:main",
             "tactile_calibrate = sim_serial.calibration_rig:main",
             "tactile_demo = sim_serial.tactile_demo:main",
+            "pg70_device = sim_serial.pg70_device:main",
         ],
     },
 )

@@ -13,3 +13,32 @@ class ConfigurationError(GraspError):
     def __init__(self, parameter: str, message: str) -> None:
         super().__init__(f"parameter '{parameter}': {message}")
         self.parameter = parameter
+
+
+class GripperError(GraspError):
+    """The PG70 could not carry out a command."""
+
+
+class GripperLinkError(GripperError):
+    """The serial port to the PG70 is closed, vanished or failed; the driver reconnects."""
+
+
+class GripperTimeoutError(GripperError):
+    """The PG70 did not answer a command in time (no valid reply: silent, or every reply corrupt)."""
+
+    def __init__(self, message: str, corrupt_replies: int = 0) -> None:
+        super().__init__(message)
+        self.corrupt_replies = corrupt_replies
+
+
+class GripperRejectedError(GripperError):
+    """The PG70 answered a command with an error reply; ``error_code`` is the SMP code."""
+
+    def __init__(self, command: int, error_code: int, text: str) -> None:
+        super().__init__(f"PG70 refused command 0x{command:02X}: {text} (code 0x{error_code:02X})")
+        self.command = command
+        self.error_code = error_code
+
+
+class GripperRequestError(GripperError):
+    """A gripper request lies outside the PG70's limits; nothing was sent."""

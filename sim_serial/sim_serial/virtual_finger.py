@@ -1,19 +1,14 @@
 """A virtual tactile-finger board: one or more fingers on one serial link.
 
 The device logic (:meth:`VirtualTactileDevice.handle_bytes`) is a pure
-function of the bytes received and the device state; the I/O thread only
-moves bytes between it and a :class:`~sim_serial.pty_port.PtyPort`. Faults
-for tests (dropped bytes, flipped bits, garbage, a stall, unplug/replug) are
-applied to what goes out on the wire.
+function of the bytes received and the device state; the I/O thread and the
+faults for tests (dropped bytes, flipped bits, garbage, a stall, unplug/replug)
+come from :class:`~sim_serial.pty_device.PtyDevice`.
 """
 
 from __future__ import annotations
 
 import collections
-import contextlib
-import os
-import select
-import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +17,7 @@ from remodel_tactile.layout import DEFAULT_LAYOUT, PadLayout
 from remodel_tactile import protocol as proto
 
 from .errors import DeviceConfigError
-from .pty_port import PtyPort
+from .pty_device import PtyDevice
 from .tactile_physics import NO_CONTACT, FingerPhysics, SiliconeModel, WireContact
 
 FRAMED = "framed"
@@ -30,29 +25,10 @@ LEGACY = "legacy"
 
 
 @dataclass
-class FaultConfig:
-    """Faults applied to each reply frame on its way out (probabilities per frame)."""
-
-    drop_byte_prob: float = 0.0
-    flip_bit_prob: float = 0.0
-    garbage_prob: float = 0.0
-    stalled: bool = False  # the device answers nothing
-
-    def validate(self) -> FaultConfig:
-        for name in ("drop_byte_prob", "flip_bit_prob", "garbage_prob"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise DeviceConfigError(name, f"{value} is not a probability")
-        return self
-
-
-@dataclass
 class DeviceStats:
     requests: int = 0
     legacy_polls: int = 0
     samples_sent: int = 0
-    faults_injected: int = 0
-    bytes_dropped_full_buffer: int = 0
 
 
 class VirtualFinger:
@@ -72,7 +48,7 @@ class VirtualFinger:
         return proto.FingerInfo(self.finger_id, layout.rows, layout.cols)
 
 
-class VirtualTactileDevice:
+class VirtualTactileDevice(PtyDevice):
     """A board with ``finger_ids`` on one pty at ``port_path``."""
 
     def __init__(
@@ -95,23 +71,18 @@ class VirtualTactileDevice:
             raise DeviceConfigError("finger_ids", f"duplicate IDs in {finger_ids}")
         if mode == LEGACY and len(finger_ids) != 1:
             raise DeviceConfigError("finger_ids", "a legacy device carries exactly one finger")
+        super().__init__(port_path, fault_seed=seed + 13)
         self.mode = mode
-        self.port = PtyPort(port_path)
         self.fingers = [
             VirtualFinger(fid, FingerPhysics(layout, silicone, seed=seed * 1009 + k), contact)
             for k, fid in enumerate(finger_ids)
         ]
-        self.faults = FaultConfig()
         self.stats = DeviceStats()
         self._noise_rng = np.random.default_rng(seed + 7)
-        self._fault_rng = np.random.default_rng(seed + 13)
         self._decoder = proto.StreamDecoder(accept_legacy_poll=True)
         # (finger_id, sample_index) -> counts as sent, before any injected fault.
         self.sent: collections.OrderedDict[tuple[str, int], np.ndarray] = collections.OrderedDict()
         self._record_sent = record_sent
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
 
     # -- state --------------------------------------------------------------
     def finger(self, finger_id: str) -> VirtualFinger:
@@ -133,7 +104,7 @@ class VirtualTactileDevice:
             return dict(self.sent)
 
     # -- the device logic (pure of I/O) ---------------------------------------
-    def handle_bytes(self, data: bytes) -> list[bytes]:
+    def handle_bytes(self, data: bytes, now_s: float = 0.0) -> list[bytes]:
         """Bytes in from the host -> reply messages out (each a frame or a legacy reply)."""
         with self._lock:
             if self.mode == LEGACY:
@@ -184,84 +155,3 @@ class VirtualTactileDevice:
 
     def _legacy_reply(self) -> bytes:
         return proto.encode_counts(self._sample_counts(self.fingers[0]))
-
-    def apply_faults(self, message: bytes) -> bytes:
-        """The message as it leaves the device, after the configured faults."""
-        faults, rng = self.faults, self._fault_rng
-        out = bytearray(message)
-        if faults.garbage_prob and rng.random() < faults.garbage_prob:
-            out[0:0] = rng.integers(0, 256, int(rng.integers(1, 9)), dtype=np.uint8).tobytes()
-            self.stats.faults_injected += 1
-        if faults.drop_byte_prob and out and rng.random() < faults.drop_byte_prob:
-            del out[int(rng.integers(len(out)))]
-            self.stats.faults_injected += 1
-        if faults.flip_bit_prob and out and rng.random() < faults.flip_bit_prob:
-            out[int(rng.integers(len(out)))] ^= 1 << int(rng.integers(8))
-            self.stats.faults_injected += 1
-        return bytes(out)
-
-    # -- I/O ------------------------------------------------------------------
-    def start(self) -> None:
-        """Open the pty and serve it from a background thread."""
-        self.port.open()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._serve, name=f"virtual-finger {self.port.link_path}", daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
-        self.port.close()
-
-    def unplug(self) -> None:
-        """As pulling the USB cable: the port and its path vanish."""
-        self.stop()
-
-    def replug(self) -> None:
-        """As plugging it back: a new pty at the same path."""
-        self.start()
-
-    @property
-    def port_path(self) -> str:
-        return str(self.port.link_path)
-
-    def _serve(self) -> None:
-        fd = self.port.master_fd
-        assert fd is not None
-        while not self._stop.is_set():
-            try:
-                ready, _, _ = select.select([fd], [], [], 0.05)
-                if not ready:
-                    continue
-                data = os.read(fd, 4096)
-            except OSError:
-                # EIO: no process holds the slave open right now; wait for one.
-                self._stop.wait(0.01)
-                continue
-            if not data or self.faults.stalled:
-                continue
-            out = b"".join(self.apply_faults(m) for m in self.handle_bytes(data))
-            self._write(fd, out)
-
-    def _write(self, fd: int, data: bytes) -> None:
-        view = memoryview(data)
-        while view:
-            try:
-                written = os.write(fd, view)
-            except BlockingIOError:
-                # Nobody reads: a real UART would overrun and lose bytes too.
-                self.stats.bytes_dropped_full_buffer += len(view)
-                return
-            except OSError:
-                return
-            view = view[written:]
-
-    def __enter__(self) -> VirtualTactileDevice:
-        self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        with contextlib.suppress(Exception):
-            self.stop()
