@@ -70,6 +70,7 @@ bench: setup
 	$(PY) bench/tactile_rate.py
 	$(PY) bench/vision_real.py --data ../shared/datasets
 	$(PY) bench/vision_synth.py
+	$(PY) bench/pg70_protocol.py
 
 lock: setup
 	(echo "# Every package of a working .venv, pinned (pip freeze --exclude-editable --all). Regenerate with 'make lock'."; \

@@ -50,6 +50,7 @@ class PtyDevice:
         self.port = PtyPort(port_path)
         self.faults = FaultConfig()
         self.faults_injected = 0
+        self.messages_corrupted = 0  # outgoing messages changed by at least one fault
         self.bytes_dropped_full_buffer = 0
         self._fault_rng = np.random.default_rng(fault_seed)
         self._lock = threading.Lock()  # held by subclasses around their state changes
@@ -83,6 +84,8 @@ class PtyDevice:
             for i in hit:
                 out[int(i)] ^= 1 << int(rng.integers(8))
             self.faults_injected += len(hit)
+        if out != message:
+            self.messages_corrupted += 1
         return bytes(out)
 
     # -- I/O -----------------------------------------------------------------------
