@@ -17,6 +17,10 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>ompl</exec_depend>
+  <exec_depend>example-robot-data</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

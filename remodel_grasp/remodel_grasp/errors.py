@@ -42,3 +42,48 @@ class GripperRejectedError(GripperError):
 
 class GripperRequestError(GripperError):
     """A gripper request lies outside the PG70's limits; nothing was sent."""
+
+
+class RobotModelError(GraspError):
+    """The Panda model could not be found or loaded."""
+
+
+class PlanningError(GraspError):
+    """No motion could be planned; subclasses say why."""
+
+
+class UnreachablePoseError(PlanningError):
+    """No joint configuration puts the TCP at the pose (out of reach or past the joint limits)."""
+
+    def __init__(self, message: str, best_error_m: float, best_error_rad: float) -> None:
+        super().__init__(message)
+        self.best_error_m = best_error_m
+        self.best_error_rad = best_error_rad
+
+
+class NoCollisionFreeIKError(PlanningError):
+    """The pose is reachable, but every configuration that reaches it collides; ``pairs`` lists the contacts."""
+
+    def __init__(self, message: str, pairs: list[tuple[str, str]]) -> None:
+        super().__init__(message)
+        self.pairs = pairs
+
+
+class StartInCollisionError(PlanningError):
+    """The start configuration collides or breaks a joint limit; nothing can be planned from it."""
+
+    def __init__(self, message: str, pairs: list[tuple[str, str]]) -> None:
+        super().__init__(message)
+        self.pairs = pairs
+
+
+class GoalInCollisionError(StartInCollisionError):
+    """The goal configuration collides or breaks a joint limit."""
+
+
+class PlanningTimeoutError(PlanningError):
+    """The planner found no path within its time budget."""
+
+
+class TrajectoryError(GraspError):
+    """A trajectory breaks a limit, or cannot be followed (bad joints, times, or start)."""

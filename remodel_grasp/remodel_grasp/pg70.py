@@ -154,7 +154,7 @@ class PG70Driver:
 
     def _read(self, timeout_s: float) -> bytes:
         try:
-            return self.transport.read(timeout_s)
+            return bytes(self.transport.read(timeout_s))
         except LinkError as exc:
             raise GripperLinkError(str(exc)) from exc
 
