@@ -25,6 +25,7 @@ setup(
             "tactile_calibrate = sim_serial.calibration_rig:main",
             "tactile_demo = sim_serial.tactile_demo:main",
             "pg70_device = sim_serial.pg70_device:main",
+            "sim_arm = sim_serial.sim_arm_node:main",
         ],
     },
 )
