@@ -71,6 +71,7 @@ bench: setup
 	$(PY) bench/vision_real.py --data ../shared/datasets
 	$(PY) bench/vision_synth.py
 	$(PY) bench/pg70_protocol.py
+	$(PY) bench/planning.py
 
 lock: setup
 	(echo "# Every package of a working .venv, pinned (pip freeze --exclude-editable --all). Regenerate with 'make lock'."; \

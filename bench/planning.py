@@ -166,6 +166,7 @@ def main() -> None:
         "hard_plan_success_rate": ompl_ok / max(ompl_tries, 1),
         "hard_colliding_paths": ompl_colliding,
         "hard_plan_failures": ompl_failures,
+        "fine_replans": planner.fine_replans,
         "hard_plan_ms_median": round(float(np.median(ompl_ms)), 3) if ompl_ms else None,
         "hard_plan_ms_p95": round(float(np.percentile(ompl_ms, 95)), 3) if ompl_ms else None,
         "machine": f"{platform.machine()} {platform.python_version()}",
