@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "pg70_node = remodel_grasp.pg70_node:main",
+            "grasp_coordinator_node = remodel_grasp.grasp_coordinator_node:main",
         ],
     },
 )

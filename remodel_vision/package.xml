@@ -9,6 +9,8 @@
 
   <exec_depend>remodel_msgs</exec_depend>
   <exec_depend>remodel_tactile</exec_depend>
+  <exec_depend>remodel_grasp</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

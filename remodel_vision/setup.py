@@ -25,6 +25,7 @@ setup(
             "train_segmentation = remodel_vision.train_segmentation:main",
             "dlo_detector_node = remodel_vision.dlo_detector_node:main",
             "sim_camera_node = remodel_vision.sim_camera_node:main",
+            "camera_pose_node = remodel_vision.camera_pose_node:main",
         ],
     },
 )

@@ -10,6 +10,8 @@
   <exec_depend>remodel_msgs</exec_depend>
   <exec_depend>remodel_tactile</exec_depend>
   <exec_depend>remodel_grasp</exec_depend>
+  <exec_depend>remodel_vision</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

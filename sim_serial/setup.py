@@ -26,6 +26,8 @@ setup(
             "tactile_demo = sim_serial.tactile_demo:main",
             "pg70_device = sim_serial.pg70_device:main",
             "sim_arm = sim_serial.sim_arm_node:main",
+            "sim_world = sim_serial.sim_world_node:main",
+            "grasp_demo = sim_serial.grasp_demo:main",
         ],
     },
 )

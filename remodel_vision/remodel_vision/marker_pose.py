@@ -126,6 +126,36 @@ def average_transforms(transforms: Sequence[FloatArray]) -> FloatArray:
     return out
 
 
+def camera_from_world_points(
+    points_world_m: FloatArray,
+    points_px: FloatArray,
+    camera: PinholeCamera,
+    distortion: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0),
+) -> tuple[FloatArray, float]:
+    """The camera's pose in the world (transform_world_to_camera) from points known in both, and the RMS
+    reprojection error in pixels.
+
+    With the marker's corners from several arm poses (their world positions from the robot's kinematics)
+    this solves equation (1) once over all of them: the corners spread over the arm poses condition the
+    pose far better than averaging per-frame poses of one small, nearly face-on marker.
+    """
+    world = np.asarray(points_world_m, dtype=np.float64).reshape(-1, 3)
+    image = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+    if len(world) < 4 or len(world) != len(image):
+        raise VisionError(f"camera pose needs at least 4 matching points, got {len(world)} and {len(image)}")
+    dist = np.asarray(distortion, dtype=np.float64)
+    ok, rvec, tvec = cv2.solvePnP(world, image, camera.matrix, dist, flags=cv2.SOLVEPNP_SQPNP)
+    if not ok:
+        raise VisionError("PnP found no camera pose for the marker corners")
+    rvec, tvec = cv2.solvePnPRefineLM(world, image, camera.matrix, dist, rvec, tvec)
+    projected, _ = cv2.projectPoints(world, rvec, tvec, camera.matrix, dist)
+    rms = float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - image) ** 2, axis=1))))
+    world_in_camera = np.eye(4)  # maps world coordinates into the camera frame
+    world_in_camera[:3, :3] = cv2.Rodrigues(rvec)[0]
+    world_in_camera[:3, 3] = tvec.ravel()
+    return invert_transform(world_in_camera), rms
+
+
 def transform_error(a: FloatArray, b: FloatArray) -> tuple[float, float]:
     """(translation difference in metres, rotation difference in radians) between two transforms."""
     delta = invert_transform(a) @ b

@@ -13,6 +13,7 @@ z forward, metres. No rclpy here; the caller owns the random generator.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -232,27 +233,43 @@ def _marker_plate_mask(camera: PinholeCamera, transform: FloatArray, spec: Scene
 
 
 def render_scene(
-    spec: SceneSpec, rng: np.random.Generator, transform_camera_to_marker: FloatArray | None = None
+    spec: SceneSpec,
+    rng: np.random.Generator,
+    transform_camera_to_marker: FloatArray | None = None,
+    cable_points_camera_m: Sequence[FloatArray] | None = None,
+    cable_diameters_m: Sequence[float] | None = None,
+    draw_marker: bool = True,
 ) -> Scene:
-    """Render one scene of ``spec`` with ``rng``; the marker at the given pose, or a random one."""
+    """Render one scene of ``spec`` with ``rng``; the marker at the given pose, or a random one.
+
+    ``cable_points_camera_m`` (one (N, 3) array per cable, camera frame) replaces the random cables, as
+    a simulated world does; ``cable_diameters_m`` gives their diameters. ``draw_marker`` False leaves a
+    marker out of this frame (out of view, or turned away) while keeping ``spec.marker``'s bookkeeping.
+    """
     cam = spec.camera
     image = _background(spec.background, cam.height, cam.width, rng).astype(np.float64)
     transform = corners = None
     masks, centrelines, points3d, diameters = [], [], [], []
     image8 = np.clip(image, 0, 255).astype(np.uint8)
-    for index in range(spec.cables):
-        points = _cable_points(spec, index, rng)
-        diameter = float(rng.uniform(*spec.diameter_m))
+    count = spec.cables if cable_points_camera_m is None else len(cable_points_camera_m)
+    for index in range(count):
+        if cable_points_camera_m is None:
+            points = _cable_points(spec, index, rng)
+            diameter = float(rng.uniform(*spec.diameter_m))
+        else:
+            points = np.asarray(cable_points_camera_m[index], dtype=np.float64)
+            diameter = float(cable_diameters_m[index]) if cable_diameters_m else float(np.mean(spec.diameter_m))
         polyline = cam.project(points)
         mask = np.zeros((cam.height, cam.width), np.uint8)
         colour = rng.uniform(0, 255, 3)
-        _draw_cable(image8, mask, polyline, cam.fx * diameter / spec.distance_m, colour)
+        depth = float(np.median(points[:, 2]))
+        _draw_cable(image8, mask, polyline, cam.fx * diameter / depth, colour)
         visible = _longest_visible_run(polyline, cam)  # s spans the cable as the image shows it
         masks.append(mask > 0)
         centrelines.append(polyline[visible])
         points3d.append(points[visible])
         diameters.append(diameter)
-    if spec.marker:  # the finger is in front of the cables and the background
+    if spec.marker and draw_marker:  # the finger is in front of the cables and the background
         transform = (
             marker_transform(rng, spec.distance_m)
             if transform_camera_to_marker is None

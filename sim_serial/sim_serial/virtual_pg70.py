@@ -62,6 +62,12 @@ class VirtualPG70(PtyDevice):
             if width_mm is None:
                 self.physics.in_contact = False
 
+    def opening_mm(self, now_s: float) -> float:
+        """Finger opening at ``now_s``, mm."""
+        with self._lock:
+            self.physics.advance(now_s)
+            return self.physics.position_mm
+
     def grip_force_n(self, now_s: float) -> float:
         """Force of the pads on the object at ``now_s``, N (0 when not in contact)."""
         with self._lock:

@@ -1,0 +1,529 @@
+"""grasp_coordinator_node: grasp the cable the camera sees, then correct the grasp from touch.
+
+A ``grasp_cable`` action server (remodel_msgs/GraspCable) running the
+deliverable's sequence (Sections 2 and 3.6):
+
+1. the camera pose from the finger's marker (``camera_pose/collect`` of
+   camera_pose_node at a few arm poses; once, or when the goal asks);
+2. the cable from the camera (``cable_detection`` of dlo_detector_node, the
+   grasp frame in the world), hence the TCP target;
+3. open the PG70 (``gripper/move``), plan and move to a pre-grasp pose
+   (``arm/execute_trajectory``), approach in a straight line, close;
+4. read the wire on the sensing pad (``wire_estimate_FXXX``, or Algorithm 1's
+   ``first_order_params_FXXX`` with ``wire_source: first_order``) and judge it
+   against m = 0, n = 0 within the tolerances;
+5. if it is not good enough: open a little, move the TCP by the correction
+   (turn by the wire's angle about the pad normal, shift by its offset), close
+   again; up to ``max_regrasps`` times;
+6. report the first and final grasp errors.
+
+A missed cable (the fingers close on nothing, or the pad feels nothing) is
+searched for along the approach before the goal gives up. Every failure ends
+with its own outcome code, the gripper open and the arm back at its home pose.
+Cancelling stops the arm and the gripper.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.task import Future
+from remodel_tactile.errors import TactileError
+from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_tactile.topics import first_order_topic, wire_estimate_topic
+from remodel_tactile.wire_fit import line_offset_angle
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from remodel_msgs.action import ExecuteTrajectory, GraspCable
+from remodel_msgs.msg import CableDetection, FirstOrderParams, GripperState, WireEstimate
+from remodel_msgs.srv import GripperMove, GripperTrigger
+
+from .errors import GraspError, PlanningError, UnreachablePoseError
+from .grasp_geometry import corrected_tcp, offset_along, tcp_for_grasp, transform
+from .grasp_sequence import GraspTolerance, MotionPlanner, WireReading, marker_view_poses, mean_wire, perturb_grasp
+from .panda_model import ARM_JOINTS, DEFAULT_SCENE, READY_CONFIGURATION, PandaModel, load_scene
+from .planning import JointPlanner, PlannerOptions
+from .ros_conversions import to_msg
+from .trajectory import JointTrajectory
+
+R = GraspCable.Result
+F = GraspCable.Feedback
+PHASE_NAMES = {
+    F.PHASE_CAMERA_POSE: "camera pose",
+    F.PHASE_DETECT_CABLE: "detect cable",
+    F.PHASE_PLAN: "plan",
+    F.PHASE_APPROACH: "approach",
+    F.PHASE_CLOSE: "close",
+    F.PHASE_EVALUATE: "evaluate",
+    F.PHASE_RELEASE: "release",
+    F.PHASE_RETREAT: "retreat",
+}
+
+PARAMS = [
+    ParamSpec("finger_id", "F001", "ID of the sensing finger (on the TCP's +y side)", read_only=True),
+    ParamSpec(
+        "wire_source", "refined", "Which tactile estimate corrects the grasp", choices=("refined", "first_order")
+    ),
+    ParamSpec("position_tolerance_mm", 0.5, "Accept |n| below this, mm", 0.01, 20.0),
+    ParamSpec("angle_tolerance_rad", 0.02, "Accept |atan(m)| below this, rad", 0.001, 1.0),
+    ParamSpec("pre_grasp_distance_m", 0.06, "Pre-grasp pose this far back along the approach, m", 0.01, 0.3),
+    ParamSpec("velocity_scale", 0.5, "Arm speed as a fraction of the Panda's limits", 0.01, 1.0),
+    ParamSpec("acceleration_scale", 0.5, "Arm acceleration as a fraction of the Panda's limits", 0.01, 1.0),
+    ParamSpec("approach_scale", 0.15, "Speed fraction of the straight approach and retreat", 0.01, 1.0),
+    ParamSpec("planner", "RRTConnect", "OMPL planner", read_only=True),
+    ParamSpec("planning_timeout_s", 1.0, "OMPL time budget per plan, s", 0.01, 60.0, read_only=True),
+    ParamSpec("open_mm", 30.0, "Opening for the approach, mm", 5.0, 69.0),
+    ParamSpec("regrasp_open_mm", 12.0, "Opening for a re-grasp (the cable stays between the fingers), mm", 3.0, 69.0),
+    ParamSpec("gripper_speed_mm_s", 60.0, "Finger speed, mm/s", 1.0, 83.0),
+    ParamSpec("gripper_timeout_s", 5.0, "Longest wait for a finger motion, s", 0.5, 60.0),
+    ParamSpec("missed_below_mm", 1.0, "The fingers closed below this: nothing between them, mm", 0.0, 20.0),
+    ParamSpec("tactile_settle_s", 0.25, "Wait after closing before reading the pad, s", 0.0, 5.0),
+    ParamSpec("tactile_samples", 25, "Estimates averaged per reading", 1, 5000),
+    ParamSpec("tactile_timeout_s", 2.0, "Longest wait for the tactile estimates, s", 0.1, 60.0),
+    ParamSpec("detection_timeout_s", 10.0, "Longest wait for a cable detection, s", 0.5, 120.0),
+    ParamSpec("detection_attempts", 3, "Fresh detections tried before NO_CABLE_SEEN", 1, 100),
+    ParamSpec("search_offsets_mm", [6.0, -6.0, 12.0, -12.0], "Shifts along the approach tried after a miss, mm"),
+    ParamSpec(
+        "first_grasp_offset_mm", 0.0, "Random shift of the first grasp along the approach (up to), mm", 0.0, 50.0
+    ),
+    ParamSpec("first_grasp_offset_rad", 0.0, "Random turn of the first grasp about the closing axis (up to)", 0.0, 1.5),
+    ParamSpec("seed", 0, "Seed of the first-grasp offsets and of the IK restarts", 0, 2**31 - 1, read_only=True),
+    ParamSpec("camera_position", [0.55, 0.0, 1.0], "Rough camera position, m, for the marker poses", read_only=True),
+    ParamSpec("scene_file", "", "Collision scene YAML; empty: the shipped scene", read_only=True),
+    ParamSpec(
+        "tcp_offset_m", -0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1, read_only=True
+    ),
+    ParamSpec("home_positions", [float(v) for v in READY_CONFIGURATION], "Home (safe) pose, rad", read_only=True),
+]
+
+
+class GraspAbortedError(GraspError):
+    """Ends a goal with an outcome code and a message."""
+
+    def __init__(self, outcome: int, message: str) -> None:
+        super().__init__(message)
+        self.outcome = outcome
+
+
+class GraspCoordinatorNode(Node):
+    """Sequences the camera, the planner, the arm, the PG70 and the tactile finger."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("grasp_coordinator_node", **kwargs)  # type: ignore[arg-type]
+        p = declare_parameters(self, PARAMS)
+        self.params = p
+        scene = load_scene(str(p["scene_file"]) or DEFAULT_SCENE)
+        self.panda = PandaModel(scene, tcp_offset_m=float(p["tcp_offset_m"]))
+        self.rng = np.random.default_rng(int(p["seed"]))
+        options = PlannerOptions(planner=str(p["planner"]), timeout_s=float(p["planning_timeout_s"]))
+        self.motion = MotionPlanner(
+            self.panda,
+            JointPlanner(self.panda, options, seed=int(p["seed"])),
+            self.rng,
+            float(p["velocity_scale"]),
+            float(p["acceleration_scale"]),
+            float(p["approach_scale"]),
+        )
+        self.home = np.asarray(p["home_positions"], dtype=float)
+        self.q: np.ndarray | None = None
+        self.gripper: GripperState | None = None
+        self.gripper_received = 0.0
+        self.detections: deque[tuple[float, CableDetection]] = deque(maxlen=20)
+        self.wire: deque[tuple[float, float, float, bool]] = deque(maxlen=2000)  # (time, offset, angle, contact)
+        self.camera_pose_known = False
+        self._active_trajectory: Any = None
+        group = ReentrantCallbackGroup()
+        finger = str(p["finger_id"])
+        self.create_subscription(JointState, "joint_states", self._on_joints, qos_profile_sensor_data)
+        self.create_subscription(GripperState, "gripper/state", self._on_gripper, 10)
+        self.create_subscription(CableDetection, "cable_detection", self._on_detection, 10)
+        self.create_subscription(WireEstimate, wire_estimate_topic(finger), self._on_estimate, qos_profile_sensor_data)
+        self.create_subscription(FirstOrderParams, first_order_topic(finger), self._on_first, qos_profile_sensor_data)
+        self.move_client = self.create_client(GripperMove, "gripper/move", callback_group=group)
+        self.stop_client = self.create_client(GripperTrigger, "gripper/stop", callback_group=group)
+        self.collect_client = self.create_client(Trigger, "camera_pose/collect", callback_group=group)
+        self.reset_client = self.create_client(Trigger, "camera_pose/reset", callback_group=group)
+        self.arm = ActionClient(self, ExecuteTrajectory, "arm/execute_trajectory", callback_group=group)
+        self.busy = False
+        self.server = ActionServer(
+            self,
+            GraspCable,
+            "grasp_cable",
+            execute_callback=self._execute,
+            goal_callback=self._on_goal,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=group,
+        )
+        self.get_logger().info(
+            f"ready: grasp_cable action; correcting from {p['wire_source']} estimates of finger {finger}, "
+            f"tolerance {p['position_tolerance_mm']} mm / {p['angle_tolerance_rad']} rad"
+        )
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        names = list(msg.name)
+        try:
+            self.q = np.array([msg.position[names.index(n)] for n in ARM_JOINTS])
+        except (ValueError, IndexError):
+            self.get_logger().warning("joint_states lacks the Panda's joints", throttle_duration_sec=10.0)
+
+    def _on_gripper(self, msg: GripperState) -> None:
+        self.gripper = msg
+        self.gripper_received = time.monotonic()
+
+    def _on_detection(self, msg: CableDetection) -> None:
+        self.detections.append((time.monotonic(), msg))
+
+    def _on_estimate(self, msg: WireEstimate) -> None:
+        if self.params["wire_source"] == "refined":
+            self.wire.append((time.monotonic(), float(msg.offset_mm), float(msg.angle_rad), bool(msg.in_contact)))
+
+    def _on_first(self, msg: FirstOrderParams) -> None:
+        if self.params["wire_source"] == "first_order":
+            offset, angle = line_offset_angle(msg.main_direction, msg.m, msg.n)
+            self.wire.append((time.monotonic(), float(offset), float(angle), bool(msg.in_contact)))
+
+    def _on_goal(self, _goal: GraspCable.Goal) -> GoalResponse:
+        if self.busy:
+            self.get_logger().warning("grasp_cable refused: a goal is already running")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    # -- helpers that wait ---------------------------------------------------------------------
+    async def sleep(self, seconds: float) -> None:
+        done = Future()
+        timer = self.create_timer(max(seconds, 1e-3), lambda: done.done() or done.set_result(True))
+        await done
+        self.destroy_timer(timer)
+
+    async def wait_for(self, condition: Callable[[], bool], timeout_s: float, period_s: float = 0.02) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            await self.sleep(period_s)
+        return True
+
+    async def call(self, client: Any, request: Any, what: str, timeout_s: float = 10.0) -> Any:
+        if not client.service_is_ready() and not await self.wait_for(client.service_is_ready, timeout_s):
+            raise GraspAbortedError(R.INTERNAL_ERROR, f"{what}: service {client.srv_name} is not available")
+        future = client.call_async(request)
+        if not await self.wait_for(future.done, timeout_s):
+            raise GraspAbortedError(R.INTERNAL_ERROR, f"{what}: no answer from {client.srv_name} within {timeout_s} s")
+        return future.result()
+
+    # -- arm and gripper ------------------------------------------------------------------------
+    def current_q(self) -> np.ndarray:
+        if self.q is None:
+            raise GraspAbortedError(R.INTERNAL_ERROR, "no joint_states from the arm")
+        return self.q.copy()
+
+    async def execute(self, trajectory: JointTrajectory, goal: ServerGoalHandle | None) -> None:
+        """Follow a trajectory; ``goal`` (None: not cancellable) is watched for a cancel request."""
+        if not self.arm.server_is_ready() and not await self.wait_for(self.arm.server_is_ready, 10.0):
+            raise GraspAbortedError(
+                R.MOTION_FAILED, "arm/execute_trajectory is not available: is the arm controller running?"
+            )
+        sent = self.arm.send_goal_async(ExecuteTrajectory.Goal(trajectory=to_msg(trajectory)))
+        await self.wait_for(sent.done, 10.0)
+        handle = sent.result()
+        if handle is None or not handle.accepted:
+            raise GraspAbortedError(R.MOTION_FAILED, "the arm refused the trajectory (busy?)")
+        self._active_trajectory = handle
+        result = handle.get_result_async()
+        while not result.done():
+            if goal is not None and goal.is_cancel_requested:
+                await self._cancel_motion(handle)
+                raise GraspAbortedError(R.CANCELED, "canceled during a motion")
+            await self.sleep(0.02)
+        self._active_trajectory = None
+        outcome = result.result().result
+        if outcome.error_code != ExecuteTrajectory.Result.SUCCESSFUL:
+            raise GraspAbortedError(R.MOTION_FAILED, f"the arm did not follow the trajectory: {outcome.message}")
+
+    async def _cancel_motion(self, handle: Any) -> None:
+        cancel = handle.cancel_goal_async()
+        await self.wait_for(cancel.done, 2.0)
+        self._active_trajectory = None
+
+    async def move_to_pose(
+        self, transform_tcp_to_world: np.ndarray, goal: ServerGoalHandle | None, twin: bool = True
+    ) -> None:
+        try:
+            motion = self.motion.to_pose(self.current_q(), transform_tcp_to_world, allow_twin=twin)
+        except UnreachablePoseError as exc:
+            raise GraspAbortedError(R.UNREACHABLE, str(exc)) from exc
+        except PlanningError as exc:
+            raise GraspAbortedError(R.PLANNING_FAILED, str(exc)) from exc
+        await self.execute(motion.trajectory, goal)
+
+    async def move_straight(self, transform_tcp_to_world: np.ndarray, goal: ServerGoalHandle | None) -> None:
+        try:
+            motion = self.motion.straight_to(self.current_q(), transform_tcp_to_world)
+        except PlanningError as exc:
+            raise GraspAbortedError(R.PLANNING_FAILED, str(exc)) from exc
+        await self.execute(motion.trajectory, goal)
+
+    async def move_home(self, goal: ServerGoalHandle | None) -> None:
+        q = self.current_q()
+        if np.max(np.abs(q - self.home)) < 1e-3:
+            return
+        try:
+            motion = self.motion.to_configuration(q, self.home)
+        except PlanningError as exc:
+            raise GraspAbortedError(R.PLANNING_FAILED, f"no way home: {exc}") from exc
+        await self.execute(motion.trajectory, goal)
+
+    async def gripper_to(self, opening_mm: float, goal: ServerGoalHandle | None) -> GripperState:
+        """Move the fingers and wait until they stop (reached, or blocked by the cable)."""
+        response = await self.call(
+            self.move_client,
+            GripperMove.Request(position_mm=float(opening_mm), speed_mm_s=float(self.params["gripper_speed_mm_s"])),
+            "gripper",
+        )
+        if not response.success:
+            raise GraspAbortedError(R.GRIPPER_ERROR, f"the PG70 refused to move: {response.message}")
+        commanded = time.monotonic()
+
+        def stopped() -> bool:
+            # Only a state read after the command counts: an older one shows the previous motion's end.
+            s = self.gripper
+            return s is not None and self.gripper_received > commanded and not s.moving and s.move_end
+
+        ok = await self.wait_for(stopped, float(self.params["gripper_timeout_s"]))
+        state = self.gripper
+        if goal is not None and goal.is_cancel_requested:
+            await self.call(self.stop_client, GripperTrigger.Request(), "gripper stop")
+            raise GraspAbortedError(R.CANCELED, "canceled during a gripper motion")
+        if state is None or not ok:
+            raise GraspAbortedError(R.GRIPPER_ERROR, "the PG70 did not finish its motion in time")
+        if state.error:
+            raise GraspAbortedError(
+                R.GRIPPER_ERROR, f"the PG70 reports error 0x{state.error_code:02X}: {state.error_text}"
+            )
+        return state
+
+    async def read_wire(self) -> WireReading | None:
+        """The wire on the pad averaged over fresh estimates; None when the pad feels nothing."""
+        await self.sleep(float(self.params["tactile_settle_s"]))
+        since = time.monotonic()
+        wanted = int(self.params["tactile_samples"])
+
+        def fresh() -> list[tuple[float, float, float, bool]]:
+            return [w for w in self.wire if w[0] >= since]
+
+        await self.wait_for(lambda: len(fresh()) >= wanted, float(self.params["tactile_timeout_s"]))
+        samples = fresh()
+        touching = [w for w in samples if w[3]]
+        if len(touching) < max(1, len(samples) // 2):
+            return None
+        return mean_wire([w[1] for w in touching], [w[2] for w in touching])
+
+    # -- phases -------------------------------------------------------------------------------------
+    def feedback(self, goal: ServerGoalHandle, phase: int, attempt: int, reading: WireReading | None) -> None:
+        position, angle = reading.errors if reading else (math.nan, math.nan)
+        goal.publish_feedback(
+            F(phase=phase, phase_name=PHASE_NAMES[phase], attempt=attempt, pos_err_mm=position, ang_err_rad=angle)
+        )
+        self.get_logger().info(
+            f"[attempt {attempt}] {PHASE_NAMES[phase]}"
+            + (f": |n| = {position:.3f} mm, |atan m| = {angle:.4f} rad" if reading else "")
+        )
+
+    async def camera_pose(self, goal: ServerGoalHandle) -> None:
+        self.feedback(goal, F.PHASE_CAMERA_POSE, 0, None)
+        await self.call(self.reset_client, Trigger.Request(), "camera pose reset")
+        shown = 0
+        for pose in marker_view_poses(self.params["camera_position"]):
+            await self.move_to_pose(pose, goal, twin=False)
+            await self.sleep(0.3)  # let the arm settle in the images
+            response = await self.call(self.collect_client, Trigger.Request(), "camera pose", timeout_s=30.0)
+            if response.success:
+                shown += 1
+            else:
+                self.get_logger().warning(f"camera pose: {response.message}")
+        if not shown:
+            raise GraspAbortedError(
+                R.CAMERA_POSE_FAILED, "the camera never saw the marker: check the marker id and its view"
+            )
+        self.camera_pose_known = True
+
+    async def detect(self, goal: ServerGoalHandle, cable_index: int) -> np.ndarray:
+        """transform_grasp_to_world of the chosen cable, from a detection made after the arm came home."""
+        self.feedback(goal, F.PHASE_DETECT_CABLE, 0, None)
+        for attempt in range(int(self.params["detection_attempts"])):
+            since = time.monotonic()
+            got = await self.wait_for(
+                lambda s=since: any(t > s for t, _ in self.detections), float(self.params["detection_timeout_s"])
+            )
+            if not got:
+                raise GraspAbortedError(R.NO_CABLE_SEEN, "no cable_detection arrived: is dlo_detector_node running?")
+            _, detection = next((t, d) for t, d in reversed(self.detections) if t > since)
+            if detection.cable_found and detection.grasp_pose_world_valid and detection.cable_index == cable_index:
+                pose = detection.grasp_pose_world.pose
+                rotation = Rotation.from_quat(
+                    [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
+                ).as_matrix()
+                return transform(rotation, np.array([pose.position.x, pose.position.y, pose.position.z]))
+            self.get_logger().warning(f"detection {attempt + 1}: {detection.message or 'no grasp pose in the world'}")
+        raise GraspAbortedError(R.NO_CABLE_SEEN, f"no cable seen in {self.params['detection_attempts']} detections")
+
+    async def close_and_read(self, goal: ServerGoalHandle, attempt: int) -> WireReading | None:
+        self.feedback(goal, F.PHASE_CLOSE, attempt, None)
+        state = await self.gripper_to(0.0, goal)
+        if state.position_mm < float(self.params["missed_below_mm"]):
+            return None  # closed on nothing
+        self.feedback(goal, F.PHASE_EVALUATE, attempt, None)
+        return await self.read_wire()
+
+    async def grasp_at(self, target: np.ndarray, goal: ServerGoalHandle, attempt: int) -> WireReading | None:
+        """Open, pre-grasp, straight approach, close, read. None: the cable was missed."""
+        self.feedback(goal, F.PHASE_PLAN, attempt, None)
+        await self.gripper_to(float(self.params["open_mm"]), goal)
+        await self.move_to_pose(offset_along(target, -float(self.params["pre_grasp_distance_m"])), goal)
+        self.feedback(goal, F.PHASE_APPROACH, attempt, None)
+        # Approach the pose the pre-grasp IK chose (the twin, if it was flipped).
+        reached = self.motion.tcp(self.current_q())
+        await self.move_straight(offset_along(reached, float(self.params["pre_grasp_distance_m"])), goal)
+        return await self.close_and_read(goal, attempt)
+
+    async def release(self, goal: ServerGoalHandle) -> None:
+        """Open, back off along the approach, go home: the end of every goal that does not hold the cable.
+
+        Not cancellable: it is what a cancel ends with.
+        """
+        self.feedback(goal, F.PHASE_RELEASE, 0, None)
+        await self.gripper_to(float(self.params["open_mm"]), None)
+        self.feedback(goal, F.PHASE_RETREAT, 0, None)
+        try:
+            back = offset_along(self.motion.tcp(self.current_q()), -float(self.params["pre_grasp_distance_m"]))
+            await self.move_straight(back, None)
+        except GraspAbortedError as exc:
+            self.get_logger().warning(f"straight retreat not possible ({exc}); going home directly")
+        await self.move_home(None)
+
+    async def _execute(self, goal: ServerGoalHandle) -> GraspCable.Result:
+        self.busy = True
+        request = goal.request
+        result = R(
+            first_pos_err_mm=math.nan, first_ang_err_rad=math.nan, final_pos_err_mm=math.nan, final_ang_err_rad=math.nan
+        )
+        tolerance = GraspTolerance(
+            request.position_tolerance_mm or float(self.get_parameter("position_tolerance_mm").value),
+            request.angle_tolerance_rad or float(self.get_parameter("angle_tolerance_rad").value),
+        )
+        holding = False
+        try:
+            if np.max(np.abs(self.current_q() - self.home)) > 1e-3:
+                await self.release(goal)  # still holding the last cable, or left elsewhere: let go, back off
+            else:
+                await self.gripper_to(float(self.params["open_mm"]), goal)
+            if request.recompute_camera_pose or not self.camera_pose_known:
+                await self.camera_pose(goal)
+            await self.move_home(goal)
+            grasp_frame = await self.detect(goal, int(request.cable_index))
+            target = perturb_grasp(
+                tcp_for_grasp(grasp_frame),
+                self.rng,
+                float(self.get_parameter("first_grasp_offset_mm").value),
+                float(self.get_parameter("first_grasp_offset_rad").value),
+            )
+            reading = await self.grasp_at(target, goal, 0)
+            searches = list(self.get_parameter("search_offsets_mm").value)
+            while reading is None and searches:
+                shift = searches.pop(0)
+                self.get_logger().warning(f"cable missed: searching {shift:+.0f} mm along the approach")
+                await self.release(goal)
+                reading = await self.grasp_at(offset_along(target, shift / 1000.0), goal, 0)
+            if reading is None:
+                raise GraspAbortedError(
+                    R.NO_CONTACT, "the fingers found no cable, even after searching along the approach"
+                )
+            result.first_pos_err_mm, result.first_ang_err_rad = reading.errors
+            attempt = 0
+            while not reading.within(tolerance):
+                if attempt >= request.max_regrasps:
+                    result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
+                    result.regrasps = attempt
+                    raise GraspAbortedError(
+                        R.TOLERANCE_NOT_MET,
+                        f"after {attempt} re-grasps |n| = {reading.errors[0]:.3f} mm, |atan m| = "
+                        f"{reading.errors[1]:.4f} rad, outside {tolerance.position_mm} mm / {tolerance.angle_rad} rad",
+                    )
+                attempt += 1
+                self.feedback(goal, F.PHASE_RELEASE, attempt, reading)
+                await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
+                corrected = corrected_tcp(self.motion.tcp(self.current_q()), reading.offset_mm, reading.angle_rad)
+                self.feedback(goal, F.PHASE_PLAN, attempt, reading)
+                # No twin here: turning the open hand by pi about the cable would sweep the fingers through it.
+                await self.move_to_pose(corrected, goal, twin=False)
+                new_reading = await self.close_and_read(goal, attempt)
+                if new_reading is None:
+                    raise GraspAbortedError(R.NO_CONTACT, "the cable slipped out of the fingers during a re-grasp")
+                reading = new_reading
+            result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
+            result.regrasps = attempt
+            result.outcome, result.message = (
+                R.SUCCESS,
+                (
+                    f"holding the cable after {attempt} re-grasps: |n| = {reading.errors[0]:.3f} mm, "
+                    f"|atan m| = {reading.errors[1]:.4f} rad"
+                ),
+            )
+            holding = True
+            goal.succeed()
+        except GraspAbortedError as exc:
+            result.outcome, result.message = exc.outcome, str(exc)
+        except GraspError as exc:
+            result.outcome, result.message = R.INTERNAL_ERROR, f"internal error: {exc}"
+        finally:
+            if not holding:
+                await self._safe_end(goal, result)
+            self.busy = False
+        self.get_logger().info(f"grasp_cable: outcome {result.outcome}: {result.message}")
+        return result
+
+    async def _safe_end(self, goal: ServerGoalHandle, result: GraspCable.Result) -> None:
+        """Gripper open, arm home, then the goal's final state."""
+        try:
+            await self.release(goal)
+        except GraspAbortedError as exc:
+            self.get_logger().error(f"could not reach a safe pose after the failure: {exc}")
+            result.message += f" (and then: {exc})"
+        if result.outcome == R.CANCELED and goal.is_cancel_requested:
+            goal.canceled()
+        else:
+            goal.abort()
+
+    def destroy_node(self) -> None:
+        for entity in (getattr(self, "server", None), getattr(self, "arm", None)):
+            if entity is not None:
+                entity.destroy()
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(
+        GraspCoordinatorNode,
+        PARAMS,
+        __doc__.split("\n\n")[0] if __doc__ else "grasp_coordinator_node",
+        argv,
+        errors=(GraspError, TactileError),
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""The pure steps of the grasp / re-grasp sequence (deliverable, Section 3.6), without ROS.
+
+:class:`MotionPlanner` turns TCP goals into time-parametrised joint
+trajectories (IK with the grasp twin, joint planning, Cartesian approach);
+the rest judges a grasp from the tactile estimate, draws the first grasp's
+offsets, and lists the arm poses that show the marker to the camera.
+grasp_coordinator_node sequences these with the devices.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from .grasp_geometry import grasp_errors, offset_along, rotation_about, transform
+from .ik import IKSolution, solve_grasp_ik, solve_ik
+from .panda_model import PandaModel
+from .planning import JointPlanner, PlannedPath, cartesian_segment
+from .trajectory import JointTrajectory, time_parametrize
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GraspTolerance:
+    position_mm: float = 0.5
+    angle_rad: float = 0.02
+
+
+@dataclass(frozen=True)
+class WireReading:
+    """The wire on the pad, averaged over several tactile estimates (pad frame, mm, rad)."""
+
+    offset_mm: float
+    angle_rad: float
+    samples: int
+
+    @property
+    def errors(self) -> tuple[float, float]:
+        """(|n| mm, |atan m| rad): the deliverable's position and angular grasp errors."""
+        return grasp_errors(self.offset_mm, self.angle_rad)
+
+    def within(self, tolerance: GraspTolerance) -> bool:
+        position, angle = self.errors
+        return position <= tolerance.position_mm and angle <= tolerance.angle_rad
+
+
+def mean_wire(offsets_mm: Sequence[float], angles_rad: Sequence[float]) -> WireReading:
+    """Mean of several line estimates; angles are averaged on the doubled angle (a line has no direction)."""
+    if not offsets_mm or len(offsets_mm) != len(angles_rad):
+        raise ValueError("mean_wire needs as many offsets as angles, at least one")
+    doubled = np.asarray(angles_rad, dtype=float) * 2.0
+    angle = 0.5 * math.atan2(float(np.sin(doubled).sum()), float(np.cos(doubled).sum()))
+    # Offsets flip sign with the direction: bring each to the mean angle's direction first.
+    signs = np.sign(np.cos(np.asarray(angles_rad, dtype=float) - angle))
+    offset = float(np.mean(np.asarray(offsets_mm, dtype=float) * np.where(signs == 0, 1.0, signs)))
+    return WireReading(offset, angle, len(offsets_mm))
+
+
+def perturb_grasp(
+    transform_tcp_to_world: FloatArray, rng: np.random.Generator, offset_mm: float, angle_rad: float
+) -> FloatArray:
+    """The TCP shifted along its approach by up to ``offset_mm`` and turned about the closing axis by up to
+    ``angle_rad`` (uniform): the deliverable's "cable location plus small random offsets" for a first grasp."""
+    shift = rng.uniform(-offset_mm, offset_mm) / 1000.0
+    turn = rng.uniform(-angle_rad, angle_rad)
+    return offset_along(transform_tcp_to_world, shift) @ transform(rotation_about("y", turn))
+
+
+def marker_view_poses(
+    camera_position_m: Sequence[float], distance_m: float = 0.5, spread_m: float = 0.08, tilt_rad: float = 0.25
+) -> list[FloatArray]:
+    """TCP poses that hold the finger's marker up toward a camera looking down from ``camera_position_m``.
+
+    The TCP's +y (the sensing finger's outer face, where the marker is) points up, the approach along
+    the world's x; four poses spread around the point ``distance_m`` below the camera and tilted, so
+    that the marker corners of all of them together pin the camera's pose down far better than any one
+    view (in simulation: about 1 mm and 0.13 deg, against several degrees from one face-on view).
+    """
+    camera = np.asarray(camera_position_m, dtype=float)
+    base_rotation = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # x = y_w, y = z_w, z = x_w
+    centre = camera - np.array([0.04, 0.0, distance_m])  # in the middle of the view
+    poses = []
+    for k, (dx, dy, tilt) in enumerate(((0, -1, 1), (0, 1, -1), (-1, 0, -1), (1, 0, 1))):
+        rotation = base_rotation @ rotation_about("x" if k < 2 else "z", tilt * tilt_rad)
+        poses.append(transform(rotation, centre + np.array([dx, dy, 0.0]) * spread_m))
+    return poses
+
+
+@dataclass(frozen=True)
+class PlannedMotion:
+    trajectory: JointTrajectory
+    goal: FloatArray  # the joint configuration it ends in
+    ik: IKSolution | None
+    path: PlannedPath | None
+
+
+class MotionPlanner:
+    """IK, planning and time parametrisation for the coordinator (one plan at a time)."""
+
+    def __init__(
+        self,
+        panda: PandaModel,
+        planner: JointPlanner,
+        rng: np.random.Generator,
+        velocity_scale: float = 0.5,
+        acceleration_scale: float = 0.5,
+        approach_scale: float = 0.15,
+    ) -> None:
+        self.panda = panda
+        self.planner = planner
+        self.rng = rng
+        self.velocity_scale = velocity_scale
+        self.acceleration_scale = acceleration_scale
+        self.approach_scale = approach_scale
+
+    def _parametrize(self, waypoints: FloatArray, scale: float) -> JointTrajectory:
+        return time_parametrize(
+            waypoints,
+            self.panda.joint_names,
+            self.panda.velocity_limits,
+            self.panda.acceleration_limits,
+            min(self.velocity_scale, scale),
+            min(self.acceleration_scale, scale),
+        )
+
+    def to_configuration(self, q_start: FloatArray, q_goal: FloatArray) -> PlannedMotion:
+        path = self.planner.plan(q_start, q_goal)
+        return PlannedMotion(self._parametrize(path.waypoints, 1.0), q_goal, None, path)
+
+    def to_pose(
+        self, q_start: FloatArray, transform_tcp_to_world: FloatArray, allow_twin: bool = True
+    ) -> PlannedMotion:
+        """A motion that puts the TCP at the pose (or its twin turned by pi about the approach axis)."""
+        target = pin.SE3(transform_tcp_to_world[:3, :3], transform_tcp_to_world[:3, 3])
+        solve = solve_grasp_ik if allow_twin else solve_ik
+        ik = solve(self.panda, target, q_start, self.rng)
+        path = self.planner.plan(q_start, ik.q)
+        return PlannedMotion(self._parametrize(path.waypoints, 1.0), ik.q, ik, path)
+
+    def straight_to(self, q_start: FloatArray, transform_tcp_to_world: FloatArray) -> PlannedMotion:
+        """The TCP along a straight line to the pose (approach and retreat), slowly."""
+        target = pin.SE3(transform_tcp_to_world[:3, :3], transform_tcp_to_world[:3, 3])
+        waypoints = cartesian_segment(self.panda, q_start, target)
+        return PlannedMotion(self._parametrize(waypoints, self.approach_scale), waypoints[-1], None, None)
+
+    def tcp(self, q: FloatArray) -> FloatArray:
+        """transform_tcp_to_world at ``q``."""
+        return np.asarray(self.panda.tcp_pose(q).homogeneous, dtype=np.float64)

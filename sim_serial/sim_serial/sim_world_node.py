@@ -1,0 +1,249 @@
+"""sim_world: the simulated cable-grasping cell behind the virtual devices and the camera.
+
+One source of truth for the scene (:mod:`sim_serial.world`): the cable hanging
+between its supports, the installed camera, the marker on the finger. It
+serves the virtual tactile finger and the virtual PG70 on their pseudo-terminals
+(the real drivers open them as they would USB ports), follows the arm on
+``/joint_states``, and at ``rate_hz``:
+
+* works out where the cable crosses the gripper: a cable between the fingers
+  stops the PG70 at its diameter, and one lying across the sensing pad while
+  the PG70 presses it drives the tactile finger (offset, angle, curvature,
+  the PG70's grip force);
+* renders the camera at ``camera_rate_hz`` (``image``, ``camera_info``): the
+  cable as the camera sees it and the marker where the arm holds it;
+* publishes the truth on ``sim/world_truth`` (remodel_msgs/WireContact, the
+  cable in the sensing pad's frame) for evaluation only: no node of the real
+  pipeline subscribes to it.
+
+The cable can be moved at run time (``sim/set_cable``, a PoseStamped whose
+position shifts both supports and whose yaw turns the cable about the vertical).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, inverse, marker_in_world
+from remodel_grasp.panda_model import ARM_JOINTS, PandaModel
+from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_vision.image_conversion import array_to_image
+from remodel_vision.synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import CameraInfo, Image, JointState
+
+from remodel_msgs.msg import WireContact as WireContactMsg
+
+from .errors import SimSerialError
+from .tactile_physics import NO_CONTACT, SiliconeModel, WireContact
+from .virtual_finger import VirtualTactileDevice
+from .virtual_pg70 import VirtualPG70
+from .world import CableSpec, CameraRig, pad_contact
+
+PARAMS = [
+    ParamSpec("tactile_port", "/tmp/remodel_sim/ttyUSB0", "Path of the virtual tactile finger's port", read_only=True),
+    ParamSpec("pg70_port", "/tmp/remodel_sim/ttyUSB1", "Path of the virtual PG70's port", read_only=True),
+    ParamSpec("finger_id", "F001", "ID of the sensing finger (4 characters)", read_only=True),
+    ParamSpec("seed", 0, "Seed of the finger's cells, the noise and the camera's scene", 0, 2**31 - 1, read_only=True),
+    ParamSpec("tactile_noise_fraction", 0.01, "Tactile noise, fraction of the peak response", 0.0, 1.0, read_only=True),
+    ParamSpec("cable_end_a", [0.55, -0.23, 0.40], "One support top, m (world)", read_only=True),
+    ParamSpec("cable_end_b", [0.55, 0.23, 0.40], "The other support top, m (world)", read_only=True),
+    ParamSpec("cable_sag_m", 0.02, "Sag of the cable at mid-span, m", 0.0, 0.3, read_only=True),
+    ParamSpec("cable_diameter_m", 0.0025, "Cable diameter, m", 0.0005, 0.01, read_only=True),
+    ParamSpec(
+        "camera_position", [0.55, 0.0, 1.0], "Camera position, m (world); it looks straight down", read_only=True
+    ),
+    ParamSpec("background", "drip", "What the camera sees behind the cable", choices=BACKGROUNDS, read_only=True),
+    ParamSpec("camera_noise_std", 3.0, "Camera sensor noise per frame, grey levels", 0.0, 50.0),
+    ParamSpec("camera_rate_hz", 2.0, "Camera frame rate, Hz (0: no camera)", 0.0, 30.0, read_only=True),
+    ParamSpec(
+        "rate_hz", 200.0, "Rate of the contact computation and of sim/world_truth, Hz", 10.0, 1000.0, read_only=True
+    ),
+    ParamSpec("marker_id", 7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49, read_only=True),
+    ParamSpec("marker_size_m", 0.04, "Side of the marker's black square, m", 0.005, 0.5, read_only=True),
+    ParamSpec(
+        "tcp_offset_m", -0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1, read_only=True
+    ),
+]
+
+
+class SimWorldNode(Node):
+    """The ROS shell around :mod:`sim_serial.world` and the virtual devices."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("sim_world", **kwargs)  # type: ignore[arg-type]
+        p = declare_parameters(self, PARAMS)
+        self.params = p
+        self.cable = CableSpec(
+            tuple(p["cable_end_a"]), tuple(p["cable_end_b"]), float(p["cable_sag_m"]), float(p["cable_diameter_m"])
+        ).validated()
+        self.cable_world = self.cable.points_world()
+        self.camera_rig = CameraRig(tuple(p["camera_position"]))
+        self.transform_camera_to_world = self.camera_rig.transform_camera_to_world()
+        self.panda = PandaModel(tcp_offset_m=float(p["tcp_offset_m"]))
+        self.q = np.zeros(7)
+        self.have_joint_states = False
+        self.capture_opening_m = 0.0
+        self.last_opening_m = 0.0
+        self.contact = NO_CONTACT
+        seed = int(p["seed"])
+        silicone = SiliconeModel(noise_fraction=float(p["tactile_noise_fraction"]))
+        self.finger = VirtualTactileDevice(str(p["tactile_port"]), [str(p["finger_id"])], seed=seed, silicone=silicone)
+        self.pg70 = VirtualPG70(str(p["pg70_port"]), seed=seed)
+        self.finger.start()
+        self.pg70.start()
+        self.truth_pub = self.create_publisher(WireContactMsg, "sim/world_truth", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, "sim/set_cable", self._on_set_cable, 10)
+        self.create_timer(1.0 / float(p["rate_hz"]), self._update_contact)
+        self.spec = SceneSpec(
+            camera=DEFAULT_CAMERA,
+            background=str(p["background"]),
+            marker=True,
+            marker_id=int(p["marker_id"]),
+            marker_size_m=float(p["marker_size_m"]),
+            noise_std=(0.0, 0.0),
+            blur_sigma_px=(0.3, 0.3),
+        )
+        self.noise_rng = np.random.default_rng(seed + 101)
+        if float(p["camera_rate_hz"]) > 0:
+            cam = DEFAULT_CAMERA
+            self.info = CameraInfo(
+                width=cam.width,
+                height=cam.height,
+                distortion_model="plumb_bob",
+                d=[0.0] * 5,
+                k=[cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0],
+                r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                p=[cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            )
+            self.info.header.frame_id = "camera_optical"
+            self.image_pub = self.create_publisher(Image, "image", qos_profile_sensor_data)
+            self.info_pub = self.create_publisher(CameraInfo, "camera_info", qos_profile_sensor_data)
+            self.create_timer(1.0 / float(p["camera_rate_hz"]), self._render)
+        self.get_logger().info(
+            f"cable {self.cable.diameter_m * 1000:.1f} mm between {list(self.cable.end_a_m)} and "
+            f"{list(self.cable.end_b_m)}; tactile finger {p['finger_id']} on {self.finger.port_path}, "
+            f"PG70 on {self.pg70.port_path}; camera at {list(self.camera_rig.position_m)}"
+        )
+
+    # -- inputs ---------------------------------------------------------------------
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            self.q = np.array([msg.position[list(msg.name).index(name)] for name in ARM_JOINTS])
+            self.have_joint_states = True
+        except (ValueError, IndexError):
+            self.get_logger().warning("joint_states without the 7 arm joints", throttle_duration_sec=10.0)
+
+    def _on_set_cable(self, msg: PoseStamped) -> None:
+        shift = np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z])
+        q = msg.pose.orientation
+        yaw = (
+            Rotation.from_quat([q.x, q.y, q.z, q.w]).as_euler("xyz")[2] if (q.x, q.y, q.z, q.w) != (0, 0, 0, 0) else 0.0
+        )
+        base_a, base_b = np.asarray(self.params["cable_end_a"]), np.asarray(self.params["cable_end_b"])
+        centre = (base_a + base_b) / 2
+        turn = Rotation.from_euler("z", yaw).as_matrix()
+        end_a, end_b = (centre + turn @ (end - centre) + shift for end in (base_a, base_b))
+        try:
+            self.cable = CableSpec(tuple(end_a), tuple(end_b), self.cable.sag_m, self.cable.diameter_m).validated()
+        except SimSerialError as exc:
+            self.get_logger().error(f"sim/set_cable refused: {exc}")
+            return
+        self.cable_world = self.cable.points_world()
+        self.get_logger().info(f"cable moved: supports at {np.round(end_a, 3).tolist()}, {np.round(end_b, 3).tolist()}")
+
+    # -- the contact ----------------------------------------------------------------------
+    def _update_contact(self) -> None:
+        if not self.have_joint_states:
+            return
+        now = time.monotonic()
+        opening_m = self.pg70.opening_mm(now) / 1000.0
+        # The fingers push a cable they close on toward the middle: what counts is the gap at the
+        # start of the closing stroke, not the gap now.
+        if opening_m >= self.last_opening_m - 1e-6:
+            self.capture_opening_m = opening_m
+        self.last_opening_m = opening_m
+        transform_tcp_to_world = self.panda.tcp_pose(self.q).homogeneous
+        seen = pad_contact(self.cable_world, transform_tcp_to_world, self.capture_opening_m, self.cable.diameter_m)
+        self.pg70.set_object_width(self.cable.diameter_m * 1000.0 if seen.between_fingers else None)
+        force = self.pg70.grip_force_n(now)
+        if seen.on_pad and force > 0.0:
+            contact = WireContact(
+                True, seen.offset_mm, seen.angle_rad, seen.curvature_per_mm, self.cable.diameter_m * 1000.0, force
+            )
+        else:
+            contact = NO_CONTACT
+        if contact != self.contact:
+            self.finger.set_contact(contact)
+            self.contact = contact
+        msg = WireContactMsg(
+            finger_id=str(self.params["finger_id"]),
+            in_contact=contact.in_contact,
+            offset_mm=float(contact.offset_mm),
+            angle_rad=float(contact.angle_rad),
+            curvature_per_mm=float(contact.curvature_per_mm),
+            diameter_mm=float(self.cable.diameter_m * 1000.0),
+            force_n=float(force),
+        )
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = f"finger_{self.params['finger_id']}"
+        self.truth_pub.publish(msg)
+
+    # -- the camera ----------------------------------------------------------------------------
+    def _render(self) -> None:
+        world_to_camera = inverse(self.transform_camera_to_world)
+        cable_camera = self.cable_world @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
+        opening_m = self.last_opening_m
+        hand = self.panda.frame_pose(self.q, "panda_hand").homogeneous
+        marker_camera = world_to_camera @ marker_in_world(hand, opening_m, DEFAULT_TRANSFORM_MARKER_TO_FINGER)
+        # Drawn only when it faces the camera and lies in front of it.
+        facing = marker_camera[2, 3] > 0.05 and marker_camera[:3, 2] @ -marker_camera[:3, 3] > 0.0
+        try:
+            scene = render_scene(
+                self.spec,
+                np.random.default_rng(int(self.params["seed"])),  # the same still scene every frame
+                transform_camera_to_marker=marker_camera,
+                cable_points_camera_m=[cable_camera],
+                cable_diameters_m=[self.cable.diameter_m],
+                draw_marker=bool(self.have_joint_states and facing),
+            )
+        except ValueError as exc:
+            self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
+            return
+        noisy = with_sensor_noise(scene.image, float(self.get_parameter("camera_noise_std").value), self.noise_rng)
+        stamp = self.get_clock().now().to_msg()
+        image = array_to_image(noisy, "rgb8", "camera_optical")
+        image.header.stamp = stamp
+        self.info.header.stamp = stamp
+        self.image_pub.publish(image)
+        self.info_pub.publish(self.info)
+
+    def destroy_node(self) -> None:
+        for device in (getattr(self, "finger", None), getattr(self, "pg70", None)):
+            if device is not None:
+                device.stop()
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    from remodel_grasp.errors import GraspError
+    from remodel_tactile.errors import TactileError
+    from remodel_vision.errors import VisionError
+
+    return run_node(
+        SimWorldNode,
+        PARAMS,
+        __doc__.split("\n\n")[0] if __doc__ else "sim_world",
+        argv,
+        errors=(SimSerialError, GraspError, TactileError, VisionError),
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""The simulated cable-grasping cell: one source of truth for the cable, the pads and the camera.
+
+Pure numpy. The cable hangs between two support tops with a parabolic sag.
+From the TCP's pose (forward kinematics of the arm's joint states) and the
+gripper's opening, :func:`pad_contact` says whether the cable lies between the
+fingers, whether it touches the sensing pad, and where and at what angle it
+crosses the pad (the :class:`~sim_serial.tactile_physics.WireContact` that
+drives the virtual finger). The cable does not move: the coordinator opens the
+gripper before every move, so the simulation does not drag it (a known
+simplification, like the camera that does not draw the arm).
+
+Frames and units: world = the robot base, metres; pad quantities in mm, as in
+remodel_grasp.grasp_geometry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP, inverse, rotation_about, transform
+from remodel_tactile.layout import PAD_SIDE_MM
+
+from .errors import DeviceConfigError
+
+FloatArray = npt.NDArray[np.float64]
+
+# How far the fingers reach behind the pad centre toward the palm, mm: a cable there is gripped but
+# does not touch the pad.
+FINGER_DEPTH_BEHIND_PAD_MM = 30.0
+
+
+@dataclass(frozen=True)
+class CableSpec:
+    """The suspended cable: support tops (m, world), sag at mid-span (m), diameter (m)."""
+
+    end_a_m: tuple[float, float, float] = (0.55, -0.23, 0.40)
+    end_b_m: tuple[float, float, float] = (0.55, 0.23, 0.40)
+    sag_m: float = 0.02
+    diameter_m: float = 0.0025
+    samples: int = 400
+
+    def validated(self) -> CableSpec:
+        if not 0.0005 <= self.diameter_m <= 0.01:
+            raise DeviceConfigError("cable_diameter_m", f"{self.diameter_m} is outside 0.0005..0.01 m")
+        if not 0.0 <= self.sag_m <= 0.3:
+            raise DeviceConfigError("cable_sag_m", f"{self.sag_m} is outside 0..0.3 m")
+        if np.linalg.norm(np.subtract(self.end_b_m, self.end_a_m)) < 0.05:
+            raise DeviceConfigError("cable_ends", "the supports are less than 5 cm apart")
+        return self
+
+    def points_world(self) -> FloatArray:
+        """(samples, 3) points from end a to end b."""
+        t = np.linspace(0.0, 1.0, self.samples)[:, None]
+        a, b = np.asarray(self.end_a_m), np.asarray(self.end_b_m)
+        points = (1 - t) * a + t * b
+        points[:, 2] -= 4.0 * self.sag_m * t[:, 0] * (1 - t[:, 0])
+        return np.asarray(points, dtype=np.float64)
+
+    def point_and_tangent(self, s: float) -> tuple[FloatArray, FloatArray]:
+        """Point (m) and unit tangent at s in [0, 1] from end a."""
+        a, b = np.asarray(self.end_a_m, dtype=float), np.asarray(self.end_b_m, dtype=float)
+        point = a + (b - a) * s
+        point[2] -= 4.0 * self.sag_m * s * (1 - s)
+        tangent = b - a
+        tangent[2] -= 4.0 * self.sag_m * (1 - 2 * s)
+        return point, tangent / np.linalg.norm(tangent)
+
+
+@dataclass(frozen=True)
+class PadContact:
+    """The cable seen from the gripper at one instant."""
+
+    between_fingers: bool  # the fingers close on it (the PG70 is blocked at its diameter)
+    on_pad: bool  # it lies across the sensing pad
+    offset_mm: float = 0.0  # in the pad frame, tactile_physics' convention
+    angle_rad: float = 0.0
+    curvature_per_mm: float = 0.0
+    n_mm: float = float("nan")  # the same line as y = m x + n
+    m: float = float("nan")
+
+
+def pad_contact(
+    cable_world: FloatArray, transform_tcp_to_world: FloatArray, opening_m: float, diameter_m: float
+) -> PadContact:
+    """Where the cable crosses the gripper with the fingers ``opening_m`` apart."""
+    transform_world_to_pad = inverse(transform_tcp_to_world @ TRANSFORM_PAD_TO_TCP)
+    pad = (cable_world @ transform_world_to_pad[:3, :3].T + transform_world_to_pad[:3, 3]) * 1000.0  # mm
+    half = PAD_SIDE_MM / 2.0
+    gap = (opening_m / 2.0 + diameter_m / 2.0) * 1000.0
+    # The pad's z is the closing axis: the cable must lie between the fingers, across their width.
+    between = (np.abs(pad[:, 2]) <= gap) & (np.abs(pad[:, 0]) <= half)
+    gripped = between & (pad[:, 1] >= -half) & (pad[:, 1] <= half + FINGER_DEPTH_BEHIND_PAD_MM)
+    on_pad = gripped & (pad[:, 1] <= half)
+    if np.count_nonzero(gripped) < 2:
+        return PadContact(False, False)
+    if np.count_nonzero(on_pad) < 3:
+        return PadContact(True, False)
+    xy = pad[on_pad, :2]
+    centre = xy.mean(axis=0)
+    _, _, vt = np.linalg.svd(xy - centre)
+    direction = vt[0] if vt[0, 0] >= 0 else -vt[0]
+    angle = math.atan2(direction[1], direction[0])  # in (-pi/2, pi/2]
+    offset = float(centre @ np.array([-math.sin(angle), math.cos(angle)]))
+    # Curvature: a parabola w = k/2 u^2 in the wire's frame.
+    local = (xy - centre) @ np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    curvature = float(2.0 * np.polyfit(local[:, 0], local[:, 1], 2)[0]) if len(local) > 5 else 0.0
+    m = math.tan(angle)
+    n = offset / math.cos(angle)
+    return PadContact(True, True, offset, angle, float(np.clip(curvature, -1.0, 1.0)), n, m)
+
+
+@dataclass(frozen=True)
+class CameraRig:
+    """The installed camera: its optical frame (x right, y down, z forward) in the world."""
+
+    position_m: tuple[float, float, float] = (0.55, 0.0, 1.0)
+
+    def transform_camera_to_world(self) -> FloatArray:
+        # Looking straight down, image rows along -x (toward the robot is up in the image),
+        # columns along -y, so the cable between the supports runs across the image.
+        rotation = np.column_stack([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+        return transform(rotation, np.asarray(self.position_m, dtype=float))
+
+
+def perturbed(transform_a_to_b: FloatArray, rng: np.random.Generator, angle_rad: float, shift_m: float) -> FloatArray:
+    """The transform turned about a random axis by up to ``angle_rad`` and shifted by up to ``shift_m``."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    angle = rng.uniform(-angle_rad, angle_rad)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rotation = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+    return transform(rotation, rng.uniform(-shift_m, shift_m, 3)) @ transform_a_to_b
+
+
+__all__ = ["CableSpec", "CameraRig", "PadContact", "pad_contact", "perturbed", "rotation_about"]
