@@ -80,9 +80,9 @@ PARAMS = [
     ParamSpec("position_tolerance_mm", 0.5, "Accept |n| below this, mm", 0.01, 20.0),
     ParamSpec("angle_tolerance_rad", 0.02, "Accept |atan(m)| below this, rad", 0.001, 1.0),
     ParamSpec("pre_grasp_distance_m", 0.06, "Pre-grasp pose this far back along the approach, m", 0.01, 0.3),
-    ParamSpec("velocity_scale", 0.5, "Arm speed as a fraction of the Panda's limits", 0.01, 1.0),
-    ParamSpec("acceleration_scale", 0.5, "Arm acceleration as a fraction of the Panda's limits", 0.01, 1.0),
-    ParamSpec("approach_scale", 0.15, "Speed fraction of the straight approach and retreat", 0.01, 1.0),
+    ParamSpec("velocity_scale", 0.7, "Arm speed as a fraction of the Panda's limits", 0.01, 1.0),
+    ParamSpec("acceleration_scale", 0.7, "Arm acceleration as a fraction of the Panda's limits", 0.01, 1.0),
+    ParamSpec("approach_scale", 0.3, "Speed fraction of the straight approach and retreat", 0.01, 1.0),
     ParamSpec("planner", "RRTConnect", "OMPL planner", read_only=True),
     ParamSpec("planning_timeout_s", 1.0, "OMPL time budget per plan, s", 0.01, 60.0, read_only=True),
     ParamSpec("open_mm", 30.0, "Opening for the approach, mm", 5.0, 69.0),
@@ -154,6 +154,7 @@ class GraspCoordinatorNode(Node):
         self.create_subscription(FirstOrderParams, first_order_topic(finger), self._on_first, qos_profile_sensor_data)
         self.move_client = self.create_client(GripperMove, "gripper/move", callback_group=group)
         self.stop_client = self.create_client(GripperTrigger, "gripper/stop", callback_group=group)
+        self.ack_client = self.create_client(GripperTrigger, "gripper/acknowledge", callback_group=group)
         self.collect_client = self.create_client(Trigger, "camera_pose/collect", callback_group=group)
         self.reset_client = self.create_client(Trigger, "camera_pose/reset", callback_group=group)
         self.arm = ActionClient(self, ExecuteTrajectory, "arm/execute_trajectory", callback_group=group)
@@ -406,6 +407,11 @@ class GraspCoordinatorNode(Node):
         Not cancellable: it is what a cancel ends with.
         """
         self.feedback(goal, F.PHASE_RELEASE, 0, None)
+        if self.gripper is not None and self.gripper.error:
+            # The fingers must open whatever happened: clear the latched error first, and say so.
+            self.get_logger().warning(f"acknowledging PG70 error 0x{self.gripper.error_code:02X} to open the fingers")
+            await self.call(self.ack_client, GripperTrigger.Request(), "gripper acknowledge")
+            await self.wait_for(lambda: self.gripper is not None and not self.gripper.error, 2.0)
         await self.gripper_to(float(self.params["open_mm"]), None)
         self.feedback(goal, F.PHASE_RETREAT, 0, None)
         try:
@@ -427,6 +433,22 @@ class GraspCoordinatorNode(Node):
         )
         holding = False
         try:
+            # Right after start-up the arm may not have spoken yet, nor the PG70 finished referencing.
+            def ready() -> bool:
+                g = self.gripper
+                return self.q is not None and g is not None and g.connected and (g.referenced or g.error)
+
+            if not await self.wait_for(ready, 30.0):
+                raise GraspAbortedError(
+                    R.INTERNAL_ERROR,
+                    "no joint_states, or no connected and referenced PG70, after 30 s: are sim_arm and pg70_node up?",
+                )
+            if self.gripper is not None and self.gripper.error:
+                raise GraspAbortedError(
+                    R.GRIPPER_ERROR,
+                    f"the PG70 reports error 0x{self.gripper.error_code:02X} ({self.gripper.error_text}) since "
+                    "before this goal; the fingers are opened after acknowledging it",
+                )
             if np.max(np.abs(self.current_q() - self.home)) > 1e-3:
                 await self.release(goal)  # still holding the last cable, or left elsewhere: let go, back off
             else:

@@ -25,6 +25,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -126,7 +127,17 @@ def _truth_errors(truth: WireContact | None) -> tuple[float, float]:
     return grasp_errors(truth.offset_mm, truth.angle_rad)
 
 
-def start_pipeline(group: ProcessGroup, args: argparse.Namespace, ports: Path, calibration: Path) -> None:
+def coordinator_args(args: argparse.Namespace) -> list[str]:
+    return [
+        "--first-grasp-offset-mm", str(args.offset_mm), "--first-grasp-offset-rad", str(args.offset_rad),
+        "--seed", str(args.seed), "--wire-source", args.wire_source,
+    ]  # fmt: skip
+
+
+def start_pipeline(
+    group: ProcessGroup, args: argparse.Namespace, ports: Path, calibration: Path, coordinator_extra: Sequence[str] = ()
+) -> None:
+    """Start the eight processes of the cell (the coordinator last, with ``coordinator_extra`` arguments)."""
     tactile_port, pg70_port = str(ports / "ttyUSB0"), str(ports / "ttyUSB1")
     world = [
         "--tactile-port", tactile_port, "--pg70-port", pg70_port, "--finger-id", FINGER_ID,
@@ -138,6 +149,8 @@ def start_pipeline(group: ProcessGroup, args: argparse.Namespace, ports: Path, c
     if not wait_until(lambda: os.path.exists(tactile_port) and os.path.exists(pg70_port), 30.0):
         group.check_alive()
         raise RuntimeError("sim_world's virtual ports did not appear")
+    time.sleep(0.5)
+    group.check_alive()  # the ports appear before the world's first timer runs: make sure it still lives
     group.start("read_sensor_node", "remodel_tactile.read_sensor_node",
                 ["--ports", tactile_port, "--port-patterns", "--fingers", "all"])  # fmt: skip
     group.start("wire_params_node", "remodel_tactile.wire_params_node", ["--calibration-file", str(calibration)])
@@ -146,11 +159,11 @@ def start_pipeline(group: ProcessGroup, args: argparse.Namespace, ports: Path, c
     group.start("dlo_detector_node", "remodel_vision.dlo_detector_node",
                 ["--camera-distance-m", str(args.camera_distance_m)])  # fmt: skip
     group.start("camera_pose_node", "remodel_vision.camera_pose_node")
-    coordinator = [
-        "--first-grasp-offset-mm", str(args.offset_mm), "--first-grasp-offset-rad", str(args.offset_rad),
-        "--seed", str(args.seed), "--wire-source", args.wire_source,
-    ]  # fmt: skip
-    group.start("grasp_coordinator_node", "remodel_grasp.grasp_coordinator_node", coordinator)
+    group.start(
+        "grasp_coordinator_node",
+        "remodel_grasp.grasp_coordinator_node",
+        coordinator_args(args) + list(coordinator_extra),
+    )
 
 
 def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, out: Path) -> list[Trial]:
@@ -371,8 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--trials", type=int, default=20, help="grasp trials (default 20, as in the deliverable)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the world, the noise and the offsets")
     parser.add_argument("--max-regrasps", type=int, default=5, help="re-grasps allowed per trial")
-    parser.add_argument("--offset-mm", type=float, default=6.0, help="first-grasp offset along the approach, up to")
-    parser.add_argument("--offset-rad", type=float, default=0.5, help="first-grasp turn about the closing axis, up to")
+    parser.add_argument("--offset-mm", type=float, default=10.0, help="first-grasp offset along the approach, up to")
+    parser.add_argument("--offset-rad", type=float, default=0.65, help="first-grasp turn about the closing axis, up to")
     parser.add_argument("--cable-diameter-mm", type=float, default=2.5, help="cable diameter (default 2.5 mm)")
     parser.add_argument("--cable-sag-m", type=float, default=0.02, help="cable sag at mid-span (default 0.02 m)")
     parser.add_argument("--camera-distance-m", type=float, default=0.615,

@@ -74,16 +74,29 @@ class ProcessGroup:
                     node.process.send_signal(signal.SIGINT)
         deadline = time.monotonic() + timeout_s
         for node in reversed(self.nodes):
-            for sig in (None, signal.SIGTERM, signal.SIGKILL):
-                if sig is not None and node.alive():
-                    with contextlib.suppress(ProcessLookupError):
-                        node.process.send_signal(sig)
-                try:
-                    node.process.wait(timeout=max(deadline - time.monotonic(), 0.5))
-                    break
-                except subprocess.TimeoutExpired:
-                    continue
-            node._log.close()
+            self._finish(node, deadline)
+
+    def stop_node(self, name: str, timeout_s: float = 5.0) -> None:
+        """Stop one node (as :meth:`stop` does) and forget it, e.g. to start it again with other arguments."""
+        for node in [n for n in self.nodes if n.name == name]:
+            if node.alive():
+                with contextlib.suppress(ProcessLookupError):
+                    node.process.send_signal(signal.SIGINT)
+            self._finish(node, time.monotonic() + timeout_s)
+            self.nodes.remove(node)
+
+    @staticmethod
+    def _finish(node: NodeProcess, deadline: float) -> None:
+        for sig in (None, signal.SIGTERM, signal.SIGKILL):
+            if sig is not None and node.alive():
+                with contextlib.suppress(ProcessLookupError):
+                    node.process.send_signal(sig)
+            try:
+                node.process.wait(timeout=max(deadline - time.monotonic(), 0.5))
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        node._log.close()
 
     def __enter__(self) -> ProcessGroup:
         return self

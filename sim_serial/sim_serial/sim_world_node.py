@@ -18,6 +18,9 @@ serves the virtual tactile finger and the virtual PG70 on their pseudo-terminals
 
 The cable can be moved at run time (``sim/set_cable``, a PoseStamped whose
 position shifts both supports and whose yaw turns the cable about the vertical).
+Faults for tests: ``sim/pg70_fault`` (std_msgs/UInt8, an SMP error code the
+PG70 latches) and ``camera_error_shift_m`` (the camera draws the cable
+displaced, as a mis-calibrated camera would, so the fingers miss it).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from remodel_vision.image_conversion import array_to_image
 from remodel_vision.synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import UInt8
 
 from remodel_msgs.msg import WireContact as WireContactMsg
 
@@ -66,6 +70,11 @@ PARAMS = [
     ),
     ParamSpec("marker_id", 7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49, read_only=True),
     ParamSpec("marker_size_m", 0.04, "Side of the marker's black square, m", 0.005, 0.5, read_only=True),
+    ParamSpec(
+        "camera_error_shift_m",
+        [0.0, 0.0, 0.0],
+        "Fault: the camera draws the cable shifted by this (world, m), as a mis-calibrated camera would",
+    ),
     ParamSpec(
         "tcp_offset_m", -0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1, read_only=True
     ),
@@ -100,6 +109,7 @@ class SimWorldNode(Node):
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/world_truth", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, "sim/set_cable", self._on_set_cable, 10)
+        self.create_subscription(UInt8, "sim/pg70_fault", self._on_pg70_fault, 10)
         self.create_timer(1.0 / float(p["rate_hz"]), self._update_contact)
         self.spec = SceneSpec(
             camera=DEFAULT_CAMERA,
@@ -158,6 +168,10 @@ class SimWorldNode(Node):
         self.cable_world = self.cable.points_world()
         self.get_logger().info(f"cable moved: supports at {np.round(end_a, 3).tolist()}, {np.round(end_b, 3).tolist()}")
 
+    def _on_pg70_fault(self, msg: UInt8) -> None:
+        self.pg70.inject_error(int(msg.data), time.monotonic())
+        self.get_logger().warning(f"PG70 fault 0x{msg.data:02X} injected")
+
     # -- the contact ----------------------------------------------------------------------
     def _update_contact(self) -> None:
         if not self.have_joint_states:
@@ -198,7 +212,8 @@ class SimWorldNode(Node):
     # -- the camera ----------------------------------------------------------------------------
     def _render(self) -> None:
         world_to_camera = inverse(self.transform_camera_to_world)
-        cable_camera = self.cable_world @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
+        drawn = self.cable_world + np.asarray(self.get_parameter("camera_error_shift_m").value, dtype=float)
+        cable_camera = drawn @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
         opening_m = self.last_opening_m
         hand = self.panda.frame_pose(self.q, "panda_hand").homogeneous
         marker_camera = world_to_camera @ marker_in_world(hand, opening_m, DEFAULT_TRANSFORM_MARKER_TO_FINGER)
