@@ -20,10 +20,11 @@ CORE_MODULES := remodel_tactile/remodel_tactile/{errors,layout,protocol,wire_fit
 # Each test run gets a DDS domain of its own, limited to this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: help setup test lint typecheck demo bench lock clean
+.PHONY: help setup test lint typecheck demo demo-tactile bench lock clean
 
 help:
-	@echo "make demo   - set up, then run the simulated tactile chain and write out/ (the main job)"
+	@echo "make demo   - set up, then run the grasp / re-grasp experiment (Figure 25) and write out/ (the main job)"
+	@echo "make demo-tactile - the tactile chain alone (Figures 19-22), results in out/tactile/"
 	@echo "make test   - set up, then lint, type-check and run the whole test suite"
 	@echo "make setup  - create .venv, install pinned deps, build remodel_msgs, install the packages"
 	@echo "make bench  - run the benchmarks under bench/"
@@ -63,7 +64,10 @@ test: setup lint typecheck
 	$(PY) -m pytest
 
 demo: setup
-	$(VENV)/bin/tactile_demo --output-dir out
+	$(VENV)/bin/grasp_demo --output-dir out
+
+demo-tactile: setup
+	$(VENV)/bin/tactile_demo --output-dir out/tactile
 
 bench: setup
 	$(PY) bench/wire_accuracy.py
@@ -72,6 +76,7 @@ bench: setup
 	$(PY) bench/vision_synth.py
 	$(PY) bench/pg70_protocol.py
 	$(PY) bench/planning.py
+	$(PY) bench/regrasp.py
 
 lock: setup
 	(echo "# Every package of a working .venv, pinned (pip freeze --exclude-editable --all). Regenerate with 'make lock'."; \

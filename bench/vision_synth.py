@@ -6,10 +6,12 @@ mask, the superpixel graph walk and the spline give the grasp frame; errors
 against the renderer's truth: grasp point (pixels, and millimetres at the
 known distance) and grasp axis (degrees). Camera pose: the marker on the
 finger seen from --arm-poses arm poses, --frames frames each (new noise
-every frame), PnP per frame (the ambiguity settled by a rough prior: the
-installed camera pose known to 10 degrees), equation (1) with the marker's
-world pose, averaged; error of the averaged camera pose (mm, degrees) over
---estimates independent estimates. Prints a summary, then one JSON line.
+every frame). The camera pose as camera_pose_node computes it: one PnP over
+the marker corners of every frame, their world positions from the arm's
+kinematics (equation (1) over all views at once); for comparison, per-frame
+PnP (the ambiguity settled by a rough prior: the installed camera pose known
+to 10 degrees) with equation (1) per frame, averaged. Errors (mm, degrees)
+over --estimates independent estimates. Prints a summary, then one JSON line.
 
     python bench/vision_synth.py [--scenes 200]
 """
@@ -30,13 +32,14 @@ from remodel_vision.errors import NoCableError
 from remodel_vision.marker_pose import (
     MarkerNotFoundError,
     average_transforms,
+    camera_from_world_points,
     camera_in_world,
     detect_marker,
     invert_transform,
     transform_error,
 )
 from remodel_vision.segmentation import CableSegmenter
-from remodel_vision.synthetic import SceneSpec, marker_transform, render_scene
+from remodel_vision.synthetic import SceneSpec, marker_object_points, marker_transform, render_scene
 
 
 def rotation(rvec: list[float]) -> np.ndarray:
@@ -82,9 +85,10 @@ def camera_pose_errors(estimates: int, arm_poses: int, frames: int, rng: np.rand
     world_to_camera[:3, 3] = [0.9, -0.4, 0.5]
     guess = world_to_camera.copy()  # where the camera was installed, known to about 10 degrees
     guess[:3, :3] = world_to_camera[:3, :3] @ rotation([0.12, -0.08, 0.1])
-    t_err, r_err, frame_t, frame_r, missed = [], [], [], [], 0
+    t_err, r_err, frame_t, frame_r, avg_t, avg_r, missed = [], [], [], [], [], [], 0
+    corners_3d = marker_object_points(spec.marker_size_m)
     for _ in range(estimates):
-        per_frame = []
+        per_frame, world_points, pixels = [], [], []
         for _ in range(arm_poses):
             camera_to_marker = marker_transform(rng, spec.distance_m)  # the arm puts the finger here
             world_to_marker = world_to_camera @ camera_to_marker  # what forward kinematics reports
@@ -100,10 +104,16 @@ def camera_pose_errors(estimates: int, arm_poses: int, frames: int, rng: np.rand
                     continue
                 estimate = camera_in_world(world_to_marker, obs.transform_camera_to_marker)
                 per_frame.append(estimate)
+                world_points.append(corners_3d @ world_to_marker[:3, :3].T + world_to_marker[:3, 3])
+                pixels.append(obs.corners_px)
                 ft, fr = transform_error(estimate, world_to_camera)
                 frame_t.append(ft)
                 frame_r.append(fr)
         te, re = transform_error(average_transforms(per_frame), world_to_camera)
+        avg_t.append(te)
+        avg_r.append(re)
+        joint, _rms = camera_from_world_points(np.concatenate(world_points), np.concatenate(pixels), spec.camera)
+        te, re = transform_error(joint, world_to_camera)
         t_err.append(te)
         r_err.append(re)
     return {
@@ -112,6 +122,8 @@ def camera_pose_errors(estimates: int, arm_poses: int, frames: int, rng: np.rand
         "marker_missed": missed,
         "camera_pose_err_mm_median": round(float(np.median(t_err)) * 1000, 3),
         "camera_pose_err_deg_median": round(math.degrees(float(np.median(r_err))), 4),
+        "camera_pose_averaged_err_mm_median": round(float(np.median(avg_t)) * 1000, 3),
+        "camera_pose_averaged_err_deg_median": round(math.degrees(float(np.median(avg_r))), 4),
         "camera_pose_single_frame_err_mm_median": round(float(np.median(frame_t)) * 1000, 3),
         "camera_pose_single_frame_err_deg_median": round(math.degrees(float(np.median(frame_r))), 4),
     }
@@ -136,9 +148,11 @@ def main() -> None:
     )
     results.update(camera_pose_errors(args.estimates, args.arm_poses, args.frames, rng))
     print(
-        f"camera pose from the marker, {args.arm_poses} arm poses x {args.frames} frames averaged, "
-        f"{args.estimates} estimates: {results['camera_pose_err_mm_median']:.2f} mm, "
-        f"{results['camera_pose_err_deg_median']:.3f} deg median (single frames: "
+        f"camera pose from the marker, {args.arm_poses} arm poses x {args.frames} frames, one PnP over all "
+        f"corners, {args.estimates} estimates: {results['camera_pose_err_mm_median']:.2f} mm, "
+        f"{results['camera_pose_err_deg_median']:.3f} deg median (per-frame poses averaged: "
+        f"{results['camera_pose_averaged_err_mm_median']:.2f} mm, "
+        f"{results['camera_pose_averaged_err_deg_median']:.3f} deg; single frames: "
         f"{results['camera_pose_single_frame_err_mm_median']:.2f} mm, "
         f"{results['camera_pose_single_frame_err_deg_median']:.3f} deg; markers missed {results['marker_missed']})"
     )

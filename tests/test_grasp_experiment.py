@@ -26,6 +26,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from remodel_grasp.grasp_geometry import grasp_errors
 from remodel_tactile.refined_fit import save_calibration_file
+from sensor_msgs.msg import JointState
 from sim_serial.calibration_rig import calibrate_device_fingers
 from sim_serial.grasp_demo import FINGER_ID, build_parser, start_pipeline
 from sim_serial.launcher import ProcessGroup
@@ -158,6 +159,26 @@ def test_no_cable_in_view_is_no_cable_seen(cell):
         cell.set_camera_error([0.0, 0.0, 0.0])
     assert result.outcome == R.NO_CABLE_SEEN, result.message
     assert cell.gripper_open()
+
+
+def test_cancel_stops_the_arm_where_it_is(cell):
+    joints: list = []
+    subscription = cell.node.create_subscription(JointState, "joint_states", joints.append, 100)
+    feedback: list = []
+    sent = cell.client.send_goal_async(GraspCable.Goal(max_regrasps=2), feedback_callback=feedback.append)
+    assert cell.spin_until(sent.done, 30.0) and sent.result().accepted
+    approaching = GraspCable.Feedback.PHASE_APPROACH
+    assert cell.spin_until(lambda: any(f.feedback.phase == approaching for f in feedback), 60.0)
+    cancel = sent.result().cancel_goal_async()
+    assert cell.spin_until(cancel.done, 10.0)
+    result = sent.result().get_result_async()
+    assert cell.spin_until(result.done, 20.0)
+    assert result.result().result.outcome == R.CANCELED
+    cell.spin_until(lambda: False, 0.5)
+    still = np.asarray(joints[-1].position[:7])
+    cell.spin_until(lambda: False, 1.0)
+    np.testing.assert_allclose(joints[-1].position[:7], still, atol=1e-9)  # nothing moves after a cancel
+    cell.node.destroy_subscription(subscription)
 
 
 def test_planning_failure_ends_with_its_code(cell):

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from remodel_vision.cable_model import PinholeCamera
 from remodel_vision.errors import ImageFormatError
-from remodel_vision.image_conversion import ENCODINGS, array_to_image, image_to_array, to_rgb8
+from remodel_vision.image_conversion import ENCODINGS, array_to_image, camera_info, image_to_array, to_rgb8
 from sensor_msgs.msg import Image
 
 RNG = np.random.default_rng(0)
@@ -59,3 +60,12 @@ def test_array_that_does_not_fit_is_refused():
         array_to_image(np.zeros((2, 2)), "rgb8")
     with pytest.raises(ImageFormatError, match="dtype"):
         array_to_image(np.zeros((2, 2, 3)), "rgb8")
+
+
+def test_camera_info_carries_the_intrinsics_both_ways():
+    camera = PinholeCamera(fx=610.0, fy=605.0, cx=321.5, cy=239.0, width=640, height=480)
+    info = camera_info(camera, "camera_optical")
+    assert info.header.frame_id == "camera_optical" and (info.width, info.height) == (640, 480)
+    back = PinholeCamera(info.k[0], info.k[4], info.k[2], info.k[5], info.width, info.height)
+    assert back == camera
+    assert list(info.p[:3]) == [610.0, 0.0, 321.5] and list(info.d) == [0.0] * 5

@@ -66,6 +66,20 @@ def test_package_xml_is_valid(package):
 
 
 @pytest.mark.slow
+def test_launch_file_names_only_executables_that_exist():
+    """ros2 launch is not on the pip route, so the launch file cannot run here: check what it names."""
+    source = (REPO / "sim_serial" / "launch" / "grasp_cell.launch.py").read_text()
+    tree = ast.parse(source)  # it compiles
+    named = set()
+    for call in ast.walk(tree):
+        if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "Node":
+            kwargs = {k.arg: ast.literal_eval(k.value) for k in call.keywords if k.arg in ("package", "executable")}
+            named.add((kwargs["package"], kwargs["executable"]))
+    assert len(named) == 8
+    for package, executable in named:
+        assert executable in setup_py_scripts(package), f"{package} has no executable {executable}"
+
+
 def test_colcon_build_installs_every_executable(tmp_path: Path):
     venv = Path(sys.prefix)
     colcon = shutil.which("colcon", path=str(venv / "bin"))
@@ -108,5 +122,7 @@ def test_colcon_build_installs_every_executable(tmp_path: Path):
         for name in setup_py_scripts(package):
             exe = install / package / "lib" / package / name
             assert exe.is_file() and os.access(exe, os.X_OK), f"ros2 run {package} {name} would not find {exe}"
+    assert (install / "sim_serial" / "share" / "sim_serial" / "launch" / "grasp_cell.launch.py").is_file()
+    assert any((install / "remodel_grasp").rglob("config/scene.yaml")), "the collision scene was not installed"
     generated = list((install / "remodel_msgs").rglob("remodel_msgs/msg/_tactile_sensor_data.py"))
     assert generated, "remodel_msgs' Python bindings were not generated"

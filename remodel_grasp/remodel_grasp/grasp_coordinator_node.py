@@ -304,7 +304,10 @@ class GraspCoordinatorNode(Node):
             s = self.gripper
             return s is not None and self.gripper_received > commanded and not s.moving and s.move_end
 
-        ok = await self.wait_for(stopped, float(self.params["gripper_timeout_s"]))
+        def cancelled() -> bool:
+            return goal is not None and goal.is_cancel_requested
+
+        ok = await self.wait_for(lambda: stopped() or cancelled(), float(self.params["gripper_timeout_s"]))
         state = self.gripper
         if goal is not None and goal.is_cancel_requested:
             await self.call(self.stop_client, GripperTrigger.Request(), "gripper stop")
@@ -519,16 +522,18 @@ class GraspCoordinatorNode(Node):
         return result
 
     async def _safe_end(self, goal: ServerGoalHandle, result: GraspCable.Result) -> None:
-        """Gripper open, arm home, then the goal's final state."""
+        """After a failure: gripper open, arm home, then the goal's final state. After a cancel: nothing
+        moves any more (the arm and the fingers were stopped where they were); the next goal backs off."""
+        if result.outcome == R.CANCELED and goal.is_cancel_requested:
+            result.message += "; the arm and the fingers stopped where they were"
+            goal.canceled()
+            return
         try:
             await self.release(goal)
         except GraspAbortedError as exc:
             self.get_logger().error(f"could not reach a safe pose after the failure: {exc}")
             result.message += f" (and then: {exc})"
-        if result.outcome == R.CANCELED and goal.is_cancel_requested:
-            goal.canceled()
-        else:
-            goal.abort()
+        goal.abort()
 
     def destroy_node(self) -> None:
         for entity in (getattr(self, "server", None), getattr(self, "arm", None)):

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CameraInfo, Image
 
+from .cable_model import PinholeCamera
 from .errors import ImageFormatError
 
 
@@ -91,3 +92,18 @@ def to_rgb8(msg: Image) -> npt.NDArray[np.uint8]:
     if msg.encoding in ("bgr8", "bgra8"):
         return np.ascontiguousarray(pixels[:, :, 2::-1])
     return np.ascontiguousarray(pixels[:, :, :3])
+
+
+def camera_info(camera: PinholeCamera, frame_id: str) -> CameraInfo:
+    """CameraInfo of a distortion-free pinhole camera (plumb_bob with zero coefficients)."""
+    info = CameraInfo(
+        width=camera.width,
+        height=camera.height,
+        distortion_model="plumb_bob",
+        d=[0.0] * 5,
+        k=[camera.fx, 0.0, camera.cx, 0.0, camera.fy, camera.cy, 0.0, 0.0, 1.0],
+        r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p=[camera.fx, 0.0, camera.cx, 0.0, 0.0, camera.fy, camera.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+    )
+    info.header.frame_id = frame_id
+    return info

@@ -23,7 +23,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from .cable_model import grasp_pose_in_camera
 from .dlo_detector_node import LATCHED, pose_from
 from .errors import VisionError
-from .image_conversion import array_to_image
+from .image_conversion import array_to_image, camera_info
 from .synthetic import BACKGROUNDS, SceneSpec, render_scene, with_sensor_noise
 
 PARAMS = [
@@ -55,16 +55,7 @@ class SimCameraNode(Node):
         )
         self.scene = render_scene(spec, self.rng)
         cam = self.scene.camera
-        self.info = CameraInfo(
-            width=cam.width,
-            height=cam.height,
-            distortion_model="plumb_bob",
-            d=[0.0] * 5,
-            k=[cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0],
-            r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            p=[cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-        )
-        self.info.header.frame_id = str(p["frame_id"])
+        self.info = camera_info(cam, str(p["frame_id"]))
         self.image_pub = self.create_publisher(Image, "image", qos_profile_sensor_data)
         self.info_pub = self.create_publisher(CameraInfo, "camera_info", qos_profile_sensor_data)
         self.truth_pub = self.create_publisher(PoseStamped, "sim/grasp_truth", LATCHED)

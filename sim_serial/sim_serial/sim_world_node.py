@@ -35,7 +35,7 @@ from rclpy.qos import qos_profile_sensor_data
 from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, inverse, marker_in_world
 from remodel_grasp.panda_model import ARM_JOINTS, PandaModel
 from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
-from remodel_vision.image_conversion import array_to_image
+from remodel_vision.image_conversion import array_to_image, camera_info
 from remodel_vision.synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -122,17 +122,7 @@ class SimWorldNode(Node):
         )
         self.noise_rng = np.random.default_rng(seed + 101)
         if float(p["camera_rate_hz"]) > 0:
-            cam = DEFAULT_CAMERA
-            self.info = CameraInfo(
-                width=cam.width,
-                height=cam.height,
-                distortion_model="plumb_bob",
-                d=[0.0] * 5,
-                k=[cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0],
-                r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-                p=[cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-            )
-            self.info.header.frame_id = "camera_optical"
+            self.info = camera_info(DEFAULT_CAMERA, "camera_optical")
             self.image_pub = self.create_publisher(Image, "image", qos_profile_sensor_data)
             self.info_pub = self.create_publisher(CameraInfo, "camera_info", qos_profile_sensor_data)
             self.create_timer(1.0 / float(p["camera_rate_hz"]), self._render)

@@ -1,0 +1,105 @@
+"""Grasp / re-grasp accuracy of the whole simulated cell (the deliverable's Figure 25), and where the error comes from.
+
+Runs grasp_demo's experiment (eight processes over DDS, devices on ptys,
+the camera pose from the marker, the network and graph walk, the planner,
+the tactile correction) for ``--trials`` trials, then again for
+``--ablation-trials`` trials with each error source switched off in turn:
+camera noise, tactile noise, and the first grasp's random offsets.
+
+Errors are the simulator's truth: where the cable really lies on the pad
+(|n| in mm, |atan m| in rad) at the first grasp and after the corrections. The
+finger's own measurements of the same are given as ``measured_*``. A trial
+succeeds when the coordinator ends holding the cable within its tolerances
+(0.5 mm, 0.02 rad).
+
+Prints a summary, then one JSON line.   python bench/regrasp.py [--trials 100] [--ablation-trials 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import tempfile
+import time
+
+from sim_serial.grasp_demo import DELIVERABLE, build_parser, run
+
+KEYS = {
+    "first_pos_err_mean_mm": "true_first_pos_err_mean_mm",
+    "first_pos_err_std_mm": "true_first_pos_err_std_mm",
+    "first_ang_err_mean_rad": "true_first_ang_err_mean_rad",
+    "first_ang_err_std_rad": "true_first_ang_err_std_rad",
+    "final_pos_err_mean_mm": "true_final_pos_err_mean_mm",
+    "final_pos_err_std_mm": "true_final_pos_err_std_mm",
+    "final_ang_err_mean_rad": "true_final_ang_err_mean_rad",
+    "final_ang_err_std_rad": "true_final_ang_err_std_rad",
+}
+
+
+def experiment(trials: int, seed: int, extra: list[str]) -> dict[str, float]:
+    with tempfile.TemporaryDirectory(prefix="remodel_bench_") as out:
+        args = build_parser().parse_args(["--trials", str(trials), "--seed", str(seed), "--output-dir", out, *extra])
+        figures = run(args)
+    result = {key: round(figures[source], 4) for key, source in KEYS.items()}
+    for stage in ("first", "final"):
+        for kind, unit in (("pos", "mm"), ("ang", "rad")):
+            result[f"measured_{stage}_{kind}_err_mean_{unit}"] = round(figures[f"{stage}_{kind}_err_mean_{unit}"], 4)
+    result.update(
+        trials=trials,
+        success_rate=round(figures["success_rate"], 4),
+        regrasps_mean=round(figures["regrasps_mean"], 3),
+        wall_s=round(figures["wall_s"], 1),
+    )
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--trials", type=int, default=100)
+    parser.add_argument("--ablation-trials", type=int, default=20, help="trials per ablation (0: none)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    start = time.monotonic()
+    main_run = experiment(args.trials, args.seed, [])
+    ablations = {}
+    if args.ablation_trials > 0:
+        for name, extra in (
+            ("no_camera_noise", ["--camera-noise", "0"]),
+            ("no_tactile_noise", ["--tactile-noise", "0"]),
+            ("no_offsets", ["--offset-mm", "0", "--offset-rad", "0"]),
+        ):
+            ablations[name] = experiment(args.ablation_trials, args.seed + 1, extra)
+
+    print()
+    print(f"Grasp / re-grasp over {args.trials} trials (true errors, mean +- std; deliverable D5.2 beside)")
+    row = "{:<24}{:>18}{:>18}{:>18}{:>18}{:>10}{:>10}"
+    print(row.format("", "first |n| mm", "first |atan m|", "final |n| mm", "final |atan m|", "success", "regrasps"))
+
+    def line(name: str, r: dict[str, float]) -> str:
+        def pm(key: str, unit: str) -> str:
+            return f"{r[f'{key}_mean_{unit}']:.3f} +- {r[f'{key}_std_{unit}']:.3f}"
+
+        return row.format(
+            name,
+            pm("first_pos_err", "mm"),
+            pm("first_ang_err", "rad"),
+            pm("final_pos_err", "mm"),
+            pm("final_ang_err", "rad"),
+            f"{r['success_rate']:.0%}",
+            f"{r['regrasps_mean']:.2f}",
+        )
+
+    print(line("all error sources", main_run))
+    for name, r in ablations.items():
+        print(line(name.replace("_", " "), r))
+    d = DELIVERABLE
+    print(row.format("deliverable D5.2", *(f"{m} +- {s}" for m, s in d.values()), "", ""))
+    figures = {**main_run, "ablations": ablations, "machine": f"{platform.machine()} {platform.python_version()}"}
+    figures["bench_wall_s"] = round(time.monotonic() - start, 1)
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
