@@ -20,8 +20,8 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import tempfile
 import time
+from pathlib import Path
 
 from sim_serial.grasp_demo import DELIVERABLE, build_parser, run
 
@@ -37,10 +37,10 @@ KEYS = {
 }
 
 
-def experiment(trials: int, seed: int, extra: list[str]) -> dict[str, float]:
-    with tempfile.TemporaryDirectory(prefix="remodel_bench_") as out:
-        args = build_parser().parse_args(["--trials", str(trials), "--seed", str(seed), "--output-dir", out, *extra])
-        figures = run(args)
+def experiment(name: str, trials: int, seed: int, extra: list[str], output_dir: Path) -> dict[str, float]:
+    out = output_dir / name  # the CSV, plots and node logs of each run stay there
+    args = build_parser().parse_args(["--trials", str(trials), "--seed", str(seed), "--output-dir", str(out), *extra])
+    figures = run(args)
     result = {key: round(figures[source], 4) for key, source in KEYS.items()}
     for stage in ("first", "final"):
         for kind, unit in (("pos", "mm"), ("ang", "rad")):
@@ -59,10 +59,12 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=100)
     parser.add_argument("--ablation-trials", type=int, default=20, help="trials per ablation (0: none)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--output-dir", default="out/bench_regrasp", help="where each run's CSV, plots and logs go")
     args = parser.parse_args()
+    output_dir = Path(args.output_dir)
 
     start = time.monotonic()
-    main_run = experiment(args.trials, args.seed, [])
+    main_run = experiment("all_error_sources", args.trials, args.seed, [], output_dir)
     ablations = {}
     if args.ablation_trials > 0:
         for name, extra in (
@@ -70,7 +72,7 @@ def main() -> None:
             ("no_tactile_noise", ["--tactile-noise", "0"]),
             ("no_offsets", ["--offset-mm", "0", "--offset-rad", "0"]),
         ):
-            ablations[name] = experiment(args.ablation_trials, args.seed + 1, extra)
+            ablations[name] = experiment(name, args.ablation_trials, args.seed + 1, extra, output_dir)
 
     print()
     print(f"Grasp / re-grasp over {args.trials} trials (true errors, mean +- std; deliverable D5.2 beside)")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -17,6 +16,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from remodel_tactile.ros_cli import spin_until as ros_spin_until
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
@@ -40,12 +40,7 @@ def executor(ros_context: Context) -> Iterator[SingleThreadedExecutor]:
 
 def spin_until(executor: SingleThreadedExecutor, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
     """Spin until ``condition`` holds or the timeout passes (no sleeps); return whether it held."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.02)
-    return condition()
+    return ros_spin_until(executor, condition, timeout_s)
 
 
 @pytest.fixture

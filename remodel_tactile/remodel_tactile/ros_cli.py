@@ -192,6 +192,20 @@ class BackgroundSpinner:
         self.executor.shutdown(timeout_sec=1.0)
 
 
+def spin_until(executor: rclpy.executors.Executor, condition: Callable[[], bool], timeout_s: float) -> bool:
+    """Spin ``executor`` in this thread until ``condition`` holds or ``timeout_s`` passes; return whether it held.
+
+    Use this rather than a spinner thread where this thread also sends requests: rclpy's action client
+    drops a goal response that its executor thread takes before the sending thread has filed the request.
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        executor.spin_once(timeout_sec=0.02)
+    return bool(condition())
+
+
 def wait_until(condition: Callable[[], bool], timeout_s: float, period_s: float = 0.02) -> bool:
     """Poll ``condition`` until it holds or ``timeout_s`` passes; return its last value."""
     deadline = time.monotonic() + timeout_s

@@ -38,7 +38,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from remodel_grasp.grasp_geometry import grasp_errors
 from remodel_tactile.refined_fit import save_calibration_file
-from remodel_tactile.ros_cli import BackgroundSpinner, wait_until
+from remodel_tactile.ros_cli import spin_until, wait_until
 from remodel_tactile.topics import first_order_topic, tactile_topic, wire_estimate_topic
 from remodel_vision.image_conversion import to_rgb8
 from sensor_msgs.msg import Image
@@ -94,7 +94,7 @@ class Snapshot:
 
 @dataclass
 class Observer:
-    """Collects the truth and the last camera / tactile messages (callbacks run on the spinner thread)."""
+    """Collects the truth and the last camera / tactile messages (its lock guards them if a spinner thread is used)."""
 
     lock: threading.Lock = field(default_factory=threading.Lock)
     truth: WireContact | None = None
@@ -180,62 +180,69 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
     executor.add_node(node)
     trials: list[Trial] = []
     snapshot = Snapshot()
+    # This thread spins the executor itself (see spin_until): no spinner thread.
+
+    def spin(condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
+        return spin_until(executor, condition, timeout_s)
+
     try:
-        with BackgroundSpinner(executor):
-            if not client.wait_for_server(timeout_sec=120.0):
+        if not spin(client.server_is_ready, 120.0):
+            group.check_alive()
+            raise RuntimeError("grasp_coordinator_node's action did not appear; see the logs")
+        if not spin(lambda: observer.estimate is not None or observer.tactile is not None, 60.0):
+            group.check_alive()
+            raise RuntimeError("the tactile chain published nothing within 60 s; see the logs")
+        for k in range(args.trials):
+            start = time.monotonic()
+            with observer.lock:
+                observer.feedback.clear()
+                observer.truth_at_first = None
+            goal = GraspCable.Goal(max_regrasps=args.max_regrasps, recompute_camera_pose=(k == 0))
+            handle = None
+            sent = client.send_goal_async(goal, feedback_callback=observer.on_feedback)
+            if spin(sent.done, 30.0) and sent.result().accepted:
+                handle = sent.result()
+            if handle is None:
+                raise RuntimeError("the coordinator refused the goal; see its log")
+            result_future = handle.get_result_async()
+            if not spin(result_future.done, args.trial_timeout_s):
                 group.check_alive()
-                raise RuntimeError("grasp_coordinator_node's action did not appear; see the logs")
-            if not wait_until(lambda: observer.estimate is not None or observer.tactile is not None, 60.0, 0.1):
-                group.check_alive()
-                raise RuntimeError("the tactile chain published nothing within 60 s; see the logs")
-            for k in range(args.trials):
-                start = time.monotonic()
-                with observer.lock:
-                    observer.feedback.clear()
-                    observer.truth_at_first = None
-                goal = GraspCable.Goal(max_regrasps=args.max_regrasps, recompute_camera_pose=(k == 0))
-                sent = client.send_goal_async(goal, feedback_callback=observer.on_feedback)
-                if not wait_until(sent.done, 30.0) or not sent.result().accepted:
-                    raise RuntimeError("the coordinator refused the goal")
-                result_future = sent.result().get_result_async()
-                if not wait_until(result_future.done, args.trial_timeout_s, 0.05):
-                    group.check_alive()
-                    raise RuntimeError(f"trial {k + 1} did not finish in {args.trial_timeout_s} s")
-                result = result_future.result().result
-                time.sleep(0.1)  # the truth of the grasp now held
-                with observer.lock:
-                    final_truth = observer.truth
-                    first_truth = observer.truth_at_first if result.regrasps else final_truth
-                    if result.outcome == GraspCable.Result.SUCCESS and observer.tactile is not None:
-                        snapshot = Snapshot(
-                            to_rgb8(observer.debug_image) if observer.debug_image is not None else snapshot.image,
-                            np.asarray(observer.tactile.voltages),
-                            observer.first,
-                            observer.estimate,
-                            final_truth,
-                        )
-                success = result.outcome == GraspCable.Result.SUCCESS
-                trial = Trial(
-                    k + 1,
-                    OUTCOMES.get(result.outcome, str(result.outcome)),
-                    result.message,
-                    int(result.regrasps),
-                    float(result.first_pos_err_mm),
-                    float(result.first_ang_err_rad),
-                    float(result.final_pos_err_mm),
-                    float(result.final_ang_err_rad),
-                    *_truth_errors(first_truth),
-                    *(_truth_errors(final_truth) if success else (math.nan, math.nan)),
-                    seconds=time.monotonic() - start,
-                )
-                trials.append(trial)
-                print(
-                    f"  trial {k + 1:3d}/{args.trials}: {trial.outcome:<17} first |n| {trial.first_pos_err_mm:5.2f} mm "
-                    f"|atan m| {trial.first_ang_err_rad:.3f} rad -> final {trial.final_pos_err_mm:5.2f} mm "
-                    f"{trial.final_ang_err_rad:.3f} rad, {trial.regrasps} re-grasps ({trial.seconds:.1f} s)",
-                    flush=True,
-                )
-                group.check_alive()
+                raise RuntimeError(f"trial {k + 1} did not finish in {args.trial_timeout_s} s")
+            result = result_future.result().result
+            spin(lambda: False, 0.1)  # the truth of the grasp now held
+            with observer.lock:
+                final_truth = observer.truth
+                first_truth = observer.truth_at_first if result.regrasps else final_truth
+                if result.outcome == GraspCable.Result.SUCCESS and observer.tactile is not None:
+                    snapshot = Snapshot(
+                        to_rgb8(observer.debug_image) if observer.debug_image is not None else snapshot.image,
+                        np.asarray(observer.tactile.voltages),
+                        observer.first,
+                        observer.estimate,
+                        final_truth,
+                    )
+            success = result.outcome == GraspCable.Result.SUCCESS
+            trial = Trial(
+                k + 1,
+                OUTCOMES.get(result.outcome, str(result.outcome)),
+                result.message,
+                int(result.regrasps),
+                float(result.first_pos_err_mm),
+                float(result.first_ang_err_rad),
+                float(result.final_pos_err_mm),
+                float(result.final_ang_err_rad),
+                *_truth_errors(first_truth),
+                *(_truth_errors(final_truth) if success else (math.nan, math.nan)),
+                seconds=time.monotonic() - start,
+            )
+            trials.append(trial)
+            print(
+                f"  trial {k + 1:3d}/{args.trials}: {trial.outcome:<17} first |n| {trial.first_pos_err_mm:5.2f} mm "
+                f"|atan m| {trial.first_ang_err_rad:.3f} rad -> final {trial.final_pos_err_mm:5.2f} mm "
+                f"{trial.final_ang_err_rad:.3f} rad, {trial.regrasps} re-grasps ({trial.seconds:.1f} s)",
+                flush=True,
+            )
+            group.check_alive()
     finally:
         client.destroy()
         node.destroy_node()

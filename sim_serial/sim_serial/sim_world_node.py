@@ -104,6 +104,7 @@ class SimWorldNode(Node):
         silicone = SiliconeModel(noise_fraction=float(p["tactile_noise_fraction"]))
         self.finger = VirtualTactileDevice(str(p["tactile_port"]), [str(p["finger_id"])], seed=seed, silicone=silicone)
         self.pg70 = VirtualPG70(str(p["pg70_port"]), seed=seed)
+        self.finger.repeatable_noise = True  # the same seed gives the same run
         self.finger.start()
         self.pg70.start()
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/world_truth", 10)
@@ -120,7 +121,6 @@ class SimWorldNode(Node):
             noise_std=(0.0, 0.0),
             blur_sigma_px=(0.3, 0.3),
         )
-        self.noise_rng = np.random.default_rng(seed + 101)
         if float(p["camera_rate_hz"]) > 0:
             self.info = camera_info(DEFAULT_CAMERA, "camera_optical")
             self.image_pub = self.create_publisher(Image, "image", qos_profile_sensor_data)
@@ -221,7 +221,11 @@ class SimWorldNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
             return
-        noisy = with_sensor_noise(scene.image, float(self.get_parameter("camera_noise_std").value), self.noise_rng)
+        # Noise drawn from the seed and the scene's state: frames of a still scene repeat from run to run,
+        # so the same seed gives the same detections.
+        state = [round(v * 1e4) for v in (*self.q, opening_m, *self.cable.end_a_m, *self.cable.end_b_m)]
+        noise_rng = np.random.default_rng([int(self.params["seed"]) + 101, *(abs(v) for v in state)])
+        noisy = with_sensor_noise(scene.image, float(self.get_parameter("camera_noise_std").value), noise_rng)
         stamp = self.get_clock().now().to_msg()
         image = array_to_image(noisy, "rgb8", "camera_optical")
         image.header.stamp = stamp

@@ -78,6 +78,8 @@ class VirtualTactileDevice(PtyDevice):
             for k, fid in enumerate(finger_ids)
         ]
         self.stats = DeviceStats()
+        self.seed = seed
+        self.repeatable_noise = False  # see set_contact
         self._noise_rng = np.random.default_rng(seed + 7)
         self._decoder = proto.StreamDecoder(accept_legacy_poll=True)
         # (finger_id, sample_index) -> counts as sent, before any injected fault.
@@ -97,6 +99,11 @@ class VirtualTactileDevice(PtyDevice):
         targets = self.fingers if not finger_id else [self.finger(finger_id)]
         for finger in targets:
             finger.contact = contact  # one reference swap: atomic for the I/O thread
+        if self.repeatable_noise:
+            # The noise after each change of contact is a sequence fixed by the seed and the contact, so a
+            # run repeated with the same seed reads the same samples (give or take where it starts reading).
+            key = [round(abs(v) * 1e6) for v in (contact.offset_mm, contact.angle_rad, contact.force_n)]
+            self._noise_rng = np.random.default_rng([self.seed + 7, int(contact.in_contact), *key])
 
     def sent_snapshot(self) -> dict[tuple[str, int], np.ndarray]:
         """A copy of :attr:`sent`, taken while the I/O thread cannot add to it."""
