@@ -132,7 +132,9 @@ def camera_pose_errors(estimates: int, arm_poses: int, frames: int, rng: np.rand
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", type=int, default=200)
-    parser.add_argument("--estimates", type=int, default=20, help="independent camera pose estimates (their median is reported)")
+    parser.add_argument(
+        "--estimates", type=int, default=20, help="independent camera pose estimates (their median is reported)"
+    )
     parser.add_argument("--arm-poses", type=int, default=4)
     parser.add_argument("--frames", type=int, default=5)
     parser.add_argument("--seed", type=int, default=777, help="not the training seed: these scenes are new")

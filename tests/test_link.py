@@ -156,3 +156,25 @@ def test_finger_selection_rules():
     assert select_fingers(dup, ["/dev/ttyUSB1:F001"], None) == [dup[1]]
     with pytest.raises(NoFingerFoundError):
         select_fingers([], [], None)
+
+
+def test_repeatable_noise_repeats_per_contact_and_fresh_noise_does_not():
+    from sim_serial.tactile_physics import WireContact
+
+    def counts(dev: VirtualTactileDevice) -> tuple[int, ...]:
+        (reply,) = dev.handle_bytes(proto.encode_frame(proto.FrameType.POLL, 0, 1))
+        return tuple(proto.decode_sample(proto.decode_frame(reply).payload, 25).counts)
+
+    press = WireContact(offset_mm=1.0, angle_rad=0.1, force_n=3.0)
+    fresh = VirtualTactileDevice("/nonexistent/ttyUSB0", ["F001"], seed=4, contact=press)
+    assert counts(fresh) != counts(fresh)  # fresh noise in every sample
+    runs = []
+    for _ in range(2):
+        dev = VirtualTactileDevice("/nonexistent/ttyUSB0", ["F001"], seed=4)
+        dev.repeatable_noise = True
+        dev.set_contact(press)
+        first = counts(dev)
+        assert counts(dev) == first  # the same contact: the same samples
+        dev.set_contact(WireContact(offset_mm=1.5, angle_rad=0.1, force_n=3.0))
+        runs.append((first, counts(dev)))
+    assert runs[0] == runs[1] and runs[0][0] != runs[0][1]  # a run repeats; another contact differs

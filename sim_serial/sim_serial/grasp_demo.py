@@ -144,6 +144,7 @@ def start_pipeline(
         "--seed", str(args.seed), "--tactile-noise-fraction", str(args.tactile_noise),
         "--camera-noise-std", str(args.camera_noise), "--background", args.background,
         "--cable-diameter-m", str(args.cable_diameter_mm / 1000.0), "--cable-sag-m", str(args.cable_sag_m),
+        "--repeatable-noise", "false" if args.fresh_noise else "true",
     ]  # fmt: skip
     group.start("sim_world", "sim_serial.sim_world_node", world)
     if not wait_until(lambda: os.path.exists(tactile_port) and os.path.exists(pg70_port), 30.0):
@@ -400,6 +401,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--tactile-noise", type=float, default=0.01, help="tactile noise, fraction of the response")
     parser.add_argument("--camera-noise", type=float, default=3.0, help="camera noise, grey levels")
     parser.add_argument("--background", default="texture", help="what the camera sees behind the cable")
+    parser.add_argument(
+        "--fresh-noise",
+        action="store_true",
+        help="fresh sensor noise in every tactile sample and camera frame (default: noise fixed by the seed and "
+        "the scene's state, so that the same seed repeats the run exactly)",
+    )
     parser.add_argument("--wire-source", default="refined", choices=("refined", "first_order"),
                         help="tactile estimate that corrects the grasp (first_order: Algorithm 1)")  # fmt: skip
     parser.add_argument("--calibration-poses", type=int, default=300, help="poses for the tactile calibration")

@@ -55,6 +55,13 @@ PARAMS = [
     ParamSpec("finger_id", "F001", "ID of the sensing finger (4 characters)", read_only=True),
     ParamSpec("seed", 0, "Seed of the finger's cells, the noise and the camera's scene", 0, 2**31 - 1, read_only=True),
     ParamSpec("tactile_noise_fraction", 0.01, "Tactile noise, fraction of the peak response", 0.0, 1.0, read_only=True),
+    ParamSpec(
+        "repeatable_noise",
+        True,
+        "Noise fixed by the seed and the scene's state (each contact and each still view gets one draw), so "
+        "that a run repeats exactly; false: fresh noise in every tactile sample and camera frame",
+        read_only=True,
+    ),
     ParamSpec("cable_end_a", [0.55, -0.23, 0.40], "One support top, m (world)", read_only=True),
     ParamSpec("cable_end_b", [0.55, 0.23, 0.40], "The other support top, m (world)", read_only=True),
     ParamSpec("cable_sag_m", 0.02, "Sag of the cable at mid-span, m", 0.0, 0.3, read_only=True),
@@ -104,7 +111,8 @@ class SimWorldNode(Node):
         silicone = SiliconeModel(noise_fraction=float(p["tactile_noise_fraction"]))
         self.finger = VirtualTactileDevice(str(p["tactile_port"]), [str(p["finger_id"])], seed=seed, silicone=silicone)
         self.pg70 = VirtualPG70(str(p["pg70_port"]), seed=seed)
-        self.finger.repeatable_noise = True  # the same seed gives the same run
+        self.finger.repeatable_noise = bool(p["repeatable_noise"])
+        self.fresh_noise_rng = np.random.default_rng(seed + 101)
         self.finger.start()
         self.pg70.start()
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/world_truth", 10)
@@ -221,10 +229,12 @@ class SimWorldNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
             return
-        # Noise drawn from the seed and the scene's state: frames of a still scene repeat from run to run,
-        # so the same seed gives the same detections.
-        state = [round(v * 1e4) for v in (*self.q, opening_m, *self.cable.end_a_m, *self.cable.end_b_m)]
-        noise_rng = np.random.default_rng([int(self.params["seed"]) + 101, *(abs(v) for v in state)])
+        if self.params["repeatable_noise"]:
+            # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
+            state = [round(v * 1e4) for v in (*self.q, opening_m, *self.cable.end_a_m, *self.cable.end_b_m)]
+            noise_rng = np.random.default_rng([int(self.params["seed"]) + 101, *(abs(v) for v in state)])
+        else:
+            noise_rng = self.fresh_noise_rng
         noisy = with_sensor_noise(scene.image, float(self.get_parameter("camera_noise_std").value), noise_rng)
         stamp = self.get_clock().now().to_msg()
         image = array_to_image(noisy, "rgb8", "camera_optical")

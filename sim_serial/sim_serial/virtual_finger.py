@@ -41,6 +41,7 @@ class VirtualFinger:
         self.physics = physics
         self.contact = contact.validated()
         self.sample_index = 0
+        self.noise_key: list[int] = [0]  # set by the device: see VirtualTactileDevice.repeatable_noise
 
     @property
     def info(self) -> proto.FingerInfo:
@@ -79,8 +80,12 @@ class VirtualTactileDevice(PtyDevice):
         ]
         self.stats = DeviceStats()
         self.seed = seed
-        self.repeatable_noise = False  # see set_contact
+        # True: each contact gets one noise draw, repeated in every sample (a fixed-pattern error fixed by
+        # the seed and the contact) instead of fresh noise per sample, so that a run repeats exactly.
+        self.repeatable_noise = False
         self._noise_rng = np.random.default_rng(seed + 7)
+        for k, finger in enumerate(self.fingers):
+            finger.noise_key = [seed + 7, k, int(finger.contact.in_contact), 0, 0, 0]
         self._decoder = proto.StreamDecoder(accept_legacy_poll=True)
         # (finger_id, sample_index) -> counts as sent, before any injected fault.
         self.sent: collections.OrderedDict[tuple[str, int], np.ndarray] = collections.OrderedDict()
@@ -99,11 +104,9 @@ class VirtualTactileDevice(PtyDevice):
         targets = self.fingers if not finger_id else [self.finger(finger_id)]
         for finger in targets:
             finger.contact = contact  # one reference swap: atomic for the I/O thread
-        if self.repeatable_noise:
-            # The noise after each change of contact is a sequence fixed by the seed and the contact, so a
-            # run repeated with the same seed reads the same samples (give or take where it starts reading).
+        for finger in targets:
             key = [round(abs(v) * 1e6) for v in (contact.offset_mm, contact.angle_rad, contact.force_n)]
-            self._noise_rng = np.random.default_rng([self.seed + 7, int(contact.in_contact), *key])
+            finger.noise_key = [self.seed + 7, self.fingers.index(finger), int(contact.in_contact), *key]
 
     def sent_snapshot(self) -> dict[tuple[str, int], np.ndarray]:
         """A copy of :attr:`sent`, taken while the I/O thread cannot add to it."""
@@ -147,7 +150,8 @@ class VirtualTactileDevice(PtyDevice):
     def _sample_counts(self, finger: VirtualFinger) -> np.ndarray:
         finger.sample_index = (finger.sample_index + 1) & 0xFFFF
         self.stats.samples_sent += 1
-        counts = finger.physics.sample_counts(finger.contact, self._noise_rng)
+        rng = np.random.default_rng(finger.noise_key) if self.repeatable_noise else self._noise_rng
+        counts = finger.physics.sample_counts(finger.contact, rng)
         if self._record_sent:
             self.sent[(finger.finger_id, finger.sample_index)] = counts
             while len(self.sent) > self._record_sent:
