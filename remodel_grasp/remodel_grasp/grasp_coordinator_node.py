@@ -110,6 +110,10 @@ PARAMS = [
 ]
 
 
+def stamp_ns(header: Any) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
 class GraspAbortedError(GraspError):
     """Ends a goal with an outcome code and a message."""
 
@@ -369,13 +373,16 @@ class GraspCoordinatorNode(Node):
         """transform_grasp_to_world of the chosen cable, from a detection made after the arm came home."""
         self.feedback(goal, F.PHASE_DETECT_CABLE, 0, None)
         for attempt in range(int(self.params["detection_attempts"])):
-            since = time.monotonic()
-            got = await self.wait_for(
-                lambda s=since: any(t > s for t, _ in self.detections), float(self.params["detection_timeout_s"])
-            )
-            if not got:
+            # Only an image taken after this moment counts: one taken while the arm was still moving
+            # home may show the arm over the cable.
+            since_ns = self.get_clock().now().nanoseconds
+
+            def fresh(since: int = since_ns) -> list[CableDetection]:
+                return [d for _, d in self.detections if stamp_ns(d.header) >= since]
+
+            if not await self.wait_for(lambda: bool(fresh()), float(self.params["detection_timeout_s"])):
                 raise GraspAbortedError(R.NO_CABLE_SEEN, "no cable_detection arrived: is dlo_detector_node running?")
-            _, detection = next((t, d) for t, d in reversed(self.detections) if t > since)
+            detection = fresh()[0]
             if detection.cable_found and detection.grasp_pose_world_valid and detection.cable_index == cable_index:
                 pose = detection.grasp_pose_world.pose
                 rotation = Rotation.from_quat(

@@ -97,6 +97,7 @@ class CameraPoseNode(Node):
         self._wanted = 0
         self._batch: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (world, px, single-frame camera pose)
         self._done: Future | None = None
+        self._since_ns = 0
         self.pose_pub = self.create_publisher(PoseStamped, "camera_pose", LATCHED)
         self.create_subscription(CameraInfo, "camera_info", self._on_info, qos_profile_sensor_data)
         self.create_subscription(JointState, "joint_states", self._on_joints, qos_profile_sensor_data)
@@ -125,6 +126,8 @@ class CameraPoseNode(Node):
     def _on_image(self, msg: Image) -> None:
         if self._done is None or self._done.done() or self.camera is None or self.q is None:
             return
+        if msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec < self._since_ns:
+            return  # taken before the collect began, maybe while the arm still moved: its pose is not ours
         world_to_marker = self.marker_in_world()
         prior = self.prior_camera_rotation.T @ world_to_marker[:3, :3]  # the marker as the camera should see it
         try:
@@ -149,17 +152,22 @@ class CameraPoseNode(Node):
         if self._done is not None and not self._done.done():
             response.success, response.message = False, "a collect is already running"
             return response
-        if self.camera is None or self.q is None:
-            response.success, response.message = False, "no camera_info or joint_states yet"
-            return response
         self._batch, self._wanted = [], int(self.get_parameter("frames_per_pose").value)
+        self._since_ns = self.get_clock().now().nanoseconds
         self._done = Future()
         timer = self.create_timer(float(self.get_parameter("frame_timeout_s").value), lambda: self._time_out())
         await self._done
         self.destroy_timer(timer)
         if len(self._batch) < self._wanted:
             response.success = False
-            response.message = f"only {len(self._batch)} of {self._wanted} frames showed the marker: is it in view?"
+            missing = [
+                name for name, value in (("camera_info", self.camera), ("joint_states", self.q)) if value is None
+            ]
+            response.message = (
+                f"no {' or '.join(missing)} received"
+                if missing
+                else f"only {len(self._batch)} of {self._wanted} frames showed the marker: is it in view?"
+            )
             return response
         self.corners_world += [b[0] for b in self._batch]
         self.corners_px += [b[1] for b in self._batch]

@@ -209,6 +209,7 @@ class SimWorldNode(Node):
 
     # -- the camera ----------------------------------------------------------------------------
     def _render(self) -> None:
+        stamp = self.get_clock().now().to_msg()  # the moment the scene is read, not when the render is done
         world_to_camera = inverse(self.transform_camera_to_world)
         drawn = self.cable_world + np.asarray(self.get_parameter("camera_error_shift_m").value, dtype=float)
         cable_camera = drawn @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
@@ -217,6 +218,7 @@ class SimWorldNode(Node):
         marker_camera = world_to_camera @ marker_in_world(hand, opening_m, DEFAULT_TRANSFORM_MARKER_TO_FINGER)
         # Drawn only when it faces the camera and lies in front of it.
         facing = marker_camera[2, 3] > 0.05 and marker_camera[:3, 2] @ -marker_camera[:3, 3] > 0.0
+        drawn_marker = bool(self.have_joint_states and facing)
         try:
             scene = render_scene(
                 self.spec,
@@ -224,19 +226,20 @@ class SimWorldNode(Node):
                 transform_camera_to_marker=marker_camera,
                 cable_points_camera_m=[cable_camera],
                 cable_diameters_m=[self.cable.diameter_m],
-                draw_marker=bool(self.have_joint_states and facing),
+                draw_marker=drawn_marker,
             )
         except ValueError as exc:
             self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
             return
         if self.params["repeatable_noise"]:
             # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
-            state = [round(v * 1e4) for v in (*self.q, opening_m, *self.cable.end_a_m, *self.cable.end_b_m)]
+            # (The opening matters only to a marker in view: the fingers may still be opening at home.)
+            seen = (*self.q, opening_m if drawn_marker else 0.0, *self.cable.end_a_m, *self.cable.end_b_m)
+            state = [round(v * 1e4) for v in seen]
             noise_rng = np.random.default_rng([int(self.params["seed"]) + 101, *(abs(v) for v in state)])
         else:
             noise_rng = self.fresh_noise_rng
         noisy = with_sensor_noise(scene.image, float(self.get_parameter("camera_noise_std").value), noise_rng)
-        stamp = self.get_clock().now().to_msg()
         image = array_to_image(noisy, "rgb8", "camera_optical")
         image.header.stamp = stamp
         self.info.header.stamp = stamp
