@@ -90,6 +90,8 @@ PARAMS = [
     ParamSpec("gripper_speed_mm_s", 60.0, "Finger speed, mm/s", 1.0, 83.0),
     ParamSpec("gripper_timeout_s", 5.0, "Longest wait for a finger motion, s", 0.5, 60.0),
     ParamSpec("missed_below_mm", 1.0, "The fingers closed below this: nothing between them, mm", 0.0, 20.0),
+    ParamSpec("max_correction_mm", 8.0, "Largest shift of one re-grasp, mm", 0.1, 50.0),
+    ParamSpec("max_correction_rad", 0.5, "Largest turn of one re-grasp, rad", 0.01, 1.6),
     ParamSpec("tactile_settle_s", 0.25, "Wait after closing before reading the pad, s", 0.0, 5.0),
     ParamSpec("tactile_samples", 25, "Estimates averaged per reading", 1, 5000),
     ParamSpec("tactile_timeout_s", 2.0, "Longest wait for the tactile estimates, s", 0.1, 60.0),
@@ -108,6 +110,11 @@ PARAMS = [
     ),
     ParamSpec("home_positions", [float(v) for v in READY_CONFIGURATION], "Home (safe) pose, rad", read_only=True),
 ]
+
+
+def clamp_correction(offset_mm: float, angle_rad: float, max_mm: float, max_rad: float) -> tuple[float, float]:
+    """Limit one re-grasp's correction: estimates of a wire near the pad's edge are the least reliable."""
+    return float(np.clip(offset_mm, -max_mm, max_mm)), float(np.clip(angle_rad, -max_rad, max_rad))
 
 
 def stamp_ns(header: Any) -> int:
@@ -486,6 +493,8 @@ class GraspCoordinatorNode(Node):
                 )
             result.first_pos_err_mm, result.first_ang_err_rad = reading.errors
             attempt = 0
+            last_good = self.motion.tcp(self.current_q())  # the last pose at which the pad felt the cable
+            step = 1.0  # fraction of the measured correction applied; halved after a correction that failed
             while not reading.within(tolerance):
                 if attempt >= request.max_regrasps:
                     result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
@@ -498,14 +507,34 @@ class GraspCoordinatorNode(Node):
                 attempt += 1
                 self.feedback(goal, F.PHASE_RELEASE, attempt, reading)
                 await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
-                corrected = corrected_tcp(self.motion.tcp(self.current_q()), reading.offset_mm, reading.angle_rad)
+                offset_mm, angle_rad = clamp_correction(
+                    reading.offset_mm * step,
+                    reading.angle_rad * step,
+                    float(self.get_parameter("max_correction_mm").value),
+                    float(self.get_parameter("max_correction_rad").value),
+                )
+                corrected = corrected_tcp(last_good, offset_mm, angle_rad)
                 self.feedback(goal, F.PHASE_PLAN, attempt, reading)
-                # No twin here: turning the open hand by pi about the cable would sweep the fingers through it.
-                await self.move_to_pose(corrected, goal, twin=False)
+                try:
+                    # No twin here: turning the open hand by pi about the cable would sweep the fingers through it.
+                    await self.move_to_pose(corrected, goal, twin=False)
+                except GraspAbortedError as exc:
+                    if exc.outcome not in (R.PLANNING_FAILED, R.UNREACHABLE):
+                        raise
+                    self.get_logger().warning(f"corrected pose not reachable ({exc}); trying half the correction")
+                    step /= 2.0
+                    continue
                 new_reading = await self.close_and_read(goal, attempt)
                 if new_reading is None:
-                    raise GraspAbortedError(R.NO_CONTACT, "the cable slipped out of the fingers during a re-grasp")
-                reading = new_reading
+                    # The estimate was poor (the cable near the pad's edge): back to where the pad felt the
+                    # cable, and half the correction next time.
+                    self.get_logger().warning("the cable slipped out during a re-grasp: back, half the correction")
+                    await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
+                    await self.move_to_pose(last_good, goal, twin=False)
+                    step /= 2.0
+                    continue
+                reading, step = new_reading, 1.0
+                last_good = self.motion.tcp(self.current_q())
             result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
             result.regrasps = attempt
             result.outcome, result.message = (
