@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP, inverse, rotation_about, transform
+from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP, inverse, transform
 from remodel_tactile.layout import PAD_SIDE_MM
 
 from .errors import DeviceConfigError
@@ -123,16 +123,3 @@ class CameraRig:
         # columns along -y, so the cable between the supports runs across the image.
         rotation = np.column_stack([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
         return transform(rotation, np.asarray(self.position_m, dtype=float))
-
-
-def perturbed(transform_a_to_b: FloatArray, rng: np.random.Generator, angle_rad: float, shift_m: float) -> FloatArray:
-    """The transform turned about a random axis by up to ``angle_rad`` and shifted by up to ``shift_m``."""
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    angle = rng.uniform(-angle_rad, angle_rad)
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    rotation = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
-    return transform(rotation, rng.uniform(-shift_m, shift_m, 3)) @ transform_a_to_b
-
-
-__all__ = ["CableSpec", "CameraRig", "PadContact", "pad_contact", "perturbed", "rotation_about"]
