@@ -15,7 +15,7 @@ STAMP_PKGS := $(VENV)/.stamp-pkgs
 MSG_SOURCES := $(shell find remodel_msgs -type f -not -name '*~')
 CORE_MODULES := remodel_tactile/remodel_tactile/{errors,layout,protocol,wire_fit,refined_fit,offset,topics,link,plotting}.py \
                 sim_serial/sim_serial/{errors,tactile_physics,pty_port,pty_device,virtual_finger,pg70_physics,virtual_pg70,arm_sim,world}.py \
-                remodel_vision/remodel_vision/{errors,image_conversion,cable_model,synthetic,ariadne,marker_pose,segmentation,datasets,drawing}.py \
+                remodel_vision/remodel_vision/{errors,image_conversion,cable_model,synthetic,ariadne,marker_pose,segmentation,superpixels,datasets,drawing}.py \
                 remodel_grasp/remodel_grasp/{errors,smp,pg70,panda_model,ik,planning,trajectory,grasp_geometry,grasp_sequence}.py
 # Each test run gets a DDS domain of its own, limited to this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -50,8 +50,9 @@ $(STAMP_MSGS): $(STAMP_DEPS) $(MSG_SOURCES)
 
 $(STAMP_PKGS): $(STAMP_MSGS) pyproject.toml
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
-	@# Compile the refined wire fit once (numba caches it beside the source).
+	@# Compile the refined wire fit and the superpixels once (numba caches them beside the source).
 	$(PY) -c "from remodel_tactile.refined_fit import warm_up; warm_up()"
+	$(PY) -c "from remodel_vision.superpixels import warm_up; warm_up()"
 	@touch $@
 
 lint: setup

@@ -17,7 +17,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
-  <exec_depend>python3-skimage</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,6 +1,6 @@
 """From a cable mask to ordered cables, in the manner of ARIADNE (De Gregorio, Palli, Di Stefano 2019).
 
-1. superpixels (SLIC) inside the mask;
+1. superpixels (SLIC, :mod:`remodel_vision.superpixels`) inside the mask;
 2. the region adjacency graph of the superpixels (regions that touch);
 3. endpoints: regions with one neighbour (or, for a closed walk, the two
    farthest apart);
@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import numpy.typing as npt
-from skimage.segmentation import slic
 
 from .cable_model import CableSpline, fit_cable_spline
 from .errors import NoCableError
+from .superpixels import masked_slic
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -50,24 +50,11 @@ def region_graph(
 ) -> RegionGraph:
     """SLIC superpixels restricted to ``mask`` and their adjacency (8-connected).
 
-    Five SLIC iterations instead of scikit-image's ten: on a thin mask the
-    regions barely move after that, and it saves about 14 ms a frame.
+    Five SLIC iterations: on a thin mask the regions barely move after that.
     """
-    area = int(mask.sum())
-    if area == 0:
+    if not mask.any():
         raise NoCableError("the mask is empty")
-    segments = max(int(area / region_size_px**2), 1)
-    source = image if image is not None else mask.astype(np.float64)
-    labels = slic(
-        source,
-        n_segments=segments,
-        compactness=10.0 if image is not None else 0.1,
-        mask=mask,
-        start_label=1,
-        channel_axis=-1 if source.ndim == 3 else None,
-        enforce_connectivity=True,
-        max_num_iter=slic_iterations,
-    ).astype(np.int32)
+    labels, _ = masked_slic(mask, region_size_px, image, iterations=slic_iterations)
     count = int(labels.max())
     flat = labels.ravel()
     sizes = np.bincount(flat, minlength=count + 1)
