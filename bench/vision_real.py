@@ -22,7 +22,7 @@ import numpy as np
 from remodel_vision.ariadne import detect_cables
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import NoCableError
-from remodel_vision.segmentation import CableSegmenter, dice, iou
+from remodel_vision.segmentation import DEFAULT_WEIGHTS, CableSegmenter, dice, iou
 from scipy import interpolate
 
 
@@ -40,8 +40,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", default="../shared/datasets")
     parser.add_argument("--split", default="val", choices=("val", "all"))
+    parser.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="network weights (default: the shipped ones)")
     args = parser.parse_args()
-    segmenter = CableSegmenter()
+    segmenter = CableSegmenter(args.weights)
     results: dict[str, float] = {}
     frame_ms: list[tuple[float, float, float]] = []
     for name, loader in (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real)):
