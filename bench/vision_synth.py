@@ -11,7 +11,11 @@ the marker corners of every frame, their world positions from the arm's
 kinematics (equation (1) over all views at once); for comparison, per-frame
 PnP (the ambiguity settled by a rough prior: the installed camera pose known
 to 10 degrees) with equation (1) per frame, averaged. Errors (mm, degrees)
-over --estimates independent estimates. Prints a summary, then one JSON line.
+over --estimates independent estimates. Stereo: on --stereo-scenes scenes
+whose supports lie up to 8 cm nearer or farther than the known distance, the
+grasp point in 3D from one camera (at the known distance) and from two (a
+second camera 0.12 m above, both images through the network, the point
+triangulated). Prints a summary, then one JSON line.
 
     python bench/vision_synth.py [--scenes 200]
 """
@@ -39,7 +43,15 @@ from remodel_vision.marker_pose import (
     transform_error,
 )
 from remodel_vision.segmentation import CableSegmenter
-from remodel_vision.synthetic import SceneSpec, marker_object_points, marker_transform, render_scene
+from remodel_vision.stereo import StereoError, StereoRig, grasp_pose_stereo, stereo_camera_above
+from remodel_vision.synthetic import (
+    SceneSpec,
+    marker_object_points,
+    marker_transform,
+    point_on_cable_at_pixel,
+    render_scene,
+    render_stereo_pair,
+)
 
 
 def rotation(rvec: list[float]) -> np.ndarray:
@@ -75,6 +87,43 @@ def grasp_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegmente
         "grasp_point_err_mm_median": round(float(np.median(mm)), 3),
         "grasp_axis_err_deg_median": round(float(np.median(deg)), 3),
         "grasp_axis_err_deg_p90": round(float(np.percentile(deg, 90)), 3),
+    }
+
+
+def stereo_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegmenter) -> dict[str, float]:
+    """Grasp point in 3D with supports up to 8 cm off the known distance: one camera versus two."""
+    spec = SceneSpec(cables=1, background="drip", diameter_m=(0.003, 0.008), depth_spread_m=0.08)
+    transform = stereo_camera_above(0.12, spec.distance_m)
+    rig = StereoRig(spec.camera, spec.camera, transform)
+    mono_mm, stereo_mm, failed = [], [], 0
+    for _ in range(scenes):
+        left, right = render_stereo_pair(spec, rng, transform)
+        try:
+            cables = detect_cables(segmenter.mask(left.image))
+            right_cables = detect_cables(segmenter.mask(right.image))
+        except NoCableError:
+            failed += 1
+            continue
+        frames = [grasp_frame_in_image(c.spline) for c in cables]
+        frame = min(frames, key=lambda f: float(np.hypot(*(f.origin_px - left.grasp.origin_px))))
+        truth = point_on_cable_at_pixel(left.centrelines_px[0], left.points_camera_m[0], frame.origin_px)
+        mono = left.camera.back_project(frame.origin_px, spec.distance_m)
+        mono_mm.append(float(np.linalg.norm(mono - truth)) * 1000)
+        for cable in right_cables:
+            try:
+                grasp = grasp_pose_stereo(frame, cable.spline, rig)
+            except StereoError:
+                continue
+            stereo_mm.append(float(np.linalg.norm(grasp.position_m - truth)) * 1000)
+            break
+        else:
+            failed += 1
+    return {
+        "stereo_scenes": scenes,
+        "stereo_failed": failed,
+        "stereo_depth_err_mm_median": round(float(np.median(stereo_mm)), 3),
+        "stereo_depth_err_mm_p90": round(float(np.percentile(stereo_mm, 90)), 3),
+        "mono_depth_err_mm_median": round(float(np.median(mono_mm)), 3),
     }
 
 
@@ -135,6 +184,7 @@ def main() -> None:
     parser.add_argument(
         "--estimates", type=int, default=20, help="independent camera pose estimates (their median is reported)"
     )
+    parser.add_argument("--stereo-scenes", type=int, default=50)
     parser.add_argument("--arm-poses", type=int, default=4)
     parser.add_argument("--frames", type=int, default=5)
     parser.add_argument("--seed", type=int, default=777, help="not the training seed: these scenes are new")
@@ -147,6 +197,13 @@ def main() -> None:
         f"{results['grasp_point_err_px_median']:.2f} px / {results['grasp_point_err_mm_median']:.2f} mm median "
         f"(p90 {results['grasp_point_err_px_p90']:.2f} px), axis {results['grasp_axis_err_deg_median']:.2f} deg "
         f"median (p90 {results['grasp_axis_err_deg_p90']:.2f})"
+    )
+    results.update(stereo_errors(args.stereo_scenes, rng, CableSegmenter()))
+    print(
+        f"stereo (second camera 0.12 m above, supports up to 8 cm off the known distance), {args.stereo_scenes} "
+        f"scenes, {results['stereo_failed']} without a match: grasp point (same image point, 3D) "
+        f"{results['stereo_depth_err_mm_median']:.2f} mm median (p90 {results['stereo_depth_err_mm_p90']:.2f}) "
+        f"against {results['mono_depth_err_mm_median']:.2f} mm at the known distance"
     )
     results.update(camera_pose_errors(args.estimates, args.arm_poses, args.frames, rng))
     print(

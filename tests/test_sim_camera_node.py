@@ -11,6 +11,7 @@ from rclpy.qos import qos_profile_sensor_data
 from remodel_vision.dlo_detector_node import LATCHED, DloDetectorNode
 from remodel_vision.image_conversion import image_to_array
 from remodel_vision.sim_camera_node import SimCameraNode
+from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
 
 from remodel_msgs.msg import CableDetection
@@ -58,6 +59,51 @@ def test_simulated_camera_feeds_the_detector(ros_context, executor):
         truth = viewer.truth[0].pose.position
         found = det.grasp_pose_camera.pose.position
         assert np.hypot(found.x - truth.x, found.y - truth.y) < 0.02  # within 2 cm at 0.6 m
+    finally:
+        detector.destroy_node()
+        camera.destroy_node()
+
+
+def test_a_second_camera_gives_the_depth(ros_context, executor):
+    # Supports up to 8 cm off the known distance: one camera misses that depth, two see it.
+    camera = SimCameraNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("rate_hz", value=10.0),
+            Parameter("background", value="plain"),
+            Parameter("marker", value=False),
+            Parameter("seed", value=2),
+            Parameter("depth_spread_m", value=0.08),
+            Parameter("stereo_baseline_m", value=0.12),
+        ],
+    )
+    xyz = [float(v) for v in camera.transform_right_to_left[:3, 3]]
+    rpy = [float(v) for v in Rotation.from_matrix(camera.transform_right_to_left[:3, :3]).as_euler("xyz")]
+    detector = DloDetectorNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("stereo", value=True),
+            Parameter("right_camera_xyz_m", value=xyz),
+            Parameter("right_camera_rpy_rad", value=rpy),
+        ],
+    )
+    viewer = Viewer(ros_context)
+    for node in (camera, detector, viewer):
+        executor.add_node(node)
+    try:
+        assert spin_until(executor, lambda: any(d.depth_source == "stereo" for d in viewer.detections), 30), [
+            d.message for d in viewer.detections[-3:]
+        ]
+        det = next(d for d in viewer.detections if d.depth_source == "stereo")
+        truth = viewer.truth[0].pose.position
+        found = det.grasp_pose_camera.pose.position
+        error_m = np.linalg.norm([found.x - truth.x, found.y - truth.y, found.z - truth.z])
+        assert abs(truth.z - 0.6) > 0.01  # this seed's cable is far enough off the known distance to matter
+        assert error_m < 0.006, (found, truth)
+        mono_error_m = np.linalg.norm(
+            np.array([truth.x, truth.y, truth.z]) * (0.6 / truth.z) - [truth.x, truth.y, truth.z]
+        )
+        assert error_m < 0.5 * mono_error_m  # better than the known distance could do
     finally:
         detector.destroy_node()
         camera.destroy_node()

@@ -23,5 +23,7 @@ float64 grasp_v_px
 float64 grasp_angle_rad         # angle of the grasp x-axis in the image, from +u toward +v, rad
 
 geometry_msgs/PoseStamped grasp_pose_camera   # grasp frame in the camera optical frame, metres
+string depth_source                           # "stereo": both grasp points triangulated with the second
+                                              # camera; "known_distance": at the camera_distance_m parameter
 bool grasp_pose_world_valid                   # true when the camera pose is known
 geometry_msgs/PoseStamped grasp_pose_world    # grasp frame in the world frame, metres

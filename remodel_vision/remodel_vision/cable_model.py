@@ -134,22 +134,40 @@ class PinholeCamera:
         return np.column_stack((self.fx * pts[:, 0] / pts[:, 2] + self.cx, self.fy * pts[:, 1] / pts[:, 2] + self.cy))
 
 
+def grasp_pose_from_points(origin_m: npt.ArrayLike, axis_point_m: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(position, rotation with the frame's axes as columns) from the 3D points at s = 0.45 and 0.55.
+
+    x toward the axis point; z toward the camera (-z of the optical frame)
+    made normal to x; y = z x x.
+    """
+    origin = np.asarray(origin_m, dtype=np.float64)
+    x = np.asarray(axis_point_m, dtype=np.float64) - origin
+    norm = float(np.linalg.norm(x))
+    if norm == 0:
+        raise NoCableError("the grasp points at s = 0.45 and 0.55 coincide")
+    x /= norm
+    z = np.array([0.0, 0.0, -1.0])  # toward the camera
+    z = z - x * float(z @ x)
+    z_norm = float(np.linalg.norm(z))
+    if z_norm < 1e-9:
+        raise NoCableError("the cable points straight at the camera: no grasp frame")
+    z /= z_norm
+    y = np.cross(z, x)
+    return origin, np.column_stack((x, y, z))
+
+
 def grasp_pose_in_camera(
     frame: GraspFrameImage, camera: PinholeCamera, depth_m: float
 ) -> tuple[FloatArray, FloatArray]:
     """(position (3,), rotation (3, 3) with the frame's axes as columns) in the camera optical frame.
 
     Both grasp points are taken at the known camera distance ``depth_m``
-    (the deliverable's set-up: the cable in a plane parallel to the image).
+    (the deliverable's set-up: the cable in a plane parallel to the image);
+    :mod:`remodel_vision.stereo` triangulates them instead when a second
+    camera is present.
     """
     if depth_m <= 0:
         raise ValueError(f"depth must be positive, got {depth_m}")
-    origin = camera.back_project(frame.origin_px, depth_m)
-    axis_point = camera.back_project(frame.axis_point_px, depth_m)
-    x = axis_point - origin
-    x /= np.linalg.norm(x)
-    z = np.array([0.0, 0.0, -1.0])  # toward the camera
-    z = z - x * float(z @ x)
-    z /= np.linalg.norm(z)
-    y = np.cross(z, x)
-    return origin, np.column_stack((x, y, z))
+    return grasp_pose_from_points(
+        camera.back_project(frame.origin_px, depth_m), camera.back_project(frame.axis_point_px, depth_m)
+    )

@@ -12,12 +12,19 @@ the world, latched) when a camera_pose_node publishes it. For each image:
 * ``grasp_pose`` / ``grasp_pose_world`` (PoseStamped): the grasp frame;
 * ``debug_image`` (rgb8 Image, Figures 6 and 7): splines and grasp frame drawn.
 
+With ``stereo`` true it also reads a second camera (``right/image``,
+``right/camera_info``, its pose in this camera's frame as parameters) and
+triangulates both grasp points (:mod:`remodel_vision.stereo`) instead of
+placing them at ``camera_distance_m``; when the second view has no usable
+match the known distance is used and the message says why.
+
 A blank, corrupt or cable-free image gives ``cable_found: false`` with a
 message, never an exception.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -37,6 +44,7 @@ from .drawing import draw_detection
 from .errors import NoCableError, VisionError
 from .image_conversion import array_to_image, to_rgb8
 from .segmentation import DEFAULT_WEIGHTS, CableSegmenter
+from .stereo import StereoError, StereoRig, grasp_pose_stereo
 
 PARAMS = [
     ParamSpec("weights", "", "Segmentation weights (.pt from train_segmentation); empty: the shipped ones"),
@@ -45,6 +53,21 @@ PARAMS = [
     ParamSpec("camera_distance_m", 0.6, "Known distance from the camera to the cable plane, m", 0.05, 10.0),
     ParamSpec("region_size_px", 10.0, "Superpixel size of the graph walk, pixels", 3.0, 100.0),
     ParamSpec("publish_debug_image", True, "Publish debug_image with the splines and the grasp frame"),
+    ParamSpec("stereo", False, "Triangulate the grasp depth with a second camera (right/image, right/camera_info)"),
+    ParamSpec(
+        "right_camera_xyz_m",
+        [0.0, -0.12, 0.0],
+        "Position of the second camera in this camera's optical frame (x right, y down, z forward), m",
+    ),
+    ParamSpec(
+        "right_camera_rpy_rad",
+        [-0.19739556, 0.0, 0.0],
+        "Orientation of the second camera in this camera's optical frame: roll, pitch, yaw about x, y, z, rad",
+    ),
+    ParamSpec("stereo_max_age_s", 0.5, "Oldest second-camera detection paired with an image, s", 0.0, 10.0),
+    ParamSpec(
+        "stereo_min_crossing_deg", 20.0, "Smallest angle between epipolar line and cable for a match, deg", 1.0, 89.0
+    ),
 ]
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -89,10 +112,47 @@ class DloDetectorNode(Node):
         self.create_subscription(CameraInfo, "camera_info", self._on_camera_info, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, "camera_pose", self._on_camera_pose, LATCHED)
         self.create_subscription(Image, "image", self._on_image, qos_profile_sensor_data)
+        self.right_camera: PinholeCamera | None = None
+        self.right_cables: tuple[float, list[DetectedCable]] | None = None  # (stamp s, cables)
+        self.transform_right_to_left = self._right_camera_pose()
+        if self.params["stereo"]:
+            self.create_subscription(CameraInfo, "right/camera_info", self._on_right_info, qos_profile_sensor_data)
+            self.create_subscription(Image, "right/image", self._on_right_image, qos_profile_sensor_data)
         self.get_logger().info(
             f"segmentation weights {self.params['weights'] or DEFAULT_WEIGHTS} "
             f"({self.segmenter.record.data.get('iterations', '?')} training iterations); waiting for images"
+            + (
+                f"; stereo with the second camera {self.params['right_camera_xyz_m']} m away"
+                if self.params["stereo"]
+                else ""
+            )
         )
+
+    def _right_camera_pose(self) -> np.ndarray:
+        xyz, rpy = list(self.params["right_camera_xyz_m"]), list(self.params["right_camera_rpy_rad"])
+        if len(xyz) != 3 or len(rpy) != 3:
+            raise VisionError("right_camera_xyz_m and right_camera_rpy_rad need three numbers each")
+        transform = np.eye(4)
+        transform[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+        transform[:3, 3] = xyz
+        if self.params["stereo"] and float(np.linalg.norm(transform[:3, 3])) < 1e-6:
+            raise VisionError("stereo is on but right_camera_xyz_m is zero: a stereo rig needs a baseline")
+        return transform
+
+    def _on_right_info(self, msg: CameraInfo) -> None:
+        k = msg.k
+        if k[0] > 0 and k[4] > 0:
+            self.right_camera = PinholeCamera(k[0], k[4], k[2], k[5], msg.width, msg.height)
+
+    def _on_right_image(self, msg: Image) -> None:
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        try:
+            cables = detect_cables(
+                self.segmenter.mask(to_rgb8(msg)), region_size_px=float(self.params["region_size_px"])
+            )
+        except (VisionError, NoCableError):
+            cables = []
+        self.right_cables = (stamp, cables)
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         k = msg.k
@@ -158,6 +218,15 @@ class DloDetectorNode(Node):
             detection.message = "no camera_info yet: grasp pose in pixels only"
             return
         position, rotation = grasp_pose_in_camera(frame, self.camera, float(self.params["camera_distance_m"]))
+        detection.depth_source = "known_distance"
+        if self.params["stereo"]:
+            stamp = detection.header.stamp.sec + 1e-9 * detection.header.stamp.nanosec
+            try:
+                position, rotation = self._stereo_pose(frame, index, stamp)
+                detection.depth_source = "stereo"
+            except StereoError as exc:
+                detection.message = f"stereo depth not used ({exc}); grasp at camera_distance_m"
+                self.get_logger().warning(detection.message, throttle_duration_sec=5.0)
         detection.grasp_pose_camera.header = detection.header
         detection.grasp_pose_camera.pose = pose_from(position, rotation)
         self.grasp_pub.publish(detection.grasp_pose_camera)
@@ -168,6 +237,28 @@ class DloDetectorNode(Node):
             detection.grasp_pose_world.header.frame_id = self.world_frame
             detection.grasp_pose_world.pose = pose_from(world[:3, 3], world[:3, :3])
             self.grasp_world_pub.publish(detection.grasp_pose_world)
+
+    def _stereo_pose(self, frame: GraspFrameImage, index: int, stamp: float) -> tuple[np.ndarray, np.ndarray]:
+        """Both grasp points triangulated with the second camera's cable (the same index when it can be)."""
+        if self.right_camera is None or self.camera is None:
+            raise StereoError("no right/camera_info yet")
+        if self.right_cables is None or abs(stamp - self.right_cables[0]) > float(self.params["stereo_max_age_s"]):
+            raise StereoError("no second-camera image close enough in time")
+        cables = self.right_cables[1]
+        if not cables:
+            raise StereoError("no cable in the second camera's image")
+        rig = StereoRig(self.camera, self.right_camera, self.transform_right_to_left)
+        min_angle = math.radians(float(self.params["stereo_min_crossing_deg"]))
+        order = sorted(range(len(cables)), key=lambda k: abs(k - index))  # same index first, then neighbours
+        errors = []
+        for k in order:
+            try:
+                grasp = grasp_pose_stereo(frame, cables[k].spline, rig, min_crossing_angle_rad=min_angle)
+            except StereoError as exc:
+                errors.append(str(exc))
+                continue
+            return grasp.position_m, grasp.rotation
+        raise StereoError(errors[0])
 
 
 def main(argv: list[str] | None = None) -> int:

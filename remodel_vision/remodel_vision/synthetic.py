@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -40,6 +40,7 @@ class SceneSpec:
     cables: int = 1
     diameter_m: tuple[float, float] = (0.0015, 0.005)
     sag_m: tuple[float, float] = (0.0, 0.08)
+    depth_spread_m: float = 0.0  # each support up to this much nearer or farther than distance_m
     background: str = "drip"
     blur_sigma_px: tuple[float, float] = (0.0, 1.2)
     noise_std: tuple[float, float] = (0.0, 8.0)
@@ -120,6 +121,9 @@ def _cable_points(spec: SceneSpec, index: int, rng: np.random.Generator) -> Floa
     offset_y = rng.uniform(-0.08, 0.08) + 0.05 * index * (1 if index % 2 else -1)
     left = np.array([-half + rng.uniform(-0.05, 0.05), offset_y + rng.uniform(-0.05, 0.05), spec.distance_m])
     right = np.array([half + rng.uniform(-0.05, 0.05), offset_y + rng.uniform(-0.05, 0.05), spec.distance_m])
+    if spec.depth_spread_m > 0:  # drawn only when asked, so that other scenes stay as they were
+        left[2] += rng.uniform(-spec.depth_spread_m, spec.depth_spread_m)
+        right[2] += rng.uniform(-spec.depth_spread_m, spec.depth_spread_m)
     if index > 0:  # other cables cross the first at an angle
         right[1] += rng.uniform(-0.15, 0.15)
     t = np.linspace(0.0, 1.0, 240)[:, None]
@@ -232,6 +236,18 @@ def _marker_plate_mask(camera: PinholeCamera, transform: FloatArray, spec: Scene
     return plate > 0
 
 
+def point_on_cable_at_pixel(polyline_px: FloatArray, points_m: FloatArray, pixel: FloatArray) -> FloatArray:
+    """The 3D cable point whose image is nearest ``pixel``: on the nearest projected segment, interpolated.
+
+    (Linear in the image, so off by the perspective across one sample spacing, about 3 mm: far below a micron.)
+    """
+    a, b = polyline_px[:-1], polyline_px[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", pixel - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
+    k = int(np.argmin(np.hypot(*(a + t[:, None] * ab - pixel).T)))
+    return np.asarray(points_m[k] + t[k] * (points_m[k + 1] - points_m[k]), dtype=np.float64)
+
+
 def render_scene(
     spec: SceneSpec,
     rng: np.random.Generator,
@@ -293,10 +309,7 @@ def render_scene(
     image += rng.normal(0, rng.uniform(*spec.noise_std), image.shape)
     spline = fit_cable_spline(centrelines[0], smoothing_px=0.2)
     grasp = grasp_frame_in_image(spline)
-    # The 3D point of cable 0 whose image position is the grasp origin: nearest projected sample, interpolated.
-    distances = np.hypot(*(centrelines[0] - grasp.origin_px).T)
-    nearest = int(np.argmin(distances))
-    grasp_point = points3d[0][nearest]
+    grasp_point = point_on_cable_at_pixel(centrelines[0], points3d[0], grasp.origin_px)
     return Scene(
         image=np.clip(image, 0, 255).astype(np.uint8),
         masks=masks,
@@ -310,3 +323,27 @@ def render_scene(
         marker_corners_px=corners,
         spec=spec,
     )
+
+
+def render_stereo_pair(
+    spec: SceneSpec,
+    rng: np.random.Generator,
+    transform_right_to_left: FloatArray,
+    right_camera: PinholeCamera | None = None,
+) -> tuple[Scene, Scene]:
+    """One scene seen by two cameras: the left as :func:`render_scene` draws it, the right at its pose.
+
+    ``transform_right_to_left`` is the right camera's pose in the left optical
+    frame (4x4). Both views show the same cables (the left scene's 3D
+    samples); backgrounds, lighting and noise are drawn for each view.
+    """
+    left = render_scene(spec, rng)
+    rotation, position = transform_right_to_left[:3, :3], transform_right_to_left[:3, 3]
+    right_spec = spec if right_camera is None else replace(spec, camera=right_camera)
+    right = render_scene(
+        replace(right_spec, marker=False),
+        rng,
+        cable_points_camera_m=[(points - position) @ rotation for points in left.points_camera_m],
+        cable_diameters_m=left.diameters_m,
+    )
+    return left, right
