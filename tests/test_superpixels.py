@@ -76,3 +76,25 @@ def test_a_one_pixel_line_still_gets_regions():
     labels, count = masked_slic(mask, 10.0)
     assert np.array_equal(labels > 0, mask)
     assert 10 <= count <= 30
+
+
+def test_region_adjacency_matches_a_direct_count():
+    from remodel_vision.superpixels import region_adjacency
+
+    labels, count = masked_slic(thick_curve_mask(width=9), 5.0)
+    sizes, centroids, neighbours = region_adjacency(labels, count)
+    expected: list[set[int]] = [set() for _ in range(count + 1)]
+    for a, b in (
+        (labels[:, :-1], labels[:, 1:]),
+        (labels[:-1, :], labels[1:, :]),
+        (labels[:-1, :-1], labels[1:, 1:]),
+        (labels[:-1, 1:], labels[1:, :-1]),
+    ):
+        touching = (a != b) & (a > 0) & (b > 0)
+        for p, q in zip(a[touching].tolist(), b[touching].tolist(), strict=True):
+            expected[p].add(q)
+            expected[q].add(p)
+    assert neighbours == expected
+    assert sizes[1:].tolist() == np.bincount(labels.ravel(), minlength=count + 1)[1:].tolist()  # 0 is outside
+    vv, uu = np.nonzero(labels == 3)
+    assert centroids[3] == pytest.approx([uu.mean(), vv.mean()])

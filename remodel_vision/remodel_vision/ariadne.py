@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -23,7 +24,7 @@ import numpy.typing as npt
 
 from .cable_model import CableSpline, fit_cable_spline
 from .errors import NoCableError
-from .superpixels import masked_slic
+from .superpixels import masked_slic, region_adjacency
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -41,6 +42,11 @@ class RegionGraph:
     def region_count(self) -> int:
         return len(self.neighbours) - 1
 
+    @cached_property
+    def centroid_lists(self) -> tuple[list[float], list[float]]:
+        """Centroid u and v as Python lists (for the walk's scalar arithmetic)."""
+        return self.centroids_px[:, 0].tolist(), self.centroids_px[:, 1].tolist()
+
 
 def region_graph(
     mask: npt.NDArray[np.bool_],
@@ -54,27 +60,8 @@ def region_graph(
     """
     if not mask.any():
         raise NoCableError("the mask is empty")
-    labels, _ = masked_slic(mask, region_size_px, image, iterations=slic_iterations)
-    count = int(labels.max())
-    flat = labels.ravel()
-    sizes = np.bincount(flat, minlength=count + 1)
-    vv, uu = np.indices(labels.shape)
-    centroids = np.zeros((count + 1, 2))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        centroids[:, 0] = np.bincount(flat, uu.ravel(), count + 1) / sizes
-        centroids[:, 1] = np.bincount(flat, vv.ravel(), count + 1) / sizes
-    neighbours: list[set[int]] = [set() for _ in range(count + 1)]
-    for a, b in (
-        (labels[:, :-1], labels[:, 1:]),
-        (labels[:-1, :], labels[1:, :]),
-        (labels[:-1, :-1], labels[1:, 1:]),
-        (labels[:-1, 1:], labels[1:, :-1]),
-    ):
-        touching = (a != b) & (a > 0) & (b > 0)
-        pairs = np.unique(np.stack((a[touching], b[touching]), axis=1), axis=0)
-        for p, q in pairs:
-            neighbours[int(p)].add(int(q))
-            neighbours[int(q)].add(int(p))
+    labels, count = masked_slic(mask, region_size_px, image, iterations=slic_iterations)
+    sizes, centroids, neighbours = region_adjacency(labels, count)
     return RegionGraph(labels, centroids, sizes, neighbours)
 
 
@@ -109,30 +96,41 @@ def _endpoints(graph: RegionGraph, part: list[int]) -> list[int]:
 
 
 def walk(graph: RegionGraph, start: int, blocked: set[int], max_turn_rad: float = math.radians(70)) -> list[int]:
-    """Regions from ``start`` onward, each time to the neighbour that turns least; never into ``blocked``."""
+    """Regions from ``start`` onward, each time to the neighbour that turns least; never into ``blocked``.
+
+    Plain floats, not numpy: a step looks at two to six neighbours, where
+    numpy's per-call overhead cost more than the arithmetic.
+    """
+    us, vs = graph.centroid_lists
     path = [start]
     visited = {start}
-    direction: FloatArray | None = None
+    heading: tuple[float, float] | None = None
     current = start
     while True:
-        options = [n for n in graph.neighbours[current] if n not in visited and n not in blocked]
-        if not options:
+        here_u, here_v = us[current], vs[current]
+        choice, best, best_unit = -1, math.inf, (0.0, 0.0)
+        for n in graph.neighbours[current]:
+            if n in visited or n in blocked:
+                continue
+            du, dv = us[n] - here_u, vs[n] - here_v
+            length = max(math.hypot(du, dv), 1e-9)
+            unit = (du / length, dv / length)
+            if heading is None:
+                score = -length  # first step: toward the bulk of the cable (the farthest neighbour)
+            else:
+                score = math.acos(min(max(unit[0] * heading[0] + unit[1] * heading[1], -1.0), 1.0))
+            if score < best:
+                choice, best, best_unit = n, score, unit
+        if choice < 0 or (heading is not None and best > max_turn_rad):
             return path
-        here = graph.centroids_px[current]
-        steps = graph.centroids_px[options] - here
-        lengths = np.hypot(steps[:, 0], steps[:, 1])
-        units = steps / np.maximum(lengths, 1e-9)[:, None]
-        if direction is None:
-            # First step: toward the bulk of the cable (the farthest reachable neighbour).
-            choice = int(np.argmax(lengths))
-        else:
-            turns = np.arccos(np.clip(units @ direction, -1.0, 1.0))
-            choice = int(np.argmin(turns))
-            if turns[choice] > max_turn_rad:
-                return path
-        current = options[choice]
+        current = choice
         # Smooth the heading a little so one crooked region does not derail the walk.
-        direction = units[choice] if direction is None else _normalise(0.4 * direction + 0.6 * units[choice])
+        if heading is None:
+            heading = best_unit
+        else:
+            hu, hv = 0.4 * heading[0] + 0.6 * best_unit[0], 0.4 * heading[1] + 0.6 * best_unit[1]
+            norm = max(math.hypot(hu, hv), 1e-12)
+            heading = (hu / norm, hv / norm)
         visited.add(current)
         path.append(current)
 
@@ -226,7 +224,9 @@ def detect_cables(
             except NoCableError:
                 continue
             ordered = pts if pts[0, 0] <= pts[-1, 0] else pts[::-1]
-            instance = np.isin(graph.labels, path)
+            in_path = np.zeros(graph.region_count + 1, dtype=bool)
+            in_path[path] = True
+            instance = in_path[graph.labels]
             if work_scale != 1.0:
                 full_size = (full_mask.shape[1], full_mask.shape[0])
                 instance = cv2.resize(instance.astype(np.uint8), full_size, interpolation=cv2.INTER_NEAREST) > 0

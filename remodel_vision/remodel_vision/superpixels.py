@@ -152,6 +152,49 @@ def _slic_kernel(  # type: ignore[no-untyped-def]
     return out, next_label
 
 
+@njit(cache=True, nogil=True)
+def _region_kernel(labels, count):  # type: ignore[no-untyped-def]
+    height, width = labels.shape
+    sizes = np.zeros(count + 1, np.int64)
+    centroids = np.zeros((count + 1, 2))
+    touching = np.zeros((count + 1, count + 1), np.bool_)
+    for v in range(height):
+        for u in range(width):
+            a = labels[v, u]
+            if a == 0:
+                continue
+            sizes[a] += 1
+            centroids[a, 0] += u
+            centroids[a, 1] += v
+            # Four of the eight neighbours: each touching pair is seen once from either side.
+            for dv, du in ((0, 1), (1, -1), (1, 0), (1, 1)):
+                nv, nu = v + dv, u + du
+                if nv < height and 0 <= nu < width:
+                    b = labels[nv, nu]
+                    if b != 0 and b != a:
+                        touching[a, b] = True
+                        touching[b, a] = True
+    for k in range(1, count + 1):
+        if sizes[k] > 0:
+            centroids[k, 0] /= sizes[k]
+            centroids[k, 1] /= sizes[k]
+        else:
+            centroids[k, 0] = np.nan
+            centroids[k, 1] = np.nan
+    return sizes, centroids, touching
+
+
+def region_adjacency(
+    labels: npt.NDArray[np.int32], count: int
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], list[set[int]]]:
+    """Pixels per region, centroids (u, v) and 8-connected neighbours of labels 1..count (index 0 unused)."""
+    sizes, centroids, touching = _region_kernel(np.ascontiguousarray(labels, dtype=np.int32), int(count))
+    neighbours: list[set[int]] = [set() for _ in range(int(count) + 1)]
+    for a, b in zip(*(index.tolist() for index in np.nonzero(touching)), strict=True):
+        neighbours[a].add(b)
+    return np.asarray(sizes), np.asarray(centroids), neighbours
+
+
 def masked_slic(
     mask: npt.NDArray[np.bool_],
     region_size_px: float,
@@ -194,4 +237,5 @@ def warm_up() -> None:
     mask = np.zeros((20, 20), bool)
     mask[8:12, 2:18] = True
     masked_slic(mask, 4.0)
-    masked_slic(mask, 4.0, np.zeros((20, 20, 3), np.uint8))
+    labels, count = masked_slic(mask, 4.0, np.zeros((20, 20, 3), np.uint8))
+    region_adjacency(labels, count)
