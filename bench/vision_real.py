@@ -6,7 +6,8 @@ semantic IoU and DICE of the network's mask, averaged over images; on
 cables_dataset also the instance IoU (each annotated cable matched to its best
 predicted cable) and the mean distance in pixels from the predicted
 centrelines to the annotated splines; the time per frame at 640x480, split
-into network, superpixel graph and splines. Prints a summary, then one JSON line.
+into network, superpixel graph and splines (median over --timing-passes
+passes of the 640x480 frames). Prints a summary, then one JSON line.
 
     python bench/vision_real.py --data ../shared/datasets [--split val|all]
 """
@@ -40,11 +41,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", default="../shared/datasets")
     parser.add_argument("--split", default="val", choices=("val", "all"))
+    parser.add_argument("--timing-passes", type=int, default=4, help="passes over the 640x480 frames for the time")
     parser.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="network weights (default: the shipped ones)")
     args = parser.parse_args()
     segmenter = CableSegmenter(args.weights)
     results: dict[str, float] = {}
     frame_ms: list[tuple[float, float, float]] = []
+    timing_images: list[np.ndarray] = []
     for name, loader in (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real)):
         samples = loader(args.data, args.split)
         ious, dices, instance_ious, centreline_px = [], [], [], []
@@ -63,6 +66,7 @@ def main() -> None:
             t3 = time.perf_counter()
             if image.shape[:2] == (480, 640):
                 frame_ms.append(((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3))
+                timing_images.append(image)
             ious.append(iou(predicted, truth))
             dices.append(dice(predicted, truth))
             if name != "cables_dataset":
@@ -89,6 +93,22 @@ def main() -> None:
                 f"  instance IoU {np.mean(instance_ious):.3f} over {len(instance_ious)} annotated cables; "
                 f"centreline to annotated spline {np.mean(centreline_px):.2f} px (matched cables)"
             )
+    # More passes over the same 640x480 frames: the median of one pass of 15 moved by 10 ms
+    # from run to run on this shared machine.
+    for _ in range(args.timing_passes - 1):
+        for image in timing_images:
+            t0 = time.perf_counter()
+            predicted = segmenter.mask(image)
+            t1 = time.perf_counter()
+            try:
+                cables = detect_cables(predicted)
+            except NoCableError:
+                cables = []
+            t2 = time.perf_counter()
+            for cable in cables:
+                cable.spline.sample(100)
+            t3 = time.perf_counter()
+            frame_ms.append(((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3))
     times = np.array(frame_ms)
     total = times.sum(axis=1)
     results.update(
@@ -98,12 +118,18 @@ def main() -> None:
         ms_spline_median=round(float(np.median(times[:, 2])), 2),
     )
     print(
-        f"time per 640x480 frame (median of {len(times)}): {np.median(total):.1f} ms = network "
+        f"time per 640x480 frame (median of {len(times)}: {len(timing_images)} frames x {args.timing_passes}): "
+        f"{np.median(total):.1f} ms = network "
         f"{np.median(times[:, 0]):.1f} + graph {np.median(times[:, 1]):.1f} + spline {np.median(times[:, 2]):.1f}"
     )
     print(
         f"machine: {platform.machine()}, CPython {platform.python_version()}, weights trained: "
         f"{segmenter.record.data.get('iterations', '?')} iterations"
+        + (
+            f" after a first stage of {segmenter.record.data['data']['initial_weights_record'].get('iterations', '?')}"  # type: ignore[index]
+            if "initial_weights_record" in segmenter.record.data.get("data", {})  # type: ignore[operator]
+            else ""
+        )
     )
     print(json.dumps(results))
 

@@ -56,3 +56,68 @@ def test_bad_input_and_missing_weights_are_clear_errors(segmenter, tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"not weights")
     with pytest.raises(WeightsError):
         CableSegmenter(tmp_path / "junk.pt")
+
+
+def test_folding_batch_norm_keeps_the_function():
+    torch = pytest.importorskip("torch")
+    from remodel_vision.segmentation import CableNet, fold_batch_norm
+
+    torch.manual_seed(0)
+    net = CableNet((4, 8, 12))
+    for module in net.modules():  # give the norms statistics of their own, as training would
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.running_mean.uniform_(-0.5, 0.5)
+            module.running_var.uniform_(0.5, 2.0)
+            module.weight.data.uniform_(0.5, 1.5)
+    net.eval()
+    x = torch.randn(2, 3, 48, 64)
+    with torch.inference_mode():
+        before = net(x)
+        folded = fold_batch_norm(net)
+        after = folded(x.to(memory_format=torch.channels_last))
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())
+    assert torch.allclose(before, after, atol=1e-4)
+
+
+def test_training_crops_keep_scale_and_soft_targets():
+    from remodel_vision.train_segmentation import CROP, augment_batch
+
+    rng = np.random.default_rng(0)
+    images = np.zeros((1, 240, 320, 3), np.uint8)
+    masks = np.zeros((1, 240, 320), np.float32)
+    masks[:, :, 150:155] = 1.0  # a vertical band 5 px wide
+    masks[:, :, 155] = 0.5  # and a half-covered column: soft targets keep it soft
+    widths = []
+    for _ in range(20):
+        _, y = augment_batch(images, masks, 1, rng)
+        assert tuple(y.shape) == (1, 1, CROP[1], CROP[0])
+        column_sums = y[0, 0].numpy().sum(axis=1)
+        if column_sums.max() > 0:
+            widths.append(float(np.median(column_sums)))
+        assert float(y.min()) >= 0.0 and float(y.max()) <= 1.0
+    # The band stays about 5.5 px wide (scale 0.8 to 1.25), not shrunk to half as before.
+    assert widths and 4.0 < np.median(widths) < 7.5
+
+
+def test_train_segmentation_writes_loadable_weights_and_a_record(tmp_path):
+    from remodel_vision.train_segmentation import main
+
+    output = tmp_path / "tiny.pt"
+    code = main(
+        ["--output", str(output), "--iterations", "3", "--synthetic", "3", "--batch", "2", "--widths", "4", "8"]
+    )
+    assert code == 0
+    loaded = CableSegmenter(output)
+    assert loaded.net.widths == (4, 8)
+    assert loaded.record.data["iterations"] == 3 and loaded.record.data["data"]["synthetic_scenes"] == 3
+    assert loaded.probability(np.zeros((60, 80, 3), np.uint8)).shape == (60, 80)
+    # Fine-tuning starts from those weights and keeps their widths.
+    tuned = tmp_path / "tuned.pt"
+    code = main(["--output", str(tuned), "--init-weights", str(output), "--iterations", "2", "--synthetic", "2"])
+    assert code == 0
+    assert CableSegmenter(tuned).net.widths == (4, 8)
+    assert CableSegmenter(tuned).record.data["data"]["initial_weights"] == str(output)
+    with pytest.raises(SystemExit):
+        main(["--output", str(output), "--real-fraction", "1.5"])
+    with pytest.raises(SystemExit):
+        main(["--output", str(output), "--init-weights", str(tmp_path / "absent.pt")])

@@ -30,7 +30,7 @@ from .datasets import DatasetError, cables_dataset, segmentation_real
 from .segmentation import DEFAULT_WEIGHTS, MEAN, NETWORK_SIZE, STD, CableNet
 from .synthetic import SceneSpec, render_scene
 
-WIDTHS = (8, 16, 32, 48)
+WIDTHS = (16, 24, 48, 64, 96)
 CROP = (160, 120)  # (width, height)
 
 
@@ -56,7 +56,7 @@ def synthetic_pool(count: int, rng: np.random.Generator) -> tuple[np.ndarray, np
         images.append(cv2.resize(scene.image, NETWORK_SIZE, interpolation=cv2.INTER_AREA))
         masks.append(cv2.resize(scene.mask_all.astype(np.float32), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
         _progress("rendering synthetic scenes", len(images), count)
-    return np.stack(images), (np.stack(masks) > 0.3).astype(np.float32)
+    return np.stack(images), np.stack(masks)
 
 
 def real_pool(root: str) -> tuple[np.ndarray, np.ndarray, dict[str, list[str]]]:
@@ -69,24 +69,30 @@ def real_pool(root: str) -> tuple[np.ndarray, np.ndarray, dict[str, list[str]]]:
         record[f"{name}_validation_never_trained_on"] = [s.name for s in loader(root, "val")]
         for sample in train:
             images.append(cv2.resize(sample.image_rgb(), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
-            resized = cv2.resize(sample.mask().astype(np.float32), NETWORK_SIZE, interpolation=cv2.INTER_AREA)
-            masks.append((resized > 0.3).astype(np.float32))
+            # Soft targets (the fraction of cable in each network pixel): thresholding here
+            # widened thin strokes and capped the reachable IoU at full size near 0.88.
+            masks.append(cv2.resize(sample.mask().astype(np.float32), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
     return np.stack(images), np.stack(masks), record
 
 
 def augment_batch(
     images: np.ndarray, masks: np.ndarray, count: int, rng: np.random.Generator
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``count`` random crops with flips, scale and colour jitter, normalised for the network."""
+    """``count`` random crops with flips, scale and colour jitter, normalised for the network.
+
+    Crops keep about the network's own scale (0.8 to 1.25): cables must look as
+    wide in training as at inference, or the predicted width is off.
+    """
     height, width = masks.shape[1:]
     xs, ys = [], []
     for _ in range(count):
         k = int(rng.integers(len(images)))
-        scale = rng.uniform(0.6, 1.0)
-        cw, ch = int(width * scale), int(height * scale)
+        scale = rng.uniform(0.8, 1.25)  # output pixels per source pixel
+        cw, ch = min(int(CROP[0] / scale), width), min(int(CROP[1] / scale), height)
         x0, y0 = int(rng.integers(0, width - cw + 1)), int(rng.integers(0, height - ch + 1))
-        img = cv2.resize(images[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=cv2.INTER_AREA)
-        msk = cv2.resize(masks[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=cv2.INTER_AREA) > 0.3
+        interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+        img = cv2.resize(images[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=interpolation)
+        msk = cv2.resize(masks[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=interpolation)
         if rng.random() < 0.5:
             img, msk = img[:, ::-1], msk[:, ::-1]
         if rng.random() < 0.3:
@@ -95,12 +101,12 @@ def augment_batch(
         img = img[..., rng.permutation(3)] if rng.random() < 0.5 else img  # cables come in every colour
         img = np.clip((img - 0.5) * rng.uniform(0.7, 1.3) + 0.5 + rng.uniform(-0.15, 0.15), 0, 1)
         xs.append(((img - MEAN) / STD).transpose(2, 0, 1))
-        ys.append(msk[None].astype(np.float32))
+        ys.append(np.clip(msk, 0.0, 1.0)[None].astype(np.float32))
     return torch.from_numpy(np.ascontiguousarray(np.stack(xs))), torch.from_numpy(np.ascontiguousarray(np.stack(ys)))
 
 
 def loss_fn(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    bce = functional.binary_cross_entropy_with_logits(logits, target, pos_weight=torch.tensor(3.0))
+    bce = functional.binary_cross_entropy_with_logits(logits, target, pos_weight=torch.tensor(1.5))
     prob = torch.sigmoid(logits)
     inter = (prob * target).sum(dim=(1, 2, 3))
     soft_dice = 1 - (2 * inter + 1) / (prob.sum(dim=(1, 2, 3)) + target.sum(dim=(1, 2, 3)) + 1)
@@ -130,7 +136,19 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     if args.real_data:
         real_images, real_masks, names = real_pool(args.real_data)
         data_record.update(real_data=str(args.real_data), **names)
-    net = CableNet(WIDTHS)
+    if args.init_weights:  # fine-tune: start from trained weights (their widths win over --widths)
+        checkpoint = torch.load(args.init_weights, map_location="cpu", weights_only=True)
+        args.widths = list(checkpoint["widths"])
+        net = CableNet(tuple(args.widths))
+        net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
+        data_record["initial_weights"] = str(args.init_weights)
+        earlier = Path(args.init_weights).with_suffix(".json")
+        if earlier.is_file():  # how the starting weights were trained, so the chain stays on record
+            data_record["initial_weights_record"] = json.loads(earlier.read_text())
+    else:
+        net = CableNet(tuple(args.widths))
+    # channels-last runs the convolutions about 1.5 times faster on the CPU (oneDNN).
+    net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=args.lr, total_steps=args.iterations)
     losses: list[float] = []
@@ -138,13 +156,13 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     net.train()
     for step in range(args.iterations):
         if real_images is not None:
-            half = args.batch // 2
+            half = max(min(round(args.batch * args.real_fraction), args.batch - 1), 1)
             xs, ys = augment_batch(syn_images, syn_masks, args.batch - half, rng)
             xr, yr = augment_batch(real_images, real_masks, half, rng)
             x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
         else:
             x, y = augment_batch(syn_images, syn_masks, args.batch, rng)
-        loss = loss_fn(net(x), y)
+        loss = loss_fn(net(x.to(memory_format=torch.channels_last)), y)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -155,14 +173,15 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
-    torch.save({"widths": list(WIDTHS), "state_dict": state}, output)
+    torch.save({"widths": list(args.widths), "state_dict": state}, output)
     record = {
-        "network": f"CableNet{WIDTHS}",
+        "network": f"CableNet{tuple(args.widths)}",
         "parameters": sum(p.numel() for p in net.parameters()),
         "input_size": list(NETWORK_SIZE),
         "crop": list(CROP),
         "iterations": args.iterations,
         "batch": args.batch,
+        "real_fraction": args.real_fraction if args.real_data else 0.0,
         "learning_rate": args.lr,
         "seed": args.seed,
         "data": data_record,
@@ -190,10 +209,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--lr", type=float, default=3e-3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--widths", type=int, nargs="+", default=list(WIDTHS), help=f"channels per scale (default {WIDTHS})"
+    )
+    parser.add_argument(
+        "--init-weights", default="", help="start from these weights (fine-tuning, e.g. on a lab's own images)"
+    )
+    parser.add_argument(
+        "--real-fraction", type=float, default=0.5, help="share of each batch from the real photographs (default 0.5)"
+    )
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args(argv)
     if args.iterations < 1 or args.batch < 2 or args.synthetic < 1:
         parser.error("--iterations, --synthetic must be positive and --batch at least 2")
+    if not 0.0 < args.real_fraction < 1.0:
+        parser.error("--real-fraction must be between 0 and 1 (exclusive)")
+    if len(args.widths) < 2 or min(args.widths) < 1:
+        parser.error("--widths needs at least two positive channel counts")
+    if args.init_weights and not Path(args.init_weights).is_file():
+        parser.error(f"--init-weights {args.init_weights}: no such file")
     try:
         record = train(args)
     except DatasetError as exc:
