@@ -109,16 +109,24 @@ class _FingerChannel:
         self.offset = OffsetEstimator(offset_samples, finger.info.cell_count)
         self.published = 0
         self.zero_requested = False
+        # One message per topic, refilled for every frame (publishing serialises it at once):
+        # constructing two messages with their headers at 500 Hz per finger is measurable here.
+        self._messages = {flag: self._new_message(flag) for flag in (False, True)}
 
-    def message(self, stamp: object, volts: np.ndarray, offset_removed: bool) -> TactileSensorData:
+    def _new_message(self, offset_removed: bool) -> TactileSensorData:
         msg = TactileSensorData()
-        msg.header.stamp = stamp
         msg.header.frame_id = self.frame_id
         msg.port = self.finger.port
         msg.finger_id = self.finger.finger_id
         msg.offset_removed = offset_removed
         msg.rows = self.finger.info.rows
         msg.cols = self.finger.info.cols
+        return msg
+
+    def message(self, stamp: object, volts: np.ndarray, offset_removed: bool) -> TactileSensorData:
+        """The topic's message filled with this frame (valid until the next call for the same topic)."""
+        msg = self._messages[offset_removed]
+        msg.header.stamp = stamp
         values = array.array("f")
         values.frombytes(volts.astype(np.float32).tobytes())
         msg.voltages = values

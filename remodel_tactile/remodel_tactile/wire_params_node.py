@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import array
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
@@ -71,6 +71,12 @@ class _Finger:
     centroids_pub: object
     estimate_pub: object | None
     frames: int = 0
+    # One message of each kind per finger, refilled for every frame: constructing four messages
+    # (each with a fresh Header and Time) cost about a third of a frame's time in this node.
+    first: FirstOrderParams = field(default_factory=FirstOrderParams)
+    second: SecondOrderParams = field(default_factory=SecondOrderParams)
+    centroids: Centroids = field(default_factory=Centroids)
+    estimate: WireEstimate = field(default_factory=WireEstimate)
 
 
 class WireParamsNode(Node):
@@ -140,6 +146,8 @@ class WireParamsNode(Node):
             if refined
             else None,
         )
+        for message in (finger.first, finger.second, finger.centroids, finger.estimate):
+            message.finger_id = finger_id
         self.fingers[finger_id] = finger
         # The 500 Hz frames go through the fast lane, not the executor (see fast_lane.py).
         self.fast_lane.add(
@@ -164,41 +172,38 @@ class WireParamsNode(Node):
             return
         fit = finger.seed.estimate(volts)
         header = msg.header
-        self._publish_seed(finger, finger_id, header, fit)
+        self._publish_seed(finger, header, fit)
         if finger.refined is not None and finger.estimate_pub is not None:
             refined = finger.refined.estimate(volts, seed=fit)
-            estimate = WireEstimate(
-                finger_id=finger_id,
-                in_contact=refined.in_contact,
-                offset_mm=refined.offset_mm,
-                angle_rad=refined.angle_rad,
-                curvature_per_mm=0.0,
-                diameter_mm=refined.diameter_mm,
-                force_n=refined.force_n,
-            )
+            estimate = finger.estimate
             estimate.header = header
+            estimate.in_contact = refined.in_contact
+            estimate.offset_mm = refined.offset_mm
+            estimate.angle_rad = refined.angle_rad
+            estimate.diameter_mm = refined.diameter_mm
+            estimate.force_n = refined.force_n
             finger.estimate_pub.publish(estimate)  # type: ignore[attr-defined]
         finger.frames += 1
 
     @staticmethod
-    def _publish_seed(finger: _Finger, finger_id: str, header: object, fit: WireFit) -> None:
+    def _publish_seed(finger: _Finger, header: object, fit: WireFit) -> None:
+        """first_order_params first (the one whose latency matters), then the parabola and centroids."""
         direction = int(fit.main_direction)
-        first = FirstOrderParams(
-            finger_id=finger_id, in_contact=fit.in_contact, main_direction=direction, m=fit.m, n=fit.n
-        )
-        second = SecondOrderParams(
-            finger_id=finger_id, in_contact=fit.in_contact, main_direction=direction, a=fit.a, b=fit.b, c=fit.c
-        )
-        centroids = Centroids(
-            finger_id=finger_id,
-            in_contact=fit.in_contact,
-            main_direction=direction,
-            x_mm=fit.centroid_x_mm.astype(np.float32).tolist(),
-            y_mm=fit.centroid_y_mm.astype(np.float32).tolist(),
-        )
-        for msg, pub in ((first, finger.first_pub), (second, finger.second_pub), (centroids, finger.centroids_pub)):
-            msg.header = header
-            pub.publish(msg)  # type: ignore[attr-defined]
+        first = finger.first
+        first.header = header
+        first.in_contact, first.main_direction, first.m, first.n = fit.in_contact, direction, fit.m, fit.n
+        finger.first_pub.publish(first)  # type: ignore[attr-defined]
+        second = finger.second
+        second.header = header
+        second.in_contact, second.main_direction = fit.in_contact, direction
+        second.a, second.b, second.c = fit.a, fit.b, fit.c
+        finger.second_pub.publish(second)  # type: ignore[attr-defined]
+        centroids = finger.centroids
+        centroids.header = header
+        centroids.in_contact, centroids.main_direction = fit.in_contact, direction
+        centroids.x_mm = array.array("f", fit.centroid_x_mm.astype(np.float32).tobytes())
+        centroids.y_mm = array.array("f", fit.centroid_y_mm.astype(np.float32).tobytes())
+        finger.centroids_pub.publish(centroids)  # type: ignore[attr-defined]
 
     def destroy_node(self) -> None:
         lane = getattr(self, "fast_lane", None)
