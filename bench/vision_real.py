@@ -20,7 +20,7 @@ import platform
 import time
 
 import numpy as np
-from remodel_vision.ariadne import detect_cables
+from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import NoCableError
 from remodel_vision.segmentation import DEFAULT_WEIGHTS, CableSegmenter, dice, iou
@@ -35,6 +35,24 @@ def annotated_curve(points: np.ndarray) -> np.ndarray:
         return pts
     tck, _ = interpolate.splprep(pts.T, s=0, k=3)
     return np.column_stack(interpolate.splev(np.linspace(0, 1, 500), tck))
+
+
+def timed_chain(
+    segmenter: CableSegmenter, image: np.ndarray
+) -> tuple[np.ndarray, list[DetectedCable], tuple[float, float, float]]:
+    """Mask, cables, and the milliseconds of network, graph and splines for one frame."""
+    t0 = time.perf_counter()
+    predicted = segmenter.mask(image)
+    t1 = time.perf_counter()
+    try:
+        cables = detect_cables(predicted)
+    except NoCableError:
+        cables = []
+    t2 = time.perf_counter()
+    for cable in cables:
+        cable.spline.sample(100)
+    t3 = time.perf_counter()
+    return predicted, cables, ((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3)
 
 
 def main() -> None:
@@ -53,19 +71,9 @@ def main() -> None:
         ious, dices, instance_ious, centreline_px = [], [], [], []
         for sample in samples:
             image, truth = sample.image_rgb(), sample.mask()
-            t0 = time.perf_counter()
-            predicted = segmenter.mask(image)
-            t1 = time.perf_counter()
-            try:
-                cables = detect_cables(predicted)
-            except NoCableError:
-                cables = []
-            t2 = time.perf_counter()
-            for cable in cables:
-                cable.spline.sample(100)
-            t3 = time.perf_counter()
+            predicted, cables, split_ms = timed_chain(segmenter, image)
             if image.shape[:2] == (480, 640):
-                frame_ms.append(((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3))
+                frame_ms.append(split_ms)
                 timing_images.append(image)
             ious.append(iou(predicted, truth))
             dices.append(dice(predicted, truth))
@@ -96,19 +104,7 @@ def main() -> None:
     # More passes over the same 640x480 frames: the median of one pass of 15 moved by 10 ms
     # from run to run on this shared machine.
     for _ in range(args.timing_passes - 1):
-        for image in timing_images:
-            t0 = time.perf_counter()
-            predicted = segmenter.mask(image)
-            t1 = time.perf_counter()
-            try:
-                cables = detect_cables(predicted)
-            except NoCableError:
-                cables = []
-            t2 = time.perf_counter()
-            for cable in cables:
-                cable.spline.sample(100)
-            t3 = time.perf_counter()
-            frame_ms.append(((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3))
+        frame_ms.extend(timed_chain(segmenter, image)[2] for image in timing_images)
     times = np.array(frame_ms)
     total = times.sum(axis=1)
     results.update(

@@ -30,8 +30,8 @@ import time
 
 import cv2
 import numpy as np
-from remodel_vision.ariadne import detect_cables
-from remodel_vision.cable_model import grasp_frame_in_image
+from remodel_vision.ariadne import DetectedCable, detect_cables
+from remodel_vision.cable_model import GraspFrameImage, grasp_frame_in_image
 from remodel_vision.errors import NoCableError
 from remodel_vision.marker_pose import (
     MarkerNotFoundError,
@@ -58,6 +58,12 @@ def rotation(rvec: list[float]) -> np.ndarray:
     return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0]
 
 
+def nearest_grasp_frame(cables: list[DetectedCable], truth_px: np.ndarray) -> GraspFrameImage:
+    """The cable the renderer placed: of the detected ones, the grasp frame nearest its grasp point."""
+    frames = [grasp_frame_in_image(c.spline) for c in cables]
+    return min(frames, key=lambda f: float(np.hypot(*(f.origin_px - truth_px))))
+
+
 def grasp_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegmenter) -> dict[str, float]:
     spec = SceneSpec(cables=1, background="drip", diameter_m=(0.003, 0.008))
     px, mm, deg, missed = [], [], [], 0
@@ -69,9 +75,7 @@ def grasp_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegmente
             missed += 1
             continue
         truth = scene.grasp
-        # The cable the renderer placed: the detected one nearest to its grasp point.
-        frames = [grasp_frame_in_image(c.spline) for c in cables]
-        frame = min(frames, key=lambda f: float(np.hypot(*(f.origin_px - truth.origin_px))))
+        frame = nearest_grasp_frame(cables, truth.origin_px)
         px.append(float(np.hypot(*(frame.origin_px - truth.origin_px))))
         predicted = scene.camera.back_project(frame.origin_px, spec.distance_m)
         mm.append(float(np.linalg.norm(predicted - scene.grasp_point_camera_m)) * 1000)
@@ -104,8 +108,7 @@ def stereo_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegment
         except NoCableError:
             failed += 1
             continue
-        frames = [grasp_frame_in_image(c.spline) for c in cables]
-        frame = min(frames, key=lambda f: float(np.hypot(*(f.origin_px - left.grasp.origin_px))))
+        frame = nearest_grasp_frame(cables, left.grasp.origin_px)
         truth = point_on_cable_at_pixel(left.centrelines_px[0], left.points_camera_m[0], frame.origin_px)
         mono = left.camera.back_project(frame.origin_px, spec.distance_m)
         mono_mm.append(float(np.linalg.norm(mono - truth)) * 1000)

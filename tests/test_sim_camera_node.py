@@ -31,15 +31,14 @@ class Viewer(Node):
         self.create_subscription(CableDetection, "cable_detection", self.detections.append, 10)
 
 
+def plain_camera(context, **overrides) -> SimCameraNode:
+    """A 10 Hz simulated camera on a plain background without the marker (the wiring under test, not the network)."""
+    values = {"rate_hz": 10.0, "background": "plain", "marker": False, **overrides}
+    return SimCameraNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
+
+
 def test_simulated_camera_feeds_the_detector(ros_context, executor):
-    camera = SimCameraNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("rate_hz", value=10.0),
-            Parameter("background", value="plain"),
-            Parameter("marker", value=False),
-        ],
-    )
+    camera = plain_camera(ros_context)
     detector = DloDetectorNode(context=ros_context)
     viewer = Viewer(ros_context)
     for node in (camera, detector, viewer):
@@ -66,17 +65,7 @@ def test_simulated_camera_feeds_the_detector(ros_context, executor):
 
 def test_a_second_camera_gives_the_depth(ros_context, executor):
     # Supports up to 8 cm off the known distance: one camera misses that depth, two see it.
-    camera = SimCameraNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("rate_hz", value=10.0),
-            Parameter("background", value="plain"),
-            Parameter("marker", value=False),
-            Parameter("seed", value=2),
-            Parameter("depth_spread_m", value=0.08),
-            Parameter("stereo_baseline_m", value=0.12),
-        ],
-    )
+    camera = plain_camera(ros_context, seed=2, depth_spread_m=0.08, stereo_baseline_m=0.12)
     xyz = [float(v) for v in camera.transform_right_to_left[:3, 3]]
     rpy = [float(v) for v in Rotation.from_matrix(camera.transform_right_to_left[:3, :3]).as_euler("xyz")]
     detector = DloDetectorNode(
