@@ -140,3 +140,34 @@ def test_camera_pose_from_the_marker_corners_of_several_arm_poses():
     noisy, _ = camera_from_world_points(np.concatenate(noisy_world), np.concatenate(noisy_px), DEFAULT_CAMERA)
     error_m, error_rad = transform_error(noisy, camera_to_world)
     assert error_m < 0.005 and math.degrees(error_rad) < 0.5
+
+
+def test_correction_policy_halves_after_failures_and_restarts_once():
+    from remodel_grasp.grasp_sequence import CorrectionPolicy
+
+    policy = CorrectionPolicy()
+    assert policy.step == 1.0 and not policy.wants_restart
+    policy.correction_failed()  # unreachable, or the cable slipped out
+    assert policy.step == 0.5 and not policy.wants_restart
+    policy.correction_failed()
+    assert policy.step == 0.25 and policy.wants_restart  # two in a row: start over from the camera
+    policy.restarted()
+    assert policy.step == 1.0 and not policy.wants_restart
+    policy.correction_failed()
+    policy.correction_failed()
+    assert not policy.wants_restart  # only once per grasp
+
+
+def test_correction_policy_sees_a_correction_that_went_the_wrong_way():
+    from remodel_grasp.grasp_sequence import CorrectionPolicy, WireReading
+
+    policy = CorrectionPolicy()
+    policy.correction_failed()
+    policy.new_reading(WireReading(4.0, 0.3, 5), WireReading(1.0, 0.1, 5))  # better: keep correcting
+    assert not policy.wants_restart and policy.step == 1.0 and policy.failures == 0
+    policy.new_reading(WireReading(4.4, 0.37, 5), WireReading(12.9, 0.37, 5))  # 8.5 mm worse
+    assert policy.wants_restart
+    policy = CorrectionPolicy()
+    policy.new_reading(WireReading(1.0, 0.1, 5), WireReading(1.5, -0.35, 5))  # 0.25 rad worse
+    assert policy.wants_restart
+    assert not CorrectionPolicy(restart_allowed=False, diverged=True).wants_restart  # switched off

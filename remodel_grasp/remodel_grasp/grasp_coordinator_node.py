@@ -14,7 +14,11 @@ deliverable's sequence (Sections 2 and 3.6):
    against m = 0, n = 0 within the tolerances;
 5. if it is not good enough: open a little, move the TCP by the correction
    (turn by the wire's angle about the pad normal, shift by its offset), close
-   again; up to ``max_regrasps`` times;
+   again; up to ``max_regrasps`` times. When the corrections go wrong (two
+   in a row unreachable or losing the cable, or a reading worse than the
+   last by 2 mm or 0.2 rad: the pad misread a wire near its edge), it
+   re-grasps once where the camera saw the cable, without the first grasp's
+   offsets (``restart_from_camera``), and corrects from there;
 6. report the first and final grasp errors.
 
 A missed cable (the fingers close on nothing, or the pad feels nothing) is
@@ -53,7 +57,15 @@ from remodel_msgs.srv import GripperMove, GripperTrigger
 
 from .errors import GraspError, PlanningError, UnreachablePoseError
 from .grasp_geometry import corrected_tcp, offset_along, tcp_for_grasp, transform
-from .grasp_sequence import GraspTolerance, MotionPlanner, WireReading, marker_view_poses, mean_wire, perturb_grasp
+from .grasp_sequence import (
+    CorrectionPolicy,
+    GraspTolerance,
+    MotionPlanner,
+    WireReading,
+    marker_view_poses,
+    mean_wire,
+    perturb_grasp,
+)
 from .panda_model import ARM_JOINTS, DEFAULT_SCENE, READY_CONFIGURATION, PandaModel, load_scene
 from .planning import JointPlanner, PlannerOptions
 from .ros_conversions import to_msg
@@ -98,6 +110,11 @@ PARAMS = [
     ParamSpec("detection_timeout_s", 10.0, "Longest wait for a cable detection, s", 0.5, 120.0),
     ParamSpec("detection_attempts", 3, "Fresh detections tried before NO_CABLE_SEEN", 1, 100),
     ParamSpec("search_offsets_mm", [6.0, -6.0, 12.0, -12.0], "Shifts along the approach tried after a miss, mm"),
+    ParamSpec(
+        "restart_from_camera",
+        True,
+        "Once per goal, re-grasp where the camera saw the cable when the touch corrections go wrong",
+    ),
     ParamSpec(
         "first_grasp_offset_mm", 0.0, "Random shift of the first grasp along the approach (up to), mm", 0.0, 50.0
     ),
@@ -418,6 +435,23 @@ class GraspCoordinatorNode(Node):
         await self.move_straight(offset_along(reached, float(self.params["pre_grasp_distance_m"])), goal)
         return await self.close_and_read(goal, attempt)
 
+    async def regrasp_at_camera_target(
+        self, camera_target: np.ndarray, fallback: np.ndarray, goal: ServerGoalHandle, attempt: int
+    ) -> WireReading:
+        """Let go and grasp at the camera's target; if the pad feels nothing there, back at ``fallback``."""
+        for target in (camera_target, fallback):
+            await self.release(goal)
+            try:
+                reading = await self.grasp_at(target, goal, attempt)
+            except GraspAbortedError as exc:
+                if exc.outcome not in (R.PLANNING_FAILED, R.UNREACHABLE):
+                    raise
+                self.get_logger().warning(f"re-grasp target not reachable ({exc})")
+                continue
+            if reading is not None:
+                return reading
+        raise GraspAbortedError(R.NO_CONTACT, "the cable was lost: neither the camera's grasp nor the last one felt it")
+
     async def release(self, goal: ServerGoalHandle) -> None:
         """Open, back off along the approach, go home: the end of every goal that does not hold the cable.
 
@@ -474,8 +508,9 @@ class GraspCoordinatorNode(Node):
                 await self.camera_pose(goal)
             await self.move_home(goal)
             grasp_frame = await self.detect(goal, int(request.cable_index))
+            camera_target = tcp_for_grasp(grasp_frame)
             target = perturb_grasp(
-                tcp_for_grasp(grasp_frame),
+                camera_target,
                 self.rng,
                 float(self.get_parameter("first_grasp_offset_mm").value),
                 float(self.get_parameter("first_grasp_offset_rad").value),
@@ -494,7 +529,7 @@ class GraspCoordinatorNode(Node):
             result.first_pos_err_mm, result.first_ang_err_rad = reading.errors
             attempt = 0
             last_good = self.motion.tcp(self.current_q())  # the last pose at which the pad felt the cable
-            step = 1.0  # fraction of the measured correction applied; halved after a correction that failed
+            policy = CorrectionPolicy(restart_allowed=bool(self.get_parameter("restart_from_camera").value))
             while not reading.within(tolerance):
                 if attempt >= request.max_regrasps:
                     result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
@@ -506,10 +541,18 @@ class GraspCoordinatorNode(Node):
                     )
                 attempt += 1
                 self.feedback(goal, F.PHASE_RELEASE, attempt, reading)
+                if policy.wants_restart:
+                    self.get_logger().warning(
+                        "the touch corrections went wrong: re-grasping where the camera saw the cable"
+                    )
+                    reading = await self.regrasp_at_camera_target(camera_target, last_good, goal, attempt)
+                    last_good = self.motion.tcp(self.current_q())
+                    policy.restarted()
+                    continue
                 await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
                 offset_mm, angle_rad = clamp_correction(
-                    reading.offset_mm * step,
-                    reading.angle_rad * step,
+                    reading.offset_mm * policy.step,
+                    reading.angle_rad * policy.step,
                     float(self.get_parameter("max_correction_mm").value),
                     float(self.get_parameter("max_correction_rad").value),
                 )
@@ -522,7 +565,7 @@ class GraspCoordinatorNode(Node):
                     if exc.outcome not in (R.PLANNING_FAILED, R.UNREACHABLE):
                         raise
                     self.get_logger().warning(f"corrected pose not reachable ({exc}); trying half the correction")
-                    step /= 2.0
+                    policy.correction_failed()
                     continue
                 new_reading = await self.close_and_read(goal, attempt)
                 if new_reading is None:
@@ -531,9 +574,10 @@ class GraspCoordinatorNode(Node):
                     self.get_logger().warning("the cable slipped out during a re-grasp: back, half the correction")
                     await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
                     await self.move_to_pose(last_good, goal, twin=False)
-                    step /= 2.0
+                    policy.correction_failed()
                     continue
-                reading, step = new_reading, 1.0
+                policy.new_reading(reading, new_reading)
+                reading = new_reading
                 last_good = self.motion.tcp(self.current_q())
             result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
             result.regrasps = attempt

@@ -50,6 +50,48 @@ class WireReading:
         return position <= tolerance.position_mm and angle <= tolerance.angle_rad
 
 
+@dataclass
+class CorrectionPolicy:
+    """How far to trust the next touch correction, and when to start over from the camera.
+
+    ``step`` is the fraction of the measured correction to apply: 1, halved
+    after a correction that was unreachable or lost the cable. After two such
+    failures in a row, or a reading worse than the one before by
+    ``diverged_mm`` or ``diverged_rad`` (the pad misread a wire near its
+    edge and the correction went the wrong way), :attr:`wants_restart` asks
+    once per grasp for a re-grasp where the camera saw the cable.
+    """
+
+    restart_allowed: bool = True
+    diverged_mm: float = 2.0
+    diverged_rad: float = 0.2
+    step: float = 1.0
+    failures: int = 0
+    diverged: bool = False
+
+    @property
+    def wants_restart(self) -> bool:
+        return self.restart_allowed and (self.failures >= 2 or self.diverged)
+
+    def correction_failed(self) -> None:
+        """The corrected pose was unreachable, or the fingers lost the cable there."""
+        self.step /= 2.0
+        self.failures += 1
+
+    def new_reading(self, before: WireReading, after: WireReading) -> None:
+        """A correction gave ``after`` (from ``before``)."""
+        self.diverged = (
+            after.errors[0] > before.errors[0] + self.diverged_mm
+            or after.errors[1] > before.errors[1] + self.diverged_rad
+        )
+        self.step, self.failures = 1.0, 0
+
+    def restarted(self) -> None:
+        """The re-grasp from the camera's target was done: no second one, full corrections again."""
+        self.restart_allowed = False
+        self.step, self.failures, self.diverged = 1.0, 0, False
+
+
 def mean_wire(offsets_mm: Sequence[float], angles_rad: Sequence[float]) -> WireReading:
     """Mean of several line estimates; angles are averaged on the doubled angle (a line has no direction)."""
     if not offsets_mm or len(offsets_mm) != len(angles_rad):
