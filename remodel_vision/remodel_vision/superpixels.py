@@ -13,6 +13,7 @@ clustering at 320x240. No rclpy here.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 from numba import njit
@@ -217,8 +218,6 @@ def masked_slic(
     if image_rgb is not None:
         if image_rgb.shape[:2] != mask.shape:
             raise ValueError(f"image {image_rgb.shape[:2]} and mask {mask.shape} differ in size")
-        import cv2
-
         features = cv2.cvtColor(image_rgb.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab).astype(np.float64)
     else:
         features = np.zeros((*mask.shape, 0))
