@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from .cable_model import CableSpline, GraspFrameImage, PinholeCamera, grasp_pose_from_points
+from .cable_model import AXIS_S, GRASP_S, CableSpline, GraspFrameImage, PinholeCamera, grasp_pose_from_points
 from .errors import VisionError
 
 FloatArray = npt.NDArray[np.float64]
@@ -161,8 +161,8 @@ def grasp_pose_stereo(
     frame: GraspFrameImage,
     right_spline: CableSpline,
     rig: StereoRig,
-    s_origin: float = 0.45,
-    s_axis: float = 0.55,
+    s_origin: float = GRASP_S,
+    s_axis: float = AXIS_S,
     min_crossing_angle_rad: float = math.radians(20.0),
 ) -> StereoGrasp:
     """The grasp frame with both grasp points triangulated (left camera frame)."""
