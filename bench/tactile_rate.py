@@ -18,6 +18,7 @@ Prints a summary, then one JSON line.   python bench/tactile_rate.py [--seconds 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import platform
@@ -32,7 +33,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from remodel_tactile.errors import RealtimeError
 from remodel_tactile.fast_lane import FastLane
+from remodel_tactile.realtime import set_realtime_priority
 from remodel_tactile.ros_cli import wait_until
 from sim_serial.launcher import ProcessGroup
 
@@ -84,8 +87,9 @@ def window_counters(probe: Probe, t0: float, t1: float) -> tuple[float, dict[str
     return tb - ta, {f: {k: int(b[f].get(k, 0)) - int(a[f].get(k, 0)) for k in KEYS} for f in b}
 
 
-def run_config(fingers: int, seconds: float, workdir: Path) -> dict[str, float]:
+def run_config(fingers: int, seconds: float, workdir: Path, priority: int = 0) -> dict[str, float]:
     ids = [f"F{k + 1:03d}" for k in range(fingers)]
+    realtime = ["--realtime-priority", str(priority)]
     port = str(workdir / f"ttyUSB{fingers}")
     with ProcessGroup(workdir / f"logs_{fingers}f") as group:
         device = group.start(
@@ -102,6 +106,7 @@ def run_config(fingers: int, seconds: float, workdir: Path) -> dict[str, float]:
                 "1.0",
                 "--angle-rad",
                 "0.1",
+                *realtime,
             ],
         )
         if not wait_until(lambda: os.path.exists(port), 20):
@@ -110,13 +115,15 @@ def run_config(fingers: int, seconds: float, workdir: Path) -> dict[str, float]:
         reader = group.start(
             "read_sensor_node",
             "remodel_tactile.read_sensor_node",
-            ["--ports", port, "--port-patterns", "--fingers", "all"],
+            ["--ports", port, "--port-patterns", "--fingers", "all", *realtime],
         )
-        fitter = group.start("wire_params_node", "remodel_tactile.wire_params_node", [])
+        fitter = group.start("wire_params_node", "remodel_tactile.wire_params_node", realtime)
         context = Context()
         rclpy.init(context=context)
         try:
             probe = Probe(ids, context)
+            gc.freeze()  # as the nodes do (ros_cli.run_node): no full collections over the imports
+            set_realtime_priority(priority)  # the consumer at the nodes' priority (raises if refused)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(probe)
 
@@ -180,14 +187,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measurement window per configuration")
     parser.add_argument("--fingers", type=int, nargs="+", default=[1, 2, 4])
+    parser.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        help="run the nodes and this probe at this SCHED_FIFO priority (their realtime_priority; 0: ordinary)",
+    )
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 30))
-    results: dict[str, float] = {"seconds": args.seconds}
+    try:  # refuse now rather than after the first configuration
+        set_realtime_priority(args.realtime_priority)
+    except RealtimeError as exc:
+        parser.error(f"--realtime-priority {args.realtime_priority}: {exc}")
+    results: dict[str, float] = {"seconds": args.seconds, "realtime_priority": args.realtime_priority}
     with tempfile.TemporaryDirectory(prefix="remodel_bench_") as tmp:
         for n in args.fingers:
             print(f"{n} finger(s): measuring for {args.seconds:g} s ...", flush=True)
-            r = run_config(n, args.seconds, Path(tmp))
+            r = run_config(n, args.seconds, Path(tmp), args.realtime_priority)
             results.update(r)
             print(
                 f"  rate per finger min {r[f'rate_hz_min_{n}f']:.1f} Hz (target 500), lost {r[f'lost_frames_{n}f']}, "
@@ -203,7 +220,8 @@ def main() -> None:
                 f"  CPU: read_sensor_node {r[f'cpu_read_node_pct_{n}f']}%, wire_params_node "
                 f"{r[f'cpu_wire_params_pct_{n}f']}%, tactile_device {r[f'cpu_device_pct_{n}f']}% of one core"
             )
-    print(f"machine: {os.cpu_count()} cores, {platform.machine()}, CPython {platform.python_version()}")
+    scheduler = f"SCHED_FIFO priority {args.realtime_priority}" if args.realtime_priority else "the ordinary scheduler"
+    print(f"machine: {os.cpu_count()} cores, {platform.machine()}, CPython {platform.python_version()}; {scheduler}")
     print(json.dumps(results))
 
 

@@ -33,3 +33,7 @@ class FingerSelectionError(TactileError):
     def __init__(self, message: str, candidates: list[str]) -> None:
         super().__init__(message)
         self.candidates = candidates
+
+
+class RealtimeError(TactileError):
+    """A real-time scheduling priority was asked for and the system refused it (no rights, not Linux)."""

@@ -35,7 +35,7 @@ from . import protocol as proto
 from .errors import ConfigurationError, LinkError, NoFingerFoundError, TactileError
 from .link import FoundFinger, TactileLink, candidate_ports, open_serial_port, scan_ports, select_fingers
 from .offset import OffsetEstimator
-from .ros_cli import ParamSpec, declare_parameters, run_node
+from .ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
 from .topics import tactile_topic
 
 GIL_SWITCH_INTERVAL_S = 0.0005
@@ -66,6 +66,7 @@ PARAMS = [
         True,
         "Ask on the terminal which fingers to use when several are found (only when stdin is a terminal)",
     ),
+    REALTIME_PRIORITY,
 ]
 
 MAX_BACKLOG = 25  # polling periods the loop may catch up after a late reply
@@ -305,6 +306,7 @@ class ReadSensorNode(Node):
         self.context.on_shutdown(self._stop_workers)
         for worker in self.workers:
             worker.start()
+        apply_realtime_priority(self, int(self.params["realtime_priority"]))  # after the threads exist
 
     def _stop_workers(self) -> None:
         for worker in self.workers:

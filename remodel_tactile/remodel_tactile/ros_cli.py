@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import sys
 import threading
 import time
@@ -35,7 +36,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
-from .errors import ConfigurationError
+from .errors import ConfigurationError, RealtimeError
+from .realtime import set_realtime_priority
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,31 @@ class ParamSpec:
             rng = f" [{lo}..{hi}]"
         choices = f" {{{'|'.join(self.choices)}}}" if self.choices else ""
         return f"  {self.name} (default {self.default!r}){rng}{choices}\n      {self.description}"
+
+
+REALTIME_PRIORITY = ParamSpec(
+    "realtime_priority",
+    0,
+    "SCHED_FIFO priority of this process's threads, 1 to 99 (needs rtprio rights); 0: the ordinary scheduler",
+    0,
+    99,
+    read_only=True,
+)
+
+
+def apply_realtime_priority(node: Node, priority: int) -> bool:
+    """The ``realtime_priority`` parameter: SCHED_FIFO for every thread, or a warning saying how to allow it.
+
+    A refusal does not stop the node: it runs as it would with 0, and says so.
+    """
+    try:
+        changed = set_realtime_priority(priority)
+    except RealtimeError as exc:
+        node.get_logger().warning(f"realtime_priority {priority} not applied, using the ordinary scheduler: {exc}")
+        return False
+    if changed:
+        node.get_logger().info(f"{changed} threads at SCHED_FIFO priority {priority}")
+    return True
 
 
 def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
@@ -235,6 +262,9 @@ def run_node(
     code = 0
     try:
         node = factory(parameter_overrides=overrides)
+        # Everything built so far lives as long as the process: keep it out of the
+        # collector, whose full passes over it took 10 to 20 ms (a 500 Hz frame is 2 ms).
+        gc.freeze()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -29,7 +29,7 @@ from remodel_msgs.msg import Centroids, FirstOrderParams, SecondOrderParams, Tac
 from .errors import TactileError
 from .fast_lane import FastLane
 from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up
-from .ros_cli import ParamSpec, declare_parameters, run_node
+from .ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
 from .topics import (
     centroids_topic,
     first_order_topic,
@@ -58,6 +58,7 @@ PARAMS = [
         "JSON calibration of the refined estimator, per finger ID (from tactile_calibrate); empty: uncalibrated",
     ),
     ParamSpec("max_iterations", 8, "Iterations of the refined fit per frame", 1, 100),
+    REALTIME_PRIORITY,
 ]
 
 
@@ -96,6 +97,8 @@ class WireParamsNode(Node):
             warm_up()  # compile the refined fit now (seconds on a cold cache), not on the first frame
         self.create_timer(float(self.params["discovery_period_s"]), self._discover)
         self._discover()
+        # The fast lane's thread, started later from this one, inherits the priority.
+        apply_realtime_priority(self, int(self.params["realtime_priority"]))
         self.get_logger().info(
             "waiting for tactile topics"
             + (f" of {', '.join(self.params['fingers'])}" if self.params["fingers"] else "")

@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_tactile.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
 
 from remodel_msgs.msg import WireContact as WireContactMsg
 
@@ -53,6 +53,7 @@ PARAMS = [
         read_only=True,
     ),
     ParamSpec("truth_rate_hz", 20.0, "Rate of the ground truth on sim/tactile_truth, Hz (0: off)", 0.0, 1000.0),
+    REALTIME_PRIORITY,
 ]
 
 
@@ -85,6 +86,7 @@ class TactileDeviceNode(Node):
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/tactile_truth", 10)
         if float(p["truth_rate_hz"]) > 0:
             self.create_timer(1.0 / float(p["truth_rate_hz"]), self._publish_truth)
+        apply_realtime_priority(self, int(p["realtime_priority"]))  # after the device's thread started
 
     def _press(self) -> None:
         self._press_timer.cancel()
