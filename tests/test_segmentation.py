@@ -79,17 +79,47 @@ def test_folding_batch_norm_keeps_the_function():
     assert torch.allclose(before, after, atol=1e-4)
 
 
+def test_a_converted_full_resolution_network_starts_as_the_half_size_one():
+    torch = pytest.importorskip("torch")
+    from remodel_vision.segmentation import CableNet, to_full_resolution
+    from torch.nn import functional
+
+    torch.manual_seed(1)
+    half = CableNet((4, 8, 12)).eval()
+    full = to_full_resolution(half).eval()
+    assert full.full_resolution and full.widths == half.widths
+    x = torch.randn(2, 3, 48, 64)
+    with torch.inference_mode():
+        expected = functional.interpolate(half(functional.avg_pool2d(x, 2)), scale_factor=2, mode="nearest")
+        got = full(x)
+    assert got.shape == (2, 1, 48, 64)
+    assert torch.allclose(got, expected, atol=1e-4)
+    with pytest.raises(WeightsError):
+        to_full_resolution(full)
+
+
+def test_input_size_keeps_small_images_and_scales_large_ones():
+    from remodel_vision.segmentation import NETWORK_SIZE, input_size
+
+    assert input_size(640, 480, full_resolution=False) == NETWORK_SIZE
+    assert input_size(640, 480, full_resolution=True) == (640, 480)
+    assert input_size(512, 512, full_resolution=True) == (512, 512)
+    assert input_size(1280, 960, full_resolution=True) == (640, 480)
+    width, height = input_size(81, 61, full_resolution=True)
+    assert width % 2 == 0 and height % 2 == 0 and abs(width - 81) <= 1 and abs(height - 61) <= 1
+
+
 def test_training_crops_keep_scale_and_soft_targets():
     from remodel_vision.train_segmentation import CROP, augment_batch
 
     rng = np.random.default_rng(0)
-    images = np.zeros((1, 240, 320, 3), np.uint8)
-    masks = np.zeros((1, 240, 320), np.float32)
-    masks[:, :, 150:155] = 1.0  # a vertical band 5 px wide
-    masks[:, :, 155] = 0.5  # and a half-covered column: soft targets keep it soft
+    image = np.zeros((240, 320, 3), np.uint8)
+    mask = np.zeros((240, 320), np.float32)
+    mask[:, 150:155] = 1.0  # a vertical band 5 px wide
+    mask[:, 155] = 0.5  # and a half-covered column: soft targets keep it soft
     widths = []
     for _ in range(20):
-        _, y = augment_batch(images, masks, 1, rng)
+        _, y = augment_batch([(image, mask, True)], 1, rng)
         assert tuple(y.shape) == (1, 1, CROP[1], CROP[0])
         column_sums = y[0, 0].numpy().sum(axis=1)
         if column_sums.max() > 0:
@@ -97,6 +127,42 @@ def test_training_crops_keep_scale_and_soft_targets():
         assert float(y.min()) >= 0.0 and float(y.max()) <= 1.0
     # The band stays about 5.5 px wide (scale 0.8 to 1.25), not shrunk to half as before.
     assert widths and 4.0 < np.median(widths) < 7.5
+
+
+def test_crops_of_a_set_with_one_sided_masks_are_never_mirrored():
+    from remodel_vision.train_segmentation import augment_batch
+
+    image = np.zeros((240, 320, 3), np.uint8)
+    step = np.zeros((240, 320), np.float32)
+    step[:, :160] = 1.0  # cable on the left, none on the right: a mirrored crop rises left to right
+
+    def mirrored_crops(mirror_ok: bool) -> int:
+        rng = np.random.default_rng(3)
+        count = 0
+        for _ in range(40):
+            _, y = augment_batch([(image, step, mirror_ok)], 1, rng)
+            row = y[0, 0, 0].numpy()
+            count += int(row[-1] > row[0])
+        return count
+
+    assert mirrored_crops(False) == 0
+    assert mirrored_crops(True) > 5
+
+
+def test_some_crops_lie_against_the_image_borders():
+    from remodel_vision.train_segmentation import augment_batch
+
+    image = np.zeros((480, 640, 3), np.uint8)
+    edge = np.zeros((480, 640), np.float32)
+    edge[-1, :] = 1.0  # only the bottom row is marked
+    rng = np.random.default_rng(4)
+    touching = 0
+    for _ in range(100):
+        _, y = augment_batch([(image, edge, True)], 1, rng, crop=(320, 240))
+        rows = y[0, 0].numpy().max(axis=1)
+        touching += int(rows[0] > 0 or rows[-1] > 0)  # the bottom row, upright or flipped
+    # About 10 of 100 (a fifth snapped to top or bottom, half of those to the bottom); uniform crops: under 1.
+    assert 4 <= touching <= 20
 
 
 def test_train_segmentation_writes_loadable_weights_and_a_record(tmp_path):
@@ -117,6 +183,28 @@ def test_train_segmentation_writes_loadable_weights_and_a_record(tmp_path):
     assert code == 0
     assert CableSegmenter(tuned).net.widths == (4, 8)
     assert CableSegmenter(tuned).record.data["data"]["initial_weights"] == str(output)
+    # Converted to full resolution: the output keeps the image's own pixels, odd sizes included.
+    full = tmp_path / "full.pt"
+    code = main(
+        [
+            "--output",
+            str(full),
+            "--init-weights",
+            str(output),
+            "--full-resolution",
+            "--iterations",
+            "2",
+            "--synthetic",
+            "2",
+            "--batch",
+            "2",
+        ]
+    )
+    assert code == 0
+    segmenter = CableSegmenter(full)
+    assert segmenter.net.full_resolution and segmenter.record.data["crop"] == [320, 240]
+    assert segmenter.record.data["data"]["initial_weights_converted_to_full_resolution"] is True
+    assert segmenter.probability(np.zeros((61, 81, 3), np.uint8)).shape == (61, 81)
     with pytest.raises(SystemExit):
         main(["--output", str(output), "--real-fraction", "1.5"])
     with pytest.raises(SystemExit):

@@ -1,7 +1,11 @@
 """Cable segmentation: a small PyTorch encoder-decoder from an RGB image to a cable probability map.
 
-Sized for two CPU cores: the network runs at 320x240 and its probability map
-is resized back to the image. The trained weights ship with the package
+Sized for two CPU cores: its convolutions run at 320x240 for a 640x480
+image. A full-resolution network (the shipped one) folds each 2x2 block of
+pixels into channels on the way in and unfolds four logits per position on
+the way out, so it sees and draws the image's own pixels at the cost of
+half-size convolutions; an older half-size network resizes the image down
+and its probability map back up. The trained weights ship with the package
 (``data/cable_seg.pt``, float16) together with the record of how they were
 trained (``data/cable_seg.json``); nothing is downloaded. Retrain with
 ``train_segmentation`` (see docs/vision.md). No rclpy here.
@@ -26,7 +30,8 @@ from .errors import VisionError
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_WEIGHTS = DATA_DIR / "cable_seg.pt"
-NETWORK_SIZE = (320, 240)  # (width, height) the network sees
+NETWORK_SIZE = (320, 240)  # (width, height) a half-size network sees
+MAX_INPUT_PIXELS = 640 * 480  # larger images are scaled down to this many pixels for a full-resolution network
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 STD = np.array([0.229, 0.224, 0.225], np.float32)
 
@@ -47,20 +52,30 @@ def _block(cin: int, cout: int) -> nn.Sequential:
 
 
 class CableNet(nn.Module):
-    """U-Net-like: four scales down, skip connections up, one logit per pixel."""
+    """U-Net-like: four scales down, skip connections up, one logit per pixel.
 
-    def __init__(self, widths: tuple[int, ...] = (16, 24, 48, 64, 96)) -> None:
+    ``full_resolution``: the input's 2x2 pixel blocks become 12 channels
+    (pixel unshuffle) and the head's 4 logits per position become a 2x2 block
+    (pixel shuffle): output at the input's size, convolutions at half of it.
+    The input's height and width must then be even.
+    """
+
+    def __init__(self, widths: tuple[int, ...] = (16, 24, 48, 64, 96), full_resolution: bool = False) -> None:
         super().__init__()
         self.widths = widths
+        self.full_resolution = full_resolution
+        fold = 4 if full_resolution else 1
         self.down = nn.ModuleList()
-        cin = 3
+        cin = 3 * fold
         for width in widths:
             self.down.append(_block(cin, width))
             cin = width
         self.up = nn.ModuleList(_block(widths[k + 1] + widths[k], widths[k]) for k in reversed(range(len(widths) - 1)))
-        self.head = nn.Conv2d(widths[0], 1, 1)
+        self.head = nn.Conv2d(widths[0], fold, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.full_resolution:
+            x = functional.pixel_unshuffle(x, 2)
         skips = []
         for k, block in enumerate(self.down):
             x = block(x if k == 0 else functional.max_pool2d(x, 2))
@@ -69,7 +84,28 @@ class CableNet(nn.Module):
             x = functional.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             x = block(torch.cat((x, skip), dim=1))
         logits: torch.Tensor = self.head(x)
-        return logits
+        return functional.pixel_shuffle(logits, 2) if self.full_resolution else logits
+
+
+def to_full_resolution(net: CableNet) -> CableNet:
+    """A full-resolution CableNet that starts as ``net`` (a half-size one): the start of a fine-tuning.
+
+    Its first convolution gives each of a 2x2 block's pixels a quarter of the
+    old weight, which is the old convolution applied to the block's mean (the
+    2x2 area resize); its head repeats the old logit over the block. So the
+    new network's output is the old one's, pixel-replicated, before training.
+    """
+    if net.full_resolution:
+        raise WeightsError("the network is full-resolution already")
+    wide = CableNet(net.widths, full_resolution=True)
+    state = net.state_dict()
+    first = "down.0.0.weight"
+    # pixel_unshuffle orders channels as (colour, dy, dx): colour c's four pixels are 4c .. 4c + 3.
+    state[first] = state[first].repeat_interleave(4, dim=1) / 4.0
+    state["head.weight"] = state["head.weight"].repeat(4, 1, 1, 1)
+    state["head.bias"] = state["head.bias"].repeat(4)
+    wide.load_state_dict(state)
+    return wide
 
 
 def fold_batch_norm(net: CableNet) -> CableNet:
@@ -99,11 +135,28 @@ def fold_batch_norm(net: CableNet) -> CableNet:
     return net
 
 
-def to_network_input(images_rgb: list[npt.NDArray[np.uint8]]) -> torch.Tensor:
-    """Resize to the network size and normalise: (N, 3, 240, 320) float32."""
-    batch = np.stack([cv2.resize(img, NETWORK_SIZE, interpolation=cv2.INTER_AREA) for img in images_rgb])
-    batch = (batch.astype(np.float32) / 255.0 - MEAN) / STD
-    return torch.from_numpy(batch.transpose(0, 3, 1, 2).copy())
+def input_size(width: int, height: int, full_resolution: bool) -> tuple[int, int]:
+    """(width, height) the network is given for an image of this size.
+
+    Half-size networks: always NETWORK_SIZE. Full-resolution ones: the
+    image's own size rounded to even, scaled down to MAX_INPUT_PIXELS if larger.
+    """
+    if not full_resolution:
+        return NETWORK_SIZE
+    scale = min(1.0, float(np.sqrt(MAX_INPUT_PIXELS / (width * height))))
+    return max(2, round(width * scale / 2) * 2), max(2, round(height * scale / 2) * 2)
+
+
+def to_network_input(images_rgb: list[npt.NDArray[np.uint8]], size: tuple[int, int] = NETWORK_SIZE) -> torch.Tensor:
+    """Resize to ``size`` (width, height) and normalise: (N, 3, H, W) float32 in channels-last memory."""
+    resized = [
+        img if img.shape[1::-1] == size else cv2.resize(img, size, interpolation=cv2.INTER_AREA) for img in images_rgb
+    ]
+    batch = np.stack(resized).astype(np.float32)
+    batch *= 1.0 / (255.0 * STD)
+    batch -= MEAN / STD
+    # (N, H, W, 3) in memory is what PyTorch calls channels-last: a view, no copy.
+    return torch.from_numpy(batch).permute(0, 3, 1, 2)
 
 
 @dataclass(frozen=True)
@@ -122,7 +175,7 @@ class CableSegmenter:
             raise WeightsError(f"no segmentation weights at {path}: train them with train_segmentation")
         try:
             checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-            self.net = CableNet(tuple(checkpoint["widths"]))
+            self.net = CableNet(tuple(checkpoint["widths"]), bool(checkpoint.get("full_resolution", False)))
             self.net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
         except (RuntimeError, KeyError, ValueError, EOFError, pickle.UnpicklingError) as exc:
             raise WeightsError(f"{path} does not hold CableNet weights: {exc}") from exc
@@ -137,10 +190,11 @@ class CableSegmenter:
         """Cable probability per pixel, (H, W) in [0, 1], at the image's own size."""
         if image_rgb.ndim != 3 or image_rgb.shape[2] != 3 or image_rgb.dtype != np.uint8:
             raise VisionError(f"expected an (H, W, 3) uint8 RGB image, got {image_rgb.shape} {image_rgb.dtype}")
-        batch = to_network_input([image_rgb]).to(memory_format=torch.channels_last)
-        logits = self.net(batch)[0, 0].numpy()
-        prob = 1.0 / (1.0 + np.exp(-logits))
         height, width = image_rgb.shape[:2]
+        size = input_size(width, height, self.net.full_resolution)
+        prob = torch.sigmoid(self.net(to_network_input([image_rgb], size)))[0, 0].contiguous().numpy()
+        if prob.shape == (height, width):
+            return prob
         return np.asarray(cv2.resize(prob, (width, height), interpolation=cv2.INTER_LINEAR), dtype=np.float32)
 
     def mask(self, image_rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.bool_]:

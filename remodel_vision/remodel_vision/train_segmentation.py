@@ -3,12 +3,14 @@
 Data: a pool of synthetic scenes rendered by :mod:`remodel_vision.synthetic`
 (cluttered backgrounds, curled and loose cables, markers) and, with
 ``--real-data``, the *training* split of the real photographs (the
-validation split is never seen). Crops of 160x120 from images at the network
-size (320x240), flips and colour jitter. Loss: binary cross-entropy plus soft
-Dice. Writes the weights (float16) and, beside them, a JSON record of the
-data, the seed and the losses.
+validation split is never seen). Crops of 160x120 network positions (320x240
+pixels for a full-resolution network, which sees every image at its own
+size; a half-size one sees them at 320x240), flips and colour jitter. Loss:
+binary cross-entropy plus soft Dice. Writes the weights (float16) and,
+beside them, a JSON record of the data, the seed and the losses.
 
-    train_segmentation --real-data ../shared/datasets            # the shipped weights
+    train_segmentation --real-data ../shared/datasets --iterations 6000 --output stage1.pt
+    train_segmentation --real-data ../shared/datasets --init-weights stage1.pt --full-resolution ...
     train_segmentation --output my_lab.pt --real-data my_images   # see docs/vision.md
 """
 
@@ -27,15 +29,35 @@ import torch
 from torch.nn import functional
 
 from .datasets import DatasetError, cables_dataset, segmentation_real
-from .segmentation import DEFAULT_WEIGHTS, MEAN, NETWORK_SIZE, STD, CableNet
+from .segmentation import DEFAULT_WEIGHTS, MEAN, STD, CableNet, WeightsError, input_size, to_full_resolution
 from .synthetic import SceneSpec, render_scene
 
 WIDTHS = (16, 24, 48, 64, 96)
-CROP = (160, 120)  # (width, height)
+CROP = (160, 120)  # (width, height) in network positions: twice that in pixels for a full-resolution network
+# (image (H, W, 3) uint8, soft mask (H, W) float32, may be mirrored left-right) at the network's input size
+Pool = list[tuple[np.ndarray, np.ndarray, bool]]
+# cables_dataset's masks lie about 1 px left of its cables (the best 1 px shift of a centred
+# prediction is leftward on 23 of its 30 training images, on none of 15 synthetic renders):
+# mirrored crops would teach the opposite offset too and cancel it, so that set is never mirrored.
+NO_MIRROR_DEFAULT = ("cables_dataset",)
+BORDER_CROP_FRACTION = 0.2  # share of crops put against the image's left or right edge, and (apart) top or bottom
 
 
-def synthetic_pool(count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """``count`` scenes at the network size: images (N, H, W, 3) uint8, masks (N, H, W) float32."""
+def _at_input_size(image: np.ndarray, mask: np.ndarray, full_resolution: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The image and its mask as the network is given them at inference (segmentation.input_size)."""
+    size = input_size(image.shape[1], image.shape[0], full_resolution)
+    if image.shape[1::-1] != size:
+        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    # Soft targets (the fraction of cable in each input pixel): thresholding after
+    # resizing widened thin strokes and capped the reachable IoU at full size near 0.88.
+    soft = mask.astype(np.float32)
+    if soft.shape[::-1] != size:
+        soft = cv2.resize(soft, size, interpolation=cv2.INTER_AREA)
+    return image, soft
+
+
+def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool = False) -> Pool:
+    """``count`` scenes at the network's input size."""
     specs = [
         SceneSpec(cables=1, background="drip", marker=True),
         SceneSpec(cables=3, background="drip", diameter_m=(0.004, 0.012), curl_m=(0.0, 0.12), loose_end_fraction=0.6),
@@ -45,55 +67,63 @@ def synthetic_pool(count: int, rng: np.random.Generator) -> tuple[np.ndarray, np
         ),
         SceneSpec(cables=5, background="plain", diameter_m=(0.005, 0.014), curl_m=(0.0, 0.1), loose_end_fraction=0.5),
     ]
-    images, masks = [], []
+    pool: Pool = []
     k = 0
-    while len(images) < count:
+    while len(pool) < count:
         k += 1
         try:
             scene = render_scene(specs[k % len(specs)], rng)
         except ValueError:
             continue  # a loose, curled cable left the frame: draw another scene
-        images.append(cv2.resize(scene.image, NETWORK_SIZE, interpolation=cv2.INTER_AREA))
-        masks.append(cv2.resize(scene.mask_all.astype(np.float32), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
-        _progress("rendering synthetic scenes", len(images), count)
-    return np.stack(images), np.stack(masks)
+        pool.append((*_at_input_size(scene.image, scene.mask_all, full_resolution), True))
+        _progress("rendering synthetic scenes", len(pool), count)
+    return pool
 
 
-def real_pool(root: str) -> tuple[np.ndarray, np.ndarray, dict[str, list[str]]]:
-    """The training split of both real datasets at the network size, and the names used (and held out)."""
-    images, masks = [], []
+def real_pool(
+    root: str, full_resolution: bool = False, no_mirror: tuple[str, ...] = NO_MIRROR_DEFAULT
+) -> tuple[Pool, dict[str, list[str]]]:
+    """The training split of both real datasets at the network's input size, and the names used (and held out).
+
+    Crops of the datasets named in ``no_mirror`` are never flipped left-right (see NO_MIRROR_DEFAULT).
+    """
+    pool: Pool = []
     record: dict[str, list[str]] = {}
     for name, loader in (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real)):
         train = loader(root, "train")
         record[f"{name}_train"] = [s.name for s in train]
         record[f"{name}_validation_never_trained_on"] = [s.name for s in loader(root, "val")]
         for sample in train:
-            images.append(cv2.resize(sample.image_rgb(), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
-            # Soft targets (the fraction of cable in each network pixel): thresholding here
-            # widened thin strokes and capped the reachable IoU at full size near 0.88.
-            masks.append(cv2.resize(sample.mask().astype(np.float32), NETWORK_SIZE, interpolation=cv2.INTER_AREA))
-    return np.stack(images), np.stack(masks), record
+            pool.append((*_at_input_size(sample.image_rgb(), sample.mask(), full_resolution), name not in no_mirror))
+    return pool, record
 
 
 def augment_batch(
-    images: np.ndarray, masks: np.ndarray, count: int, rng: np.random.Generator
+    pool: Pool, count: int, rng: np.random.Generator, crop: tuple[int, int] = CROP
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``count`` random crops with flips, scale and colour jitter, normalised for the network.
+    """``count`` random ``crop``-sized (width, height) crops with flips, scale and colour jitter, normalised.
 
     Crops keep about the network's own scale (0.8 to 1.25): cables must look as
     wide in training as at inference, or the predicted width is off.
     """
-    height, width = masks.shape[1:]
     xs, ys = [], []
     for _ in range(count):
-        k = int(rng.integers(len(images)))
+        image, mask, mirror_ok = pool[int(rng.integers(len(pool)))]
+        height, width = mask.shape
         scale = rng.uniform(0.8, 1.25)  # output pixels per source pixel
-        cw, ch = min(int(CROP[0] / scale), width), min(int(CROP[1] / scale), height)
+        cw, ch = min(int(crop[0] / scale), width), min(int(crop[1] / scale), height)
         x0, y0 = int(rng.integers(0, width - cw + 1)), int(rng.integers(0, height - ch + 1))
+        # Every inference image has borders, a uniform crop almost never does (1 in 240 at this size):
+        # without these the network took table edges and print margins at the border for cables.
+        snap_x, snap_y, far_x, far_y = rng.random(4)
+        if snap_x < BORDER_CROP_FRACTION:
+            x0 = width - cw if far_x < 0.5 else 0
+        if snap_y < BORDER_CROP_FRACTION:
+            y0 = height - ch if far_y < 0.5 else 0
         interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
-        img = cv2.resize(images[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=interpolation)
-        msk = cv2.resize(masks[k, y0 : y0 + ch, x0 : x0 + cw], CROP, interpolation=interpolation)
-        if rng.random() < 0.5:
+        img = cv2.resize(image[y0 : y0 + ch, x0 : x0 + cw], crop, interpolation=interpolation)
+        msk = cv2.resize(mask[y0 : y0 + ch, x0 : x0 + cw], crop, interpolation=interpolation)
+        if rng.random() < 0.5 and mirror_ok:
             img, msk = img[:, ::-1], msk[:, ::-1]
         if rng.random() < 0.3:
             img, msk = img[::-1], msk[::-1]
@@ -130,23 +160,28 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(args.seed)
     start = time.monotonic()
-    syn_images, syn_masks = synthetic_pool(args.synthetic, rng)
-    real_images = real_masks = None
     data_record: dict[str, object] = {"synthetic_scenes": args.synthetic, "synthetic_seed": args.seed}
-    if args.real_data:
-        real_images, real_masks, names = real_pool(args.real_data)
-        data_record.update(real_data=str(args.real_data), **names)
     if args.init_weights:  # fine-tune: start from trained weights (their widths win over --widths)
         checkpoint = torch.load(args.init_weights, map_location="cpu", weights_only=True)
         args.widths = list(checkpoint["widths"])
-        net = CableNet(tuple(args.widths))
+        net = CableNet(tuple(args.widths), bool(checkpoint.get("full_resolution", False)))
         net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
+        if args.full_resolution and not net.full_resolution:
+            net = to_full_resolution(net)
+            data_record["initial_weights_converted_to_full_resolution"] = True
+        args.full_resolution = net.full_resolution
         data_record["initial_weights"] = str(args.init_weights)
         earlier = Path(args.init_weights).with_suffix(".json")
         if earlier.is_file():  # how the starting weights were trained, so the chain stays on record
             data_record["initial_weights_record"] = json.loads(earlier.read_text())
     else:
-        net = CableNet(tuple(args.widths))
+        net = CableNet(tuple(args.widths), args.full_resolution)
+    crop = (CROP[0] * 2, CROP[1] * 2) if net.full_resolution else CROP
+    synthetic = synthetic_pool(args.synthetic, rng, net.full_resolution)
+    real: Pool | None = None
+    if args.real_data:
+        real, names = real_pool(args.real_data, net.full_resolution, tuple(args.no_mirror))
+        data_record.update(real_data=str(args.real_data), never_mirrored=list(args.no_mirror), **names)
     # channels-last runs the convolutions about 1.5 times faster on the CPU (oneDNN).
     net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
@@ -155,13 +190,13 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     train_start = time.monotonic()
     net.train()
     for step in range(args.iterations):
-        if real_images is not None:
+        if real is not None:
             half = max(min(round(args.batch * args.real_fraction), args.batch - 1), 1)
-            xs, ys = augment_batch(syn_images, syn_masks, args.batch - half, rng)
-            xr, yr = augment_batch(real_images, real_masks, half, rng)
+            xs, ys = augment_batch(synthetic, args.batch - half, rng, crop)
+            xr, yr = augment_batch(real, half, rng, crop)
             x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
         else:
-            x, y = augment_batch(syn_images, syn_masks, args.batch, rng)
+            x, y = augment_batch(synthetic, args.batch, rng, crop)
         loss = loss_fn(net(x.to(memory_format=torch.channels_last)), y)
         optimiser.zero_grad()
         loss.backward()
@@ -173,12 +208,12 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
-    torch.save({"widths": list(args.widths), "state_dict": state}, output)
+    torch.save({"widths": list(args.widths), "full_resolution": net.full_resolution, "state_dict": state}, output)
     record = {
-        "network": f"CableNet{tuple(args.widths)}",
+        "network": f"CableNet{tuple(args.widths)}" + (", full resolution" if net.full_resolution else ""),
         "parameters": sum(p.numel() for p in net.parameters()),
-        "input_size": list(NETWORK_SIZE),
-        "crop": list(CROP),
+        "input_size": "the image's own, up to 640x480 pixels" if net.full_resolution else [320, 240],
+        "crop": list(crop),
         "iterations": args.iterations,
         "batch": args.batch,
         "real_fraction": args.real_fraction if args.real_data else 0.0,
@@ -218,6 +253,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--real-fraction", type=float, default=0.5, help="share of each batch from the real photographs (default 0.5)"
     )
+    parser.add_argument(
+        "--full-resolution",
+        action="store_true",
+        help="output at the image's own resolution (pixel unshuffle / shuffle); with --init-weights of a "
+        "half-size network, converts it first",
+    )
+    parser.add_argument(
+        "--no-mirror",
+        nargs="*",
+        default=list(NO_MIRROR_DEFAULT),
+        help="real datasets whose crops are never flipped left-right, because their masks are offset to one side "
+        f"(default: {' '.join(NO_MIRROR_DEFAULT)}; give none to mirror all)",
+    )
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args(argv)
     if args.iterations < 1 or args.batch < 2 or args.synthetic < 1:
@@ -230,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--init-weights {args.init_weights}: no such file")
     try:
         record = train(args)
-    except DatasetError as exc:
+    except (DatasetError, WeightsError) as exc:
         print(f"[train_segmentation] error: {exc}", file=sys.stderr)
         return 1
     print(
