@@ -36,8 +36,8 @@ WIDTHS = (16, 24, 48, 64, 96)
 CROP = (160, 120)  # (width, height) in network positions: twice that in pixels for a full-resolution network
 # (image (H, W, 3) uint8, soft mask (H, W) float32, may be mirrored left-right) at the network's input size
 Pool = list[tuple[np.ndarray, np.ndarray, bool]]
-# cables_dataset's masks lie about 1 px left of its cables (the best 1 px shift of a centred
-# prediction is leftward on 23 of its 30 training images, on none of 15 synthetic renders):
+# cables_dataset's masks lie about 1 px left of its cables (the best 1 px shift of a mirror-trained
+# network's mask is leftward on 26 of its 30 training images, and none on 15 synthetic renders):
 # mirrored crops would teach the opposite offset too and cancel it, so that set is never mirrored.
 NO_MIRROR_DEFAULT = ("cables_dataset",)
 BORDER_CROP_FRACTION = 0.2  # share of crops put against the image's left or right edge, and (apart) top or bottom
@@ -214,6 +214,7 @@ def train(args: argparse.Namespace) -> dict[str, object]:
         "parameters": sum(p.numel() for p in net.parameters()),
         "input_size": "the image's own, up to 640x480 pixels" if net.full_resolution else [320, 240],
         "crop": list(crop),
+        "border_crop_fraction": BORDER_CROP_FRACTION,
         "iterations": args.iterations,
         "batch": args.batch,
         "real_fraction": args.real_fraction if args.real_data else 0.0,
