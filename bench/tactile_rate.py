@@ -123,7 +123,6 @@ def run_config(fingers: int, seconds: float, workdir: Path, priority: int = 0) -
         try:
             probe = Probe(ids, context)
             gc.freeze()  # as the nodes do (ros_cli.run_node): no full collections over the imports
-            set_realtime_priority(priority)  # the consumer at the nodes' priority (raises if refused)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(probe)
 
@@ -196,7 +195,7 @@ def main() -> None:
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 30))
-    try:  # refuse now rather than after the first configuration
+    try:  # this probe at the nodes' priority; refused, stop now rather than after a configuration
         set_realtime_priority(args.realtime_priority)
     except RealtimeError as exc:
         parser.error(f"--realtime-priority {args.realtime_priority}: {exc}")

@@ -166,20 +166,25 @@ class TrainingRecord:
     data: dict[str, object]
 
 
+def load_cable_net(path: Path) -> CableNet:
+    """The CableNet saved at ``path`` by train_segmentation, in float32 (training mode). Raises WeightsError."""
+    if not path.is_file():
+        raise WeightsError(f"no segmentation weights at {path}: train them with train_segmentation")
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+        net = CableNet(tuple(checkpoint["widths"]), bool(checkpoint.get("full_resolution", False)))
+        net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
+    except (RuntimeError, KeyError, ValueError, EOFError, pickle.UnpicklingError) as exc:
+        raise WeightsError(f"{path} does not hold CableNet weights: {exc}") from exc
+    return net
+
+
 class CableSegmenter:
     """The trained network, ready for inference on the CPU."""
 
     def __init__(self, weights: str | Path = DEFAULT_WEIGHTS, threshold: float = 0.5, threads: int = 2) -> None:
         path = Path(weights)
-        if not path.is_file():
-            raise WeightsError(f"no segmentation weights at {path}: train them with train_segmentation")
-        try:
-            checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-            self.net = CableNet(tuple(checkpoint["widths"]), bool(checkpoint.get("full_resolution", False)))
-            self.net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
-        except (RuntimeError, KeyError, ValueError, EOFError, pickle.UnpicklingError) as exc:
-            raise WeightsError(f"{path} does not hold CableNet weights: {exc}") from exc
-        self.net = fold_batch_norm(self.net).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        self.net = fold_batch_norm(load_cable_net(path)).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.threshold = threshold
         torch.set_num_threads(threads)
         record = path.with_suffix(".json")

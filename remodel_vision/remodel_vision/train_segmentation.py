@@ -29,7 +29,16 @@ import torch
 from torch.nn import functional
 
 from .datasets import DatasetError, cables_dataset, segmentation_real
-from .segmentation import DEFAULT_WEIGHTS, MEAN, STD, CableNet, WeightsError, input_size, to_full_resolution
+from .segmentation import (
+    DEFAULT_WEIGHTS,
+    MEAN,
+    STD,
+    CableNet,
+    WeightsError,
+    input_size,
+    load_cable_net,
+    to_full_resolution,
+)
 from .synthetic import SceneSpec, render_scene
 
 WIDTHS = (16, 24, 48, 64, 96)
@@ -162,14 +171,11 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     start = time.monotonic()
     data_record: dict[str, object] = {"synthetic_scenes": args.synthetic, "synthetic_seed": args.seed}
     if args.init_weights:  # fine-tune: start from trained weights (their widths win over --widths)
-        checkpoint = torch.load(args.init_weights, map_location="cpu", weights_only=True)
-        args.widths = list(checkpoint["widths"])
-        net = CableNet(tuple(args.widths), bool(checkpoint.get("full_resolution", False)))
-        net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
+        net = load_cable_net(Path(args.init_weights))
+        args.widths = list(net.widths)
         if args.full_resolution and not net.full_resolution:
             net = to_full_resolution(net)
             data_record["initial_weights_converted_to_full_resolution"] = True
-        args.full_resolution = net.full_resolution
         data_record["initial_weights"] = str(args.init_weights)
         earlier = Path(args.init_weights).with_suffix(".json")
         if earlier.is_file():  # how the starting weights were trained, so the chain stays on record
