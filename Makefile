@@ -13,10 +13,12 @@ STAMP_DEPS := $(VENV)/.stamp-deps
 STAMP_MSGS := $(VENV)/.stamp-msgs
 STAMP_PKGS := $(VENV)/.stamp-pkgs
 MSG_SOURCES := $(shell find remodel_msgs -type f -not -name '*~')
-CORE_MODULES := remodel_tactile/remodel_tactile/{errors,layout,protocol,wire_fit,refined_fit,offset,topics,link,plotting,realtime}.py \
-                sim_serial/sim_serial/{errors,tactile_physics,pty_port,pty_device,virtual_finger,pg70_physics,virtual_pg70,arm_sim,world,launcher}.py \
-                remodel_vision/remodel_vision/{errors,image_conversion,cable_model,synthetic,ariadne,marker_pose,segmentation,superpixels,stereo,datasets,drawing}.py \
-                remodel_grasp/remodel_grasp/{errors,smp,pg70,panda_model,ik,planning,trajectory,grasp_geometry,grasp_sequence}.py
+PACKAGE_DIRS := remodel_common/remodel_common remodel_tactile/remodel_tactile remodel_vision/remodel_vision \
+                remodel_grasp/remodel_grasp sim_serial/sim_serial remodel_bringup/remodel_bringup
+# mypy --strict covers every pure module, found here rather than listed: a module that imports no
+# rclpy, no message package and no ROS-shell helper. (The nodes follow with typed configs, issue 13.)
+ROS_IMPORTS := '^\s*(from|import) (rclpy|remodel_common\.(ros_cli|qos|ros_conversions)|\w+_msgs|std_srvs|builtin_interfaces|rcl_interfaces|launch)|^from \.(ros_cli|qos|ros_conversions|image_conversion) import'
+CORE_MODULES = $(shell grep -rL --include='*.py' -E $(ROS_IMPORTS) $(PACKAGE_DIRS) | sort)
 # Each test run gets a DDS domain of its own, limited to this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
@@ -59,6 +61,7 @@ lint: setup
 	$(VENV)/bin/ruff check .
 
 typecheck: setup
+	@echo "mypy --strict on $(words $(CORE_MODULES)) pure modules"
 	$(VENV)/bin/mypy $(CORE_MODULES)
 
 test: setup lint typecheck

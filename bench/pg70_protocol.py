@@ -1,6 +1,6 @@
 """PG70 over SMP: command round trip, frame rate and behaviour under corrupted bytes.
 
-The driver (remodel_grasp.pg70.PG70Driver) talks through pyserial to the
+The driver (remodel_grasp.pg70.driver.PG70Driver) talks through pyserial to the
 virtual PG70 (sim_serial.virtual_pg70) served on a real pseudo-terminal, as
 pg70_node does. Measured:
 
@@ -27,14 +27,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from remodel_common.ros_cli import wait_until
+from remodel_common.serial_transport import open_serial_port
 from remodel_grasp.errors import GripperTimeoutError
-from remodel_grasp.pg70 import STATE_ALL, PG70Driver
-from remodel_tactile.link import open_serial_port
-from remodel_tactile.ros_cli import wait_until
+from remodel_grasp.pg70 import smp
+from remodel_grasp.pg70.driver import STATE_ALL, PG70Driver
 from sim_serial.pg70_physics import PG70Physics
 from sim_serial.virtual_pg70 import VirtualPG70
-
-from remodel_grasp import smp
 
 STATE_REQUEST_BYTES = len(smp.get_state_request(12, 0.0, STATE_ALL))
 STATE_REPLY_BYTES = 4 + 12 + 2 + 2  # header, id, D-len, cmd; three floats; status, error; CRC

@@ -25,10 +25,10 @@ import time
 import numpy as np
 import pinocchio as pin
 from remodel_grasp.errors import PlanningError
-from remodel_grasp.ik import solve_grasp_ik
-from remodel_grasp.panda_model import ARM_JOINTS, READY_CONFIGURATION, PandaModel, load_scene
-from remodel_grasp.planning import JointPlanner, PlannerOptions, cartesian_segment
-from remodel_grasp.trajectory import check_limits, time_parametrize
+from remodel_grasp.planning.ik import solve_grasp_ik
+from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION, PandaModel, load_scene
+from remodel_grasp.planning.planner import JointPlanner, PlannerOptions, cartesian_segment
+from remodel_grasp.planning.trajectory import check_limits, time_parametrize
 
 CABLE_END_A = np.array([0.55, -0.23, 0.40])
 CABLE_END_B = np.array([0.55, 0.23, 0.40])

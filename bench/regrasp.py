@@ -23,7 +23,7 @@ import platform
 import time
 from pathlib import Path
 
-from sim_serial.grasp_demo import DELIVERABLE, build_parser, run
+from remodel_bringup.grasp_demo import DELIVERABLE, build_parser, run
 
 KEYS = {
     "first_pos_err_mean_mm": "true_first_pos_err_mean_mm",

@@ -33,11 +33,11 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from remodel_tactile.errors import RealtimeError
+from remodel_bringup.launcher import ProcessGroup
+from remodel_common.errors import RealtimeError
+from remodel_common.realtime import set_realtime_priority
+from remodel_common.ros_cli import wait_until
 from remodel_tactile.fast_lane import FastLane
-from remodel_tactile.realtime import set_realtime_priority
-from remodel_tactile.ros_cli import wait_until
-from sim_serial.launcher import ProcessGroup
 
 from remodel_msgs.msg import FirstOrderParams
 

@@ -28,8 +28,8 @@ from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import NoCableError
 from remodel_vision.segmentation import DEFAULT_WEIGHTS, PRECISIONS, CableSegmenter, dice, iou
-from remodel_vision.synthetic import SceneSpec, render_scene
 from scipy import interpolate
+from sim_serial.synthetic import SceneSpec, render_scene
 
 
 def annotated_curve(points: np.ndarray) -> np.ndarray:

@@ -44,7 +44,7 @@ from remodel_vision.marker_pose import (
 )
 from remodel_vision.segmentation import CableSegmenter
 from remodel_vision.stereo import StereoError, StereoRig, grasp_pose_stereo, stereo_camera_above
-from remodel_vision.synthetic import (
+from sim_serial.synthetic import (
     SceneSpec,
     marker_object_points,
     marker_transform,

@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CableDetection.msg"
   "srv/GripperMove.srv"
   "srv/GripperTrigger.srv"
+  "srv/CollectMarkerView.srv"
   "action/GraspCable.action"
   "action/ExecuteTrajectory.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs

@@ -1,29 +1,12 @@
-"""ament_python build of remodel_tactile for colcon (the pip route uses the root pyproject.toml)."""
+"""ament_python build of remodel_tactile for colcon; executables and metadata from the root pyproject.toml."""
 
-from setuptools import setup
+import sys
+from pathlib import Path
 
-package_name = "remodel_tactile"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from ament_python_setup import setup_package  # in the repository root, beside this package
 
-setup(
-    name=package_name,
-    version="0.1.0",
-    packages=[package_name],
-    data_files=[
-        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-        ("share/" + package_name, ["package.xml"]),
-    ],
-    install_requires=["setuptools"],
-    zip_safe=True,
-    maintainer="REMODEL developers",
-    maintainer_email="remodel-dev@example.org",
-    description="REMODEL tactile fingers: serial driver, wire shape estimation, plotter",
-    license="Apache-2.0",
-    tests_require=["pytest"],
-    entry_points={
-        "console_scripts": [
-            "read_sensor_node = remodel_tactile.read_sensor_node:main",
-            "wire_params_node = remodel_tactile.wire_params_node:main",
-            "plotter = remodel_tactile.plotter:main",
-        ],
-    },
+setup_package(
+    "remodel_tactile",
+    "REMODEL tactile fingers: serial driver, wire shape estimation, plotter",
 )

@@ -7,10 +7,9 @@
   <maintainer email="remodel-dev@example.org">REMODEL developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>remodel_msgs</exec_depend>
-  <exec_depend>remodel_tactile</exec_depend>
-  <exec_depend>remodel_grasp</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>remodel_msgs</exec_depend>
+  <exec_depend>remodel_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

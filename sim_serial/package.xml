@@ -7,17 +7,19 @@
   <maintainer email="remodel-dev@example.org">REMODEL developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>remodel_msgs</exec_depend>
-  <exec_depend>remodel_tactile</exec_depend>
-  <exec_depend>remodel_grasp</exec_depend>
-  <exec_depend>remodel_vision</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>remodel_msgs</exec_depend>
+  <exec_depend>remodel_common</exec_depend>
+  <exec_depend>remodel_tactile</exec_depend>
+  <exec_depend>remodel_vision</exec_depend>
+  <exec_depend>remodel_grasp</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -16,7 +16,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from remodel_tactile.ros_cli import spin_until as ros_spin_until
+from remodel_common.ros_cli import spin_until as ros_spin_until
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"

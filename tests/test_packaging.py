@@ -15,33 +15,37 @@ from catkin_pkg.package import parse_package
 
 from tests.conftest import REPO
 
-PYTHON_PACKAGES = ["remodel_tactile", "remodel_vision", "remodel_grasp", "sim_serial"]
+PYTHON_PACKAGES = [
+    "remodel_common",
+    "remodel_tactile",
+    "remodel_vision",
+    "remodel_grasp",
+    "sim_serial",
+    "remodel_bringup",
+]
 ALL_PACKAGES = ["remodel_msgs", *PYTHON_PACKAGES]
-
-
-def setup_py_scripts(package: str) -> dict[str, str]:
-    """console_scripts of <package>/setup.py, read without running it."""
-    tree = ast.parse((REPO / package / "setup.py").read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.keyword) and node.arg == "entry_points":
-            entry_points = ast.literal_eval(node.value)
-            scripts = entry_points.get("console_scripts", [])
-            return {name.strip(): target.strip() for name, target in (item.split("=") for item in scripts)}
-    raise AssertionError(f"{package}/setup.py has no entry_points")
 
 
 def pyproject_scripts() -> dict[str, str]:
     return tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
 
 
-def test_pip_and_colcon_executables_agree():
-    colcon: dict[str, str] = {}
+def package_scripts(package: str) -> dict[str, str]:
+    """The executables colcon installs for ``package``: the pyproject's scripts that point into it."""
+    return {name: target for name, target in pyproject_scripts().items() if target.startswith(f"{package}.")}
+
+
+def test_every_executable_belongs_to_one_package_and_each_setup_py_builds_its_own():
+    owners = {name: [p for p in PYTHON_PACKAGES if target.startswith(f"{p}.")] for name, target in
+              pyproject_scripts().items()}  # fmt: skip
+    assert all(len(found) == 1 for found in owners.values()), owners
     for package in PYTHON_PACKAGES:
-        for name, target in setup_py_scripts(package).items():
-            assert target.startswith(f"{package}."), f"{package}/setup.py: {name} points outside the package"
-            assert name not in colcon, f"{name} is declared by two packages"
-            colcon[name] = target
-    assert colcon == pyproject_scripts()
+        calls = [
+            node
+            for node in ast.walk(ast.parse((REPO / package / "setup.py").read_text()))
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "setup_package"
+        ]
+        assert len(calls) == 1 and ast.literal_eval(calls[0].args[0]) == package, f"{package}/setup.py"
 
 
 def test_every_entry_point_has_a_main():
@@ -68,7 +72,7 @@ def test_package_xml_is_valid(package):
 @pytest.mark.slow
 def test_launch_file_names_only_executables_that_exist():
     """ros2 launch is not on the pip route, so the launch file cannot run here: check what it names."""
-    source = (REPO / "sim_serial" / "launch" / "grasp_cell.launch.py").read_text()
+    source = (REPO / "remodel_bringup" / "launch" / "grasp_cell.launch.py").read_text()
     tree = ast.parse(source)  # it compiles
     named = set()
     for call in ast.walk(tree):
@@ -77,7 +81,7 @@ def test_launch_file_names_only_executables_that_exist():
             named.add((kwargs["package"], kwargs["executable"]))
     assert len(named) == 8
     for package, executable in named:
-        assert executable in setup_py_scripts(package), f"{package} has no executable {executable}"
+        assert executable in package_scripts(package), f"{package} has no executable {executable}"
 
 
 def test_colcon_build_installs_every_executable(tmp_path: Path):
@@ -119,10 +123,10 @@ def test_colcon_build_installs_every_executable(tmp_path: Path):
         marker = install / package / "share" / "ament_index" / "resource_index" / "packages" / package
         assert marker.is_file(), f"{package} is not in the ament index"
     for package in PYTHON_PACKAGES:
-        for name in setup_py_scripts(package):
+        for name in package_scripts(package):
             exe = install / package / "lib" / package / name
             assert exe.is_file() and os.access(exe, os.X_OK), f"ros2 run {package} {name} would not find {exe}"
-    assert (install / "sim_serial" / "share" / "sim_serial" / "launch" / "grasp_cell.launch.py").is_file()
+    assert (install / "remodel_bringup" / "share" / "remodel_bringup" / "launch" / "grasp_cell.launch.py").is_file()
     assert any((install / "remodel_grasp").rglob("config/scene.yaml")), "the collision scene was not installed"
     generated = list((install / "remodel_msgs").rglob("remodel_msgs/msg/_tactile_sensor_data.py"))
     assert generated, "remodel_msgs' Python bindings were not generated"

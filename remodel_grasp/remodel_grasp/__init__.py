@@ -1,6 +1,10 @@
-"""REMODEL grasp and re-grasp: Panda planning (Pinocchio + OMPL), the PG70 driver, tactile correction.
+"""REMODEL grasp and re-grasp: the PG70 gripper, Panda planning, and the grasp coordinator.
 
-Work to come (issues 5 and 6): so far only the package's errors (:mod:`errors`).
+- :mod:`.pg70`: the Schunk PG70 over SMP (codec, driver, ``pg70_node``).
+- :mod:`.planning`: the Panda model with the cell's collision scene (Pinocchio),
+  IK, OMPL planning and time parametrisation.
+- :mod:`.grasp_geometry`, :mod:`.grasp_sequence`: the grasp's frames and the
+  re-grasp correction; :mod:`.grasp_coordinator_node`, the ``grasp_cable`` action.
 """
 
 __version__ = "0.1.0"

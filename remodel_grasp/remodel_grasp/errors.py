@@ -1,18 +1,17 @@
-"""Exception hierarchy of remodel_grasp: every error the package raises is a GraspError."""
+"""Exception hierarchy of remodel_grasp: every error the package raises is a GraspError.
+
+GraspError derives from remodel_common's RemodelError, the suite's one base; invalid
+parameters raise remodel_common's ConfigurationError.
+"""
 
 from __future__ import annotations
 
+from remodel_common.errors import RemodelError
 
-class GraspError(Exception):
+
+class GraspError(RemodelError):
     """Base class of every error raised by remodel_grasp."""
 
-
-class ConfigurationError(GraspError):
-    """A parameter has an invalid value; the message names it."""
-
-    def __init__(self, parameter: str, message: str) -> None:
-        super().__init__(f"parameter '{parameter}': {message}")
-        self.parameter = parameter
 
 
 class GripperError(GraspError):

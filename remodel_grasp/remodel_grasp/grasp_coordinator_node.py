@@ -4,7 +4,8 @@ A ``grasp_cable`` action server (remodel_msgs/GraspCable) running the
 deliverable's sequence (Sections 2 and 3.6):
 
 1. the camera pose from the finger's marker (``camera_pose/collect`` of
-   camera_pose_node at a few arm poses; once, or when the goal asks);
+   camera_pose_node at a few arm poses, each with the marker's pose in the
+   world from the Panda's kinematics; once, or when the goal asks);
 2. the cable from the camera (``cable_detection`` of dlo_detector_node, the
    grasp frame in the world), hence the TCP target;
 3. open the PG70 (``gripper/move``), plan and move to a pre-grasp pose
@@ -43,20 +44,22 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.task import Future
-from remodel_tactile.errors import TactileError
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
-from remodel_tactile.topics import first_order_topic, wire_estimate_topic
-from remodel_tactile.wire_fit import line_offset_angle
+from remodel_common.errors import ConfigurationError
+from remodel_common.frames import transform
+from remodel_common.pad_line import line_offset_angle
+from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_conversions import pose_from_transform
+from remodel_common.topics import first_order_topic, wire_estimate_topic
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from remodel_msgs.action import ExecuteTrajectory, GraspCable
 from remodel_msgs.msg import CableDetection, FirstOrderParams, GripperState, WireEstimate
-from remodel_msgs.srv import GripperMove, GripperTrigger
+from remodel_msgs.srv import CollectMarkerView, GripperMove, GripperTrigger
 
 from .errors import GraspError, PlanningError, UnreachablePoseError
-from .grasp_geometry import corrected_tcp, offset_along, tcp_for_grasp, transform
+from .grasp_geometry import corrected_tcp, marker_in_world, offset_along, tcp_for_grasp
 from .grasp_sequence import (
     CorrectionPolicy,
     GraspTolerance,
@@ -66,10 +69,10 @@ from .grasp_sequence import (
     mean_wire,
     perturb_grasp,
 )
-from .panda_model import ARM_JOINTS, DEFAULT_SCENE, READY_CONFIGURATION, PandaModel, load_scene
-from .planning import JointPlanner, PlannerOptions
-from .ros_conversions import to_msg
-from .trajectory import JointTrajectory
+from .planning.panda_model import ARM_JOINTS, DEFAULT_SCENE, FINGER_JOINTS, READY_CONFIGURATION, PandaModel, load_scene
+from .planning.planner import JointPlanner, PlannerOptions
+from .planning.ros_conversions import to_msg
+from .planning.trajectory import JointTrajectory
 
 R = GraspCable.Result
 F = GraspCable.Feedback
@@ -121,6 +124,13 @@ PARAMS = [
     ParamSpec("first_grasp_offset_rad", 0.0, "Random turn of the first grasp about the closing axis (up to)", 0.0, 1.5),
     ParamSpec("seed", 0, "Seed of the first-grasp offsets and of the IK restarts", 0, 2**31 - 1, read_only=True),
     ParamSpec("camera_position", [0.55, 0.0, 1.0], "Rough camera position, m, for the marker poses", read_only=True),
+    ParamSpec("marker_on_finger_xyz", [0.0, 0.012, 0.03], "Marker centre in the finger's frame, m", read_only=True),
+    ParamSpec(
+        "marker_on_finger_rpy",
+        [-1.5707963267948966, 0.0, 0.0],
+        "Marker orientation in the finger's frame (roll, pitch, yaw), rad",
+        read_only=True,
+    ),
     ParamSpec("scene_file", "", "Collision scene YAML; empty: the shipped scene", read_only=True),
     ParamSpec(
         "tcp_offset_m", -0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1, read_only=True
@@ -166,7 +176,13 @@ class GraspCoordinatorNode(Node):
             float(p["approach_scale"]),
         )
         self.home = np.asarray(p["home_positions"], dtype=float)
+        if len(p["marker_on_finger_xyz"]) != 3 or len(p["marker_on_finger_rpy"]) != 3:
+            raise ConfigurationError("marker_on_finger_xyz", "it and marker_on_finger_rpy need 3 values each")
+        self.transform_marker_to_finger = transform(
+            Rotation.from_euler("xyz", p["marker_on_finger_rpy"]).as_matrix(), np.asarray(p["marker_on_finger_xyz"])
+        )
         self.q: np.ndarray | None = None
+        self.finger_opening_m = 0.0  # both finger joints together, from joint_states
         self.gripper: GripperState | None = None
         self.gripper_received = 0.0
         self.detections: deque[tuple[float, CableDetection]] = deque(maxlen=20)
@@ -183,7 +199,7 @@ class GraspCoordinatorNode(Node):
         self.move_client = self.create_client(GripperMove, "gripper/move", callback_group=group)
         self.stop_client = self.create_client(GripperTrigger, "gripper/stop", callback_group=group)
         self.ack_client = self.create_client(GripperTrigger, "gripper/acknowledge", callback_group=group)
-        self.collect_client = self.create_client(Trigger, "camera_pose/collect", callback_group=group)
+        self.collect_client = self.create_client(CollectMarkerView, "camera_pose/collect", callback_group=group)
         self.reset_client = self.create_client(Trigger, "camera_pose/reset", callback_group=group)
         self.arm = ActionClient(self, ExecuteTrajectory, "arm/execute_trajectory", callback_group=group)
         self.busy = False
@@ -206,6 +222,7 @@ class GraspCoordinatorNode(Node):
         names = list(msg.name)
         try:
             self.q = np.array([msg.position[names.index(n)] for n in ARM_JOINTS])
+            self.finger_opening_m = float(sum(msg.position[names.index(n)] for n in FINGER_JOINTS))
         except (ValueError, IndexError):
             self.get_logger().warning("joint_states lacks the Panda's joints", throttle_duration_sec=10.0)
 
@@ -387,7 +404,10 @@ class GraspCoordinatorNode(Node):
         for pose in marker_view_poses(self.params["camera_position"]):
             await self.move_to_pose(pose, goal, twin=False)
             await self.sleep(0.3)  # let the arm settle in the images
-            response = await self.call(self.collect_client, Trigger.Request(), "camera pose", timeout_s=30.0)
+            hand = self.panda.frame_pose(self.current_q(), "panda_hand").homogeneous
+            marker = marker_in_world(hand, self.finger_opening_m, self.transform_marker_to_finger)
+            request = CollectMarkerView.Request(marker_pose_world=pose_from_transform(marker))
+            response = await self.call(self.collect_client, request, "camera pose", timeout_s=30.0)
             if response.success:
                 shown += 1
             else:
@@ -632,8 +652,7 @@ def main(argv: list[str] | None = None) -> int:
         GraspCoordinatorNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "grasp_coordinator_node",
-        argv,
-        errors=(GraspError, TactileError),
+        argv
     )
 
 

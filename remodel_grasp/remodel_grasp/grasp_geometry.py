@@ -1,12 +1,12 @@
 """Frames of the grasp: vision's grasp frame, the TCP, the tactile pad, the marker; and the re-grasp correction.
 
-Pure numpy (4x4 homogeneous transforms, metres unless named ``_mm``); shared by
-the coordinator, the camera-pose estimate and the simulated world, so that all
-three agree on every frame.
+Pure numpy (4x4 homogeneous transforms of remodel_common.frames, metres unless
+named ``_mm``); shared by the coordinator and the simulated world, so that both
+agree on every frame.
 
 - Grasp frame (remodel_vision): origin on the cable at s = 0.45, x along the
   cable toward s = 0.55, z toward the camera.
-- TCP (``grasp_tcp`` of :class:`~remodel_grasp.panda_model.PandaModel`): z along
+- TCP (``grasp_tcp`` of :class:`~remodel_grasp.planning.panda_model.PandaModel`): z along
   the approach, y the closing axis, origin between the pads' centres. The TCP
   that grasps at a grasp frame is the grasp frame turned by pi about its x-axis
   (approach away from the camera, the cable along the TCP's x).
@@ -25,38 +25,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import numpy.typing as npt
-
-FloatArray = npt.NDArray[np.float64]
+from remodel_common.frames import FloatArray, inverse, rotation_about, transform
 
 # The Franka hand's finger joint origin above panda_hand, m (URDF: panda_finger_joint1 xyz = 0 0 0.0584).
 FINGER_BASE_IN_HAND_M = np.array([0.0, 0.0, 0.0584])
-
-
-def transform(rotation: FloatArray | None = None, translation: FloatArray | None = None) -> FloatArray:
-    out = np.eye(4)
-    if rotation is not None:
-        out[:3, :3] = rotation
-    if translation is not None:
-        out[:3, 3] = translation
-    return out
-
-
-def rotation_about(axis: str, angle_rad: float) -> FloatArray:
-    c, s = math.cos(angle_rad), math.sin(angle_rad)
-    if axis == "x":
-        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    if axis == "y":
-        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def inverse(transform_a_to_b: FloatArray) -> FloatArray:
-    out = np.eye(4)
-    rotation = transform_a_to_b[:3, :3]
-    out[:3, :3] = rotation.T
-    out[:3, 3] = -rotation.T @ transform_a_to_b[:3, 3]
-    return out
 
 
 # Columns: the pad's x, y, z in TCP coordinates.
@@ -76,12 +48,6 @@ def tcp_for_grasp(transform_grasp_to_world: FloatArray) -> FloatArray:
 def offset_along(transform_tcp_to_world: FloatArray, approach_m: float) -> FloatArray:
     """The TCP moved by ``approach_m`` along its own z (negative: back, for a pre-grasp pose)."""
     return transform_tcp_to_world @ transform(translation=np.array([0.0, 0.0, approach_m]))
-
-
-def line_to_offset_angle(m: float, n_mm: float) -> tuple[float, float]:
-    """y = m x + n (pad frame, mm) as (offset from the pad centre in mm, angle in rad), tactile_physics' convention."""
-    angle = math.atan(m)
-    return n_mm * math.cos(angle), angle
 
 
 def corrected_tcp(transform_tcp_to_world: FloatArray, offset_mm: float, angle_rad: float) -> FloatArray:

@@ -16,12 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
+from remodel_common.frames import rotation_about, transform
 
-from .grasp_geometry import grasp_errors, offset_along, rotation_about, transform
-from .ik import IKSolution, solve_grasp_ik, solve_ik
-from .panda_model import PandaModel
-from .planning import JointPlanner, PlannedPath, cartesian_segment
-from .trajectory import JointTrajectory, time_parametrize
+from .grasp_geometry import grasp_errors, offset_along
+from .planning.ik import IKSolution, solve_grasp_ik, solve_ik
+from .planning.panda_model import PandaModel
+from .planning.planner import JointPlanner, PlannedPath, cartesian_segment
+from .planning.trajectory import JointTrajectory, time_parametrize
 
 FloatArray = npt.NDArray[np.float64]
 

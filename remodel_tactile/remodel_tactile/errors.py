@@ -1,26 +1,25 @@
-"""Exception hierarchy of remodel_tactile: every error the package raises is a TactileError."""
+"""Exception hierarchy of remodel_tactile: every error the package raises is a TactileError.
+
+TactileError derives from remodel_common's RemodelError, the suite's one base; invalid
+parameters raise remodel_common's ConfigurationError.
+"""
 
 from __future__ import annotations
 
+from remodel_common.errors import RemodelError, SerialLinkError
 
-class TactileError(Exception):
+
+class TactileError(RemodelError):
     """Base class of every error raised by remodel_tactile."""
 
-
-class ConfigurationError(TactileError):
-    """A parameter or option has an invalid value; the message names it."""
-
-    def __init__(self, parameter: str, message: str) -> None:
-        super().__init__(f"parameter '{parameter}': {message}")
-        self.parameter = parameter
 
 
 class FrameDecodeError(TactileError):
     """Bytes received from a finger do not form a valid frame (documented decode error)."""
 
 
-class LinkError(TactileError):
-    """The serial link failed: the port vanished, a read failed, or the device stopped answering."""
+class LinkError(TactileError, SerialLinkError):
+    """The tactile link failed: a finger stopped answering or left its port (port failures: SerialLinkError)."""
 
 
 class NoFingerFoundError(TactileError):
@@ -33,7 +32,3 @@ class FingerSelectionError(TactileError):
     def __init__(self, message: str, candidates: list[str]) -> None:
         super().__init__(message)
         self.candidates = candidates
-
-
-class RealtimeError(TactileError):
-    """A real-time scheduling priority was asked for and the system refused it (no rights, not Linux)."""

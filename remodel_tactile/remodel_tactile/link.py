@@ -1,22 +1,21 @@
 """Host side of the tactile link: open ports, identify fingers, poll them.
 
-No rclpy here. Serial I/O goes through a small :class:`Transport` so that
+No rclpy here. Serial I/O goes through remodel_common's :class:`Transport` so that
 tests can use any pyserial object (a real port, a pseudo-terminal, ``loop://``),
 and the clock is passed in.
 """
 
 from __future__ import annotations
 
-import contextlib
 import glob
 import os
-import select
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
+from remodel_common.errors import SerialLinkError
+from remodel_common.serial_transport import Transport
 
 from . import protocol as proto
 from .errors import FingerSelectionError, FrameDecodeError, LinkError, NoFingerFoundError
@@ -25,71 +24,6 @@ Clock = Callable[[], float]
 
 LEGACY = "legacy"
 FRAMED = "framed"
-
-
-class Transport(Protocol):
-    """What the link needs of a serial port."""
-
-    def write(self, data: bytes) -> None: ...
-
-    def read(self, timeout_s: float) -> bytes:
-        """Bytes available within ``timeout_s`` (possibly none). Raises LinkError when the port is gone."""
-        ...
-
-    def discard_input(self) -> None: ...
-
-    def close(self) -> None: ...
-
-
-class PySerialTransport:
-    """Transport over a pyserial ``Serial`` opened with ``timeout=0`` (non-blocking)."""
-
-    def __init__(self, port: object) -> None:
-        self._port = port
-        try:
-            self._fd: int | None = port.fileno()  # type: ignore[attr-defined]
-        except (AttributeError, OSError, ValueError, NotImplementedError):
-            self._fd = None  # loop:// and other URL ports: no descriptor to wait on
-
-    def write(self, data: bytes) -> None:
-        try:
-            self._port.write(data)  # type: ignore[attr-defined]
-        except Exception as exc:  # pyserial raises SerialException, OSError or termios errors
-            raise LinkError(f"serial write error ({exc})") from exc
-
-    def read(self, timeout_s: float) -> bytes:
-        try:
-            if self._fd is not None:
-                ready, _, _ = select.select([self._fd], [], [], max(timeout_s, 0.0))
-                if not ready:
-                    return b""
-            return bytes(self._port.read(max(self._port.in_waiting, 1)))  # type: ignore[attr-defined]
-        except Exception as exc:  # pyserial raises SerialException, OSError or termios errors
-            raise LinkError(f"read failed (device unplugged?): {exc}") from exc
-
-    def discard_input(self) -> None:
-        try:
-            self._port.reset_input_buffer()  # type: ignore[attr-defined]
-        except Exception as exc:
-            raise LinkError(f"flush failed: {exc}") from exc
-
-    def close(self) -> None:
-        # Closing a vanished port may fail; there is nothing left to do then.
-        with contextlib.suppress(Exception):
-            self._port.close()  # type: ignore[attr-defined]
-
-
-def open_serial_port(path: str, baudrate: int) -> PySerialTransport:
-    """Open ``path`` with pyserial, non-blocking, in low-latency mode where the driver allows it."""
-    import serial  # local: keeps the pure modules importable without pyserial
-
-    try:
-        port = serial.serial_for_url(path, baudrate=baudrate, timeout=0, write_timeout=0.5, exclusive=True)
-    except (serial.SerialException, OSError, ValueError) as exc:
-        raise LinkError(f"cannot open {path}: {exc}") from exc
-    with contextlib.suppress(AttributeError, OSError, ValueError, NotImplementedError):
-        port.set_low_latency_mode(True)  # FTDI and similar; pseudo-terminals refuse it
-    return PySerialTransport(port)
 
 
 @dataclass(frozen=True)
@@ -327,13 +261,13 @@ def scan_ports(
     for port in ports:
         try:
             transport = opener(port)
-        except LinkError as exc:
+        except SerialLinkError as exc:
             report.failures[port] = str(exc)
             continue
         link = TactileLink(transport, port, clock, legacy_finger_id=legacy_finger_id)
         try:
             report.found.extend(link.identify(identify_timeout_s))
-        except (NoFingerFoundError, LinkError) as exc:
+        except (NoFingerFoundError, SerialLinkError) as exc:
             report.failures[port] = str(exc)
         finally:
             link.close()

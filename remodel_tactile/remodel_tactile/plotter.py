@@ -29,6 +29,15 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.utilities import remove_ros_args
+from remodel_common.errors import ConfigurationError, RemodelError
+from remodel_common.ros_cli import BackgroundSpinner, wait_until
+from remodel_common.topics import (
+    centroids_topic,
+    first_order_topic,
+    parse_tactile_topic,
+    second_order_topic,
+    wire_estimate_topic,
+)
 
 from remodel_msgs.msg import (
     Centroids,
@@ -39,16 +48,8 @@ from remodel_msgs.msg import (
     WireEstimate,
 )
 
-from .errors import ConfigurationError, FingerSelectionError, NoFingerFoundError, TactileError
+from .errors import FingerSelectionError, NoFingerFoundError
 from .plotting import LINE, MAP, MODES, PARABOLA, ShapeOverlay, TrueWire, draw_tactile_map
-from .ros_cli import BackgroundSpinner, wait_until
-from .topics import (
-    centroids_topic,
-    first_order_topic,
-    parse_tactile_topic,
-    second_order_topic,
-    wire_estimate_topic,
-)
 
 
 @dataclass
@@ -313,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     except KeyboardInterrupt:
         return 0
-    except TactileError as exc:
+    except RemodelError as exc:
         print(f"[plotter] error: {exc}", file=sys.stderr)
         return 1
     finally:

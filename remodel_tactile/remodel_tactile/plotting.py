@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from remodel_common.pad_line import MainDirection
 
 from .layout import DEFAULT_LAYOUT, PAD_SIDE_MM, PadLayout
-from .wire_fit import MainDirection
 
 MAP, LINE, PARABOLA = "map", "line", "parabola"
 MODES = (MAP, LINE, PARABOLA)

@@ -27,16 +27,18 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from remodel_common.errors import ConfigurationError, SerialLinkError
+from remodel_common.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
+from remodel_common.serial_transport import open_serial_port
+from remodel_common.topics import tactile_topic
 from std_srvs.srv import Trigger
 
 from remodel_msgs.msg import TactileSensorData
 
 from . import protocol as proto
-from .errors import ConfigurationError, LinkError, NoFingerFoundError, TactileError
-from .link import FoundFinger, TactileLink, candidate_ports, open_serial_port, scan_ports, select_fingers
+from .errors import LinkError, NoFingerFoundError, TactileError
+from .link import FoundFinger, TactileLink, candidate_ports, scan_ports, select_fingers
 from .offset import OffsetEstimator
-from .ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
-from .topics import tactile_topic
 
 GIL_SWITCH_INTERVAL_S = 0.0005
 
@@ -172,7 +174,7 @@ class _PortWorker:
         )
         try:
             present = {f.finger_id: f for f in link.identify(float(p["identify_timeout_ms"]) / 1000.0)}  # type: ignore[arg-type]
-        except TactileError:
+        except (TactileError, SerialLinkError):
             link.close()
             raise
         for channel in self.channels:
@@ -191,7 +193,7 @@ class _PortWorker:
             if self.link is None or not self.connected:
                 try:
                     self.link = self._connect()
-                except TactileError as exc:
+                except (TactileError, SerialLinkError) as exc:
                     if self.connected or not self.last_error:
                         log.error(f"{self.port}: {exc}; retrying every {self.params['reconnect_period_s']} s")
                     self.last_error = str(exc)
@@ -210,7 +212,7 @@ class _PortWorker:
                 if not self.node.context.ok():
                     return  # shut down (Ctrl-C, SIGTERM) while publishing: nothing left to do
                 raise
-            except LinkError as exc:
+            except SerialLinkError as exc:
                 self.connected = False
                 self.last_error = str(exc)
                 log.error(
@@ -379,8 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         ReadSensorNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "read_sensor_node",
-        argv,
-        errors=(TactileError,),
+        argv
     )
 
 

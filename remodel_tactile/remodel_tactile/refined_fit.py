@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+from remodel_common.errors import ConfigurationError
 
-from .errors import ConfigurationError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 from .wire_fit import SeedWireEstimator, WireFit
 

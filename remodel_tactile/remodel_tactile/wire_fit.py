@@ -15,19 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 import numpy.typing as npt
+from remodel_common.pad_line import MainDirection, line_offset_angle
 
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
-
-
-class MainDirection(IntEnum):
-    """Main direction of the wire on the pad; values match the remodel_msgs constants."""
-
-    HORIZONTAL = 0
-    VERTICAL = 1
 
 
 @dataclass(frozen=True)
@@ -60,22 +53,6 @@ class WireFit:
     def offset_mm(self) -> float:
         """Signed perpendicular distance from the pad centre to the fitted line, mm."""
         return line_offset_angle(self.main_direction, self.m, self.n)[0] if self.in_contact else 0.0
-
-
-def line_offset_angle(main_direction: int, m: float, n: float) -> tuple[float, float]:
-    """(offset_mm, angle_rad) of the line of equation (2), in the WireContact / WireEstimate convention.
-
-    HORIZONTAL: y = m x + n. VERTICAL: x = m y + n. The angle is from the
-    pad's x-axis in (-pi/2, pi/2]; the offset is the signed distance from the
-    pad centre along the normal (-sin, cos) of that angle.
-    """
-    if main_direction == MainDirection.HORIZONTAL:
-        theta = math.atan(m)
-        return n * math.cos(theta), theta  # the point (0, n) lies on the line
-    theta = math.atan2(1.0, m)  # direction (m, 1)
-    if theta > math.pi / 2:
-        theta -= math.pi
-    return -n * math.sin(theta), theta  # the point (n, 0) lies on the line
 
 
 _EMPTY = np.zeros(0)

@@ -23,20 +23,19 @@ import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-
-from remodel_msgs.msg import Centroids, FirstOrderParams, SecondOrderParams, TactileSensorData, WireEstimate
-
-from .errors import TactileError
-from .fast_lane import FastLane
-from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up
-from .ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
-from .topics import (
+from remodel_common.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
+from remodel_common.topics import (
     centroids_topic,
     first_order_topic,
     parse_tactile_topic,
     second_order_topic,
     wire_estimate_topic,
 )
+
+from remodel_msgs.msg import Centroids, FirstOrderParams, SecondOrderParams, TactileSensorData, WireEstimate
+
+from .fast_lane import FastLane
+from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up
 from .wire_fit import SeedWireEstimator, WireFit
 
 # No QoS-event handlers on the 500 Hz publishers: rclpy re-adds every handler to the
@@ -220,8 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         WireParamsNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "wire_params_node",
-        argv,
-        errors=(TactileError,),
+        argv
     )
 
 

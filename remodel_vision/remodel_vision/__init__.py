@@ -1,7 +1,10 @@
-"""REMODEL cable vision: image conversion, cable model and grasp frame, camera pose.
+"""REMODEL cable vision: segmentation, the cable as a spline, the grasp frame, the camera's pose.
 
-Work in progress (issue 4): so far the Image <-> numpy conversion
-(:mod:`image_conversion`) and the package's errors (:mod:`errors`).
+Pure modules (no rclpy): :mod:`.segmentation`, :mod:`.superpixels`,
+:mod:`.ariadne`, :mod:`.cable_model`, :mod:`.stereo`, :mod:`.marker_pose`,
+:mod:`.datasets`, :mod:`.drawing`, :mod:`.errors`. ROS shells:
+:mod:`.dlo_detector_node`, :mod:`.camera_pose_node`; :mod:`.image_conversion`
+converts sensor_msgs/Image.
 """
 
 __version__ = "0.1.0"

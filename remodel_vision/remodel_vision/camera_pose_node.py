@@ -1,12 +1,13 @@
 """camera_pose_node: the camera's pose in the world from the ArUco marker on the finger (equation 1).
 
-Subscribes to ``image``, ``camera_info`` and ``joint_states``. On
-``camera_pose/collect`` (std_srvs/Trigger), with the arm held still where the
-camera sees the marker, it takes ``frames_per_pose`` frames: for each, the
-marker's pose in the camera (PnP, the planar ambiguity settled by the
-installed camera's rough orientation ``prior_camera_rpy``) and in the world
-(the Panda's forward kinematics with Pinocchio, the finger opening from the
-finger joints, and the marker's place on the finger). The camera's pose then
+Subscribes to ``image`` and ``camera_info``. On ``camera_pose/collect``
+(remodel_msgs/CollectMarkerView), with the arm held still where the camera
+sees the marker, it takes ``frames_per_pose`` frames: for each, the marker's
+pose in the camera (PnP, the planar ambiguity settled by the installed
+camera's rough orientation ``prior_camera_rpy``). The marker's pose in the
+world comes with the request: the caller (the grasp coordinator) knows the
+robot and computes it from the arm's kinematics, so this node needs no robot
+model. The camera's pose then
 comes from one PnP over the marker corners of every frame collected so far,
 at every arm pose (their world positions known from the kinematics): equation
 (1) solved over all views at once, which the spread of the arm poses makes far
@@ -28,16 +29,17 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.task import Future
-from remodel_grasp.grasp_geometry import marker_in_world, transform
-from remodel_grasp.panda_model import ARM_JOINTS, FINGER_JOINTS, PandaModel
-from remodel_tactile.errors import TactileError
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.errors import ConfigurationError
+from remodel_common.qos import LATCHED
+from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_conversions import pose_from, transform_from
 from scipy.spatial.transform import Rotation
-from sensor_msgs.msg import CameraInfo, Image, JointState
+from sensor_msgs.msg import CameraInfo, Image
 from std_srvs.srv import Trigger
 
+from remodel_msgs.srv import CollectMarkerView
+
 from .cable_model import PinholeCamera
-from .dlo_detector_node import LATCHED, pose_from
 from .errors import VisionError
 from .image_conversion import to_rgb8
 from .marker_pose import (
@@ -45,20 +47,13 @@ from .marker_pose import (
     camera_from_world_points,
     camera_in_world,
     detect_marker,
+    marker_object_points,
     transform_error,
 )
-from .synthetic import marker_object_points
 
 PARAMS = [
     ParamSpec("marker_id", 7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49, read_only=True),
     ParamSpec("marker_size_m", 0.04, "Side of the marker's black square, m", 0.005, 0.5, read_only=True),
-    ParamSpec("marker_on_finger_xyz", [0.0, 0.012, 0.03], "Marker centre in the finger's frame, m", read_only=True),
-    ParamSpec(
-        "marker_on_finger_rpy",
-        [-1.5707963267948966, 0.0, 0.0],
-        "Marker orientation in the finger's frame (roll, pitch, yaw), rad",
-        read_only=True,
-    ),
     ParamSpec(
         "prior_camera_rpy",
         [3.141592653589793, 0.0, -1.5707963267948966],
@@ -78,20 +73,11 @@ class CameraPoseNode(Node):
         super().__init__("camera_pose_node", **kwargs)  # type: ignore[arg-type]
         p = declare_parameters(self, PARAMS)
         self.params = p
-        if (
-            len(p["marker_on_finger_xyz"]) != 3
-            or len(p["marker_on_finger_rpy"]) != 3
-            or len(p["prior_camera_rpy"]) != 3
-        ):
-            raise VisionError("marker_on_finger_xyz, marker_on_finger_rpy and prior_camera_rpy need 3 values each")
-        self.transform_marker_to_finger = transform(
-            Rotation.from_euler("xyz", p["marker_on_finger_rpy"]).as_matrix(), np.asarray(p["marker_on_finger_xyz"])
-        )
+        if len(p["prior_camera_rpy"]) != 3:
+            raise ConfigurationError("prior_camera_rpy", "needs 3 values (roll, pitch, yaw)")
         self.prior_camera_rotation = Rotation.from_euler("xyz", p["prior_camera_rpy"]).as_matrix()
-        self.panda = PandaModel()
         self.camera: PinholeCamera | None = None
-        self.q: np.ndarray | None = None
-        self.opening_m = 0.0
+        self.transform_marker_to_world: np.ndarray | None = None  # of the collect that is running
         self.corners_world: list[np.ndarray] = []  # (4, 3) per collected frame, m
         self.corners_px: list[np.ndarray] = []  # (4, 2) per collected frame
         self._wanted = 0
@@ -100,35 +86,23 @@ class CameraPoseNode(Node):
         self._since_ns = 0
         self.pose_pub = self.create_publisher(PoseStamped, "camera_pose", LATCHED)
         self.create_subscription(CameraInfo, "camera_info", self._on_info, qos_profile_sensor_data)
-        self.create_subscription(JointState, "joint_states", self._on_joints, qos_profile_sensor_data)
         self.create_subscription(Image, "image", self._on_image, qos_profile_sensor_data)
         # Its own group: the collect waits for frames, which the image callback must be free to deliver.
-        self.create_service(Trigger, "camera_pose/collect", self._on_collect, callback_group=ReentrantCallbackGroup())
+        self.create_service(
+            CollectMarkerView, "camera_pose/collect", self._on_collect, callback_group=ReentrantCallbackGroup()
+        )
         self.create_service(Trigger, "camera_pose/reset", self._on_reset)
         self.get_logger().info(f"marker {p['marker_id']} ({p['marker_size_m'] * 100:.1f} cm); call camera_pose/collect")
 
     def _on_info(self, msg: CameraInfo) -> None:
         self.camera = PinholeCamera(msg.k[0], msg.k[4], msg.k[2], msg.k[5], msg.width, msg.height)
 
-    def _on_joints(self, msg: JointState) -> None:
-        names = list(msg.name)
-        try:
-            self.q = np.array([msg.position[names.index(n)] for n in ARM_JOINTS])
-            self.opening_m = float(sum(msg.position[names.index(n)] for n in FINGER_JOINTS))
-        except (ValueError, IndexError):
-            self.get_logger().warning("joint_states lacks the Panda's joints", throttle_duration_sec=10.0)
-
-    def marker_in_world(self) -> np.ndarray:
-        assert self.q is not None
-        hand = self.panda.frame_pose(self.q, "panda_hand").homogeneous
-        return marker_in_world(hand, self.opening_m, self.transform_marker_to_finger)
-
     def _on_image(self, msg: Image) -> None:
-        if self._done is None or self._done.done() or self.camera is None or self.q is None:
+        marker_to_world = self.transform_marker_to_world
+        if self._done is None or self._done.done() or self.camera is None or marker_to_world is None:
             return
         if msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec < self._since_ns:
             return  # taken before the collect began, maybe while the arm still moved: its pose is not ours
-        marker_to_world = self.marker_in_world()
         prior = self.prior_camera_rotation.T @ marker_to_world[:3, :3]  # the marker as the camera should see it
         try:
             seen = detect_marker(
@@ -148,10 +122,13 @@ class CameraPoseNode(Node):
         if len(self._batch) >= self._wanted:
             self._done.set_result(True)
 
-    async def _on_collect(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+    async def _on_collect(
+        self, request: CollectMarkerView.Request, response: CollectMarkerView.Response
+    ) -> CollectMarkerView.Response:
         if self._done is not None and not self._done.done():
             response.success, response.message = False, "a collect is already running"
             return response
+        self.transform_marker_to_world = transform_from(request.marker_pose_world)
         self._batch, self._wanted = [], int(self.get_parameter("frames_per_pose").value)
         self._since_ns = self.get_clock().now().nanoseconds
         self._done = Future()
@@ -160,12 +137,9 @@ class CameraPoseNode(Node):
         self.destroy_timer(timer)
         if len(self._batch) < self._wanted:
             response.success = False
-            missing = [
-                name for name, value in (("camera_info", self.camera), ("joint_states", self.q)) if value is None
-            ]
             response.message = (
-                f"no {' or '.join(missing)} received"
-                if missing
+                "no camera_info received"
+                if self.camera is None
                 else f"only {len(self._batch)} of {self._wanted} frames showed the marker: is it in view?"
             )
             return response
@@ -206,14 +180,12 @@ class CameraPoseNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from remodel_grasp.errors import GraspError
 
     return run_node(
         CameraPoseNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "camera_pose_node",
-        argv,
-        errors=(VisionError, TactileError, GraspError),
+        argv
     )
 
 

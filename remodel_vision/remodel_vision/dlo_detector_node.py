@@ -28,11 +28,12 @@ import math
 import sys
 
 import numpy as np
-from geometry_msgs.msg import Pose, PoseStamped
+from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from remodel_tactile.errors import TactileError
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from rclpy.qos import qos_profile_sensor_data
+from remodel_common.qos import LATCHED
+from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_conversions import pose_from, transform_from
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
 
@@ -83,30 +84,6 @@ PARAMS = [
         "stereo_min_crossing_deg", 20.0, "Smallest angle between epipolar line and cable for a match, deg", 1.0, 89.0
     ),
 ]
-
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def pose_from(position: np.ndarray, rotation: np.ndarray) -> Pose:
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
-    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
-    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (
-        float(x),
-        float(y),
-        float(z),
-        float(w),
-    )
-    return pose
-
-
-def transform_from(pose: Pose) -> np.ndarray:
-    transform = np.eye(4)
-    q = pose.orientation
-    transform[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
-    transform[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
-    return transform
-
 
 class DloDetectorNode(Node):
     """See the module docstring."""
@@ -286,8 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         DloDetectorNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "dlo_detector_node",
-        argv,
-        errors=(VisionError, TactileError),
+        argv
     )
 
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from remodel_common.errors import RemodelError
 
-class VisionError(Exception):
+
+class VisionError(RemodelError):
     """Base class of every error raised by remodel_vision."""
 
 

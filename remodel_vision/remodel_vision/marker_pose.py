@@ -8,7 +8,7 @@ together, equation (1):
 
 Transforms are 4x4 homogeneous matrices, ``transform_a_to_b`` mapping
 coordinates in frame a to frame b (the pose of a in b), as everywhere in this
-project (remodel_grasp.grasp_geometry). Metres. No rclpy.
+project (remodel_common.frames). Metres. No rclpy.
 """
 
 from __future__ import annotations
@@ -22,9 +22,17 @@ import numpy.typing as npt
 
 from .cable_model import PinholeCamera
 from .errors import VisionError
-from .synthetic import ARUCO_DICTIONARY, marker_object_points
 
 FloatArray = npt.NDArray[np.float64]
+
+# The marker on the finger is an ArUco marker of this dictionary (4x4 bits, ids 0 to 49).
+ARUCO_DICTIONARY = cv2.aruco.DICT_4X4_50
+
+
+def marker_object_points(size_m: float) -> FloatArray:
+    """The marker's corners in its own frame, ArUco order (top-left, top-right, bottom-right, bottom-left)."""
+    h = size_m / 2
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
 
 
 class MarkerNotFoundError(VisionError):

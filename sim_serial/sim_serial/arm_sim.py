@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from remodel_grasp.trajectory import JointTrajectory, check_limits
+from remodel_grasp.planning.trajectory import JointTrajectory, check_limits
 
 from .errors import SimSerialError
 

@@ -17,13 +17,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from remodel_tactile.link import TactileLink, open_serial_port
+from remodel_common.errors import RemodelError
+from remodel_common.serial_transport import open_serial_port
+from remodel_tactile.link import TactileLink
 from remodel_tactile.offset import OffsetEstimator
 from remodel_tactile.refined_fit import KnownContact, RefinedCalibration, calibrate, save_calibration_file
 
 from remodel_tactile import protocol as proto
 
-from .errors import SimSerialError
 from .tactile_physics import NO_CONTACT, WireContact
 from .virtual_finger import VirtualTactileDevice
 
@@ -114,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         start = time.monotonic()
         calibrations = calibrate_device_fingers(args.finger_ids, args.seed, args.poses)
         save_calibration_file(args.output, calibrations)
-    except SimSerialError as exc:
+    except RemodelError as exc:
         print(f"[tactile_calibrate] error: {exc}", file=sys.stderr)
         return 1
     for finger_id, cal in calibrations.items():

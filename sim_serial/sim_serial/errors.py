@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from remodel_common.errors import RemodelError
 
-class SimSerialError(Exception):
+
+class SimSerialError(RemodelError):
     """Base class of every error raised by sim_serial."""
 
 

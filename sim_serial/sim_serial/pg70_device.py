@@ -14,12 +14,10 @@ import time
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_grasp.pg70 import smp
 from std_msgs.msg import Float64
 
-from remodel_grasp import smp
-
-from .errors import SimSerialError
 from .pg70_physics import PG70Physics
 from .virtual_pg70 import VirtualPG70
 
@@ -71,14 +69,12 @@ class PG70DeviceNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from remodel_tactile.errors import TactileError
 
     return run_node(
         PG70DeviceNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "pg70_device",
-        argv,
-        errors=(SimSerialError, TactileError),
+        argv
     )
 
 

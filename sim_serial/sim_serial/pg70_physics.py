@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
-from remodel_grasp import smp
+from remodel_grasp.pg70 import smp
 
 FORCE_PER_AMP_N = 10.0  # grip force per ampere of motor current (assumed)
 CONTACT_STIFFNESS_N_PER_MM = 10.0  # pads and cable together (assumed)

@@ -18,9 +18,9 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
 from rclpy.task import Future
-from remodel_grasp.panda_model import FINGER_JOINTS, READY_CONFIGURATION, PandaModel
-from remodel_grasp.ros_conversions import from_msg
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_grasp.planning.panda_model import FINGER_JOINTS, READY_CONFIGURATION, PandaModel
+from remodel_grasp.planning.ros_conversions import from_msg
 from sensor_msgs.msg import JointState
 
 from remodel_msgs.action import ExecuteTrajectory
@@ -36,7 +36,7 @@ from .arm_sim import (
     parse_configuration,
     validate_trajectory,
 )
-from .errors import DeviceConfigError, SimSerialError
+from .errors import DeviceConfigError
 
 PARAMS = [
     ParamSpec("rate_hz", 100.0, "Rate of /joint_states and of the control loop, Hz", 100.0, 1000.0, read_only=True),
@@ -163,15 +163,12 @@ class SimArmNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from remodel_grasp.errors import GraspError
-    from remodel_tactile.errors import TactileError
 
     return run_node(
         SimArmNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "sim_arm",
-        argv,
-        errors=(SimSerialError, GraspError, TactileError),
+        argv
     )
 
 

@@ -32,11 +32,11 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, inverse, marker_in_world
-from remodel_grasp.panda_model import ARM_JOINTS, PandaModel
-from remodel_tactile.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.frames import inverse
+from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, marker_in_world
+from remodel_grasp.planning.panda_model import ARM_JOINTS, PandaModel
 from remodel_vision.image_conversion import array_to_image, camera_info
-from remodel_vision.synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import UInt8
@@ -44,6 +44,7 @@ from std_msgs.msg import UInt8
 from remodel_msgs.msg import WireContact as WireContactMsg
 
 from .errors import SimSerialError
+from .synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
 from .tactile_physics import NO_CONTACT, SiliconeModel, WireContact
 from .virtual_finger import VirtualTactileDevice
 from .virtual_pg70 import VirtualPG70
@@ -254,16 +255,12 @@ class SimWorldNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from remodel_grasp.errors import GraspError
-    from remodel_tactile.errors import TactileError
-    from remodel_vision.errors import VisionError
 
     return run_node(
         SimWorldNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "sim_world",
-        argv,
-        errors=(SimSerialError, GraspError, TactileError, VisionError),
+        argv
     )
 
 

@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from remodel_tactile.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
+from remodel_common.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
 
 from remodel_msgs.msg import WireContact as WireContactMsg
 
@@ -127,14 +127,12 @@ class TactileDeviceNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from remodel_tactile.errors import TactileError
 
     return run_node(
         TactileDeviceNode,
         PARAMS,
         __doc__.split("\n\n")[0] if __doc__ else "tactile_device",
-        argv,
-        errors=(SimSerialError, TactileError),
+        argv
     )
 
 

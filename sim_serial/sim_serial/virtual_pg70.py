@@ -13,7 +13,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from remodel_grasp import smp
+from remodel_grasp.pg70 import smp
 
 from .errors import DeviceConfigError
 from .pg70_physics import MotionEnd, PG70Physics

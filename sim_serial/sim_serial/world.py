@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP, inverse, transform
+from remodel_common.frames import inverse, transform
+from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP
 from remodel_tactile.layout import PAD_SIDE_MM
 
 from .errors import DeviceConfigError

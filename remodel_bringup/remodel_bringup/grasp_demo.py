@@ -1,0 +1,439 @@
+"""grasp_demo: the deliverable's grasp / re-grasp experiment (Figure 25) in simulation, every node its own process.
+
+1. calibrates the refined tactile estimator for the simulated finger;
+2. starts sim_world (the cable, the virtual finger and PG70 on ptys, the
+   camera), read_sensor_node, wire_params_node, pg70_node, sim_arm,
+   dlo_detector_node, camera_pose_node and grasp_coordinator_node;
+3. runs ``--trials`` grasps through the ``grasp_cable`` action: the first
+   grasp of each goes to the cable's detected location plus random offsets,
+   then the coordinator corrects it from the tactile finger;
+4. prints Figure 25 as a table (the errors the finger measured, the
+   simulator's true errors, and the deliverable's own figures), and writes a
+   CSV of every trial, PNG plots and every node's log under ``--output-dir``.
+
+The simulator's ground truth (``sim/world_truth``) is read here for evaluation
+only; no node of the pipeline subscribes to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from remodel_common.errors import RemodelError
+from remodel_common.ros_cli import spin_until, wait_until
+from remodel_common.topics import first_order_topic, tactile_topic, wire_estimate_topic
+from remodel_grasp.grasp_geometry import grasp_errors
+from remodel_tactile.refined_fit import save_calibration_file
+from remodel_vision.image_conversion import to_rgb8
+from sensor_msgs.msg import Image
+from sim_serial.calibration_rig import calibrate_device_fingers
+from sim_serial.synthetic import BACKGROUNDS
+
+from remodel_msgs.action import GraspCable
+from remodel_msgs.msg import FirstOrderParams, TactileSensorData, WireContact, WireEstimate
+
+from .errors import BringupError
+from .launcher import ProcessGroup
+
+# The deliverable's Figure 25: mean and standard deviation over its 20 trials.
+DELIVERABLE = {
+    "first_pos": (4.0, 2.2),
+    "first_ang": (0.32, 0.14),
+    "final_pos": (1.9, 1.5),
+    "final_ang": (0.11, 0.07),
+}
+FINGER_ID = "F001"
+OUTCOMES = {
+    value: name
+    for name in dir(GraspCable.Result)
+    if name.isupper() and isinstance(value := getattr(GraspCable.Result, name), int)
+}
+
+
+@dataclass
+class Trial:
+    index: int
+    outcome: str
+    message: str
+    regrasps: int
+    first_pos_err_mm: float
+    first_ang_err_rad: float
+    final_pos_err_mm: float
+    final_ang_err_rad: float
+    true_first_pos_err_mm: float = math.nan
+    true_first_ang_err_rad: float = math.nan
+    true_final_pos_err_mm: float = math.nan
+    true_final_ang_err_rad: float = math.nan
+    seconds: float = 0.0
+
+
+@dataclass
+class Snapshot:
+    """What the demo keeps of one grasp for its picture."""
+
+    image: np.ndarray | None = None
+    voltages: np.ndarray | None = None
+    first: FirstOrderParams | None = None
+    estimate: WireEstimate | None = None
+    truth: WireContact | None = None
+
+
+@dataclass
+class Observer:
+    """Collects the truth and the last camera / tactile messages (its lock guards them if a spinner thread is used)."""
+
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    truth: WireContact | None = None
+    debug_image: Image | None = None
+    tactile: TactileSensorData | None = None
+    first: FirstOrderParams | None = None
+    estimate: WireEstimate | None = None
+    feedback: list[GraspCable.Feedback] = field(default_factory=list)
+    truth_at_first: WireContact | None = None
+
+    def keep(self, name: str):  # type: ignore[no-untyped-def]
+        def callback(msg: object) -> None:
+            with self.lock:
+                setattr(self, name, msg)
+
+        return callback
+
+    def on_feedback(self, message: object) -> None:
+        feedback = message.feedback  # type: ignore[attr-defined]
+        with self.lock:
+            self.feedback.append(feedback)
+            # The first grasp is still closed on the cable when the first re-grasp begins.
+            if feedback.phase == GraspCable.Feedback.PHASE_RELEASE and feedback.attempt == 1:
+                self.truth_at_first = self.truth
+
+
+def _truth_errors(truth: WireContact | None) -> tuple[float, float]:
+    if truth is None or not truth.in_contact:
+        return math.nan, math.nan
+    return grasp_errors(truth.offset_mm, truth.angle_rad)
+
+
+def coordinator_args(args: argparse.Namespace) -> list[str]:
+    return [
+        "--first-grasp-offset-mm", str(args.offset_mm), "--first-grasp-offset-rad", str(args.offset_rad),
+        "--seed", str(args.seed), "--wire-source", args.wire_source,
+    ]  # fmt: skip
+
+
+def start_pipeline(
+    group: ProcessGroup, args: argparse.Namespace, ports: Path, calibration: Path, coordinator_extra: Sequence[str] = ()
+) -> None:
+    """Start the eight processes of the cell (the coordinator last, with ``coordinator_extra`` arguments)."""
+    tactile_port, pg70_port = str(ports / "ttyUSB0"), str(ports / "ttyUSB1")
+    world = [
+        "--tactile-port", tactile_port, "--pg70-port", pg70_port, "--finger-id", FINGER_ID,
+        "--seed", str(args.seed), "--tactile-noise-fraction", str(args.tactile_noise),
+        "--camera-noise-std", str(args.camera_noise), "--background", args.background,
+        "--cable-diameter-m", str(args.cable_diameter_mm / 1000.0), "--cable-sag-m", str(args.cable_sag_m),
+        "--repeatable-noise", "false" if args.fresh_noise else "true",
+    ]  # fmt: skip
+    group.start("sim_world", "sim_serial.sim_world_node", world)
+    if not wait_until(lambda: os.path.exists(tactile_port) and os.path.exists(pg70_port), 30.0):
+        group.check_alive()
+        raise BringupError("sim_world's virtual ports did not appear")
+    time.sleep(0.5)
+    group.check_alive()  # the ports appear before the world's first timer runs: make sure it still lives
+    group.start("read_sensor_node", "remodel_tactile.read_sensor_node",
+                ["--ports", tactile_port, "--port-patterns", "--fingers", "all"])  # fmt: skip
+    group.start("wire_params_node", "remodel_tactile.wire_params_node", ["--calibration-file", str(calibration)])
+    group.start("pg70_node", "remodel_grasp.pg70.pg70_node", ["--port", pg70_port, "--state-rate-hz", "20"])
+    group.start("sim_arm", "sim_serial.sim_arm_node")
+    group.start("dlo_detector_node", "remodel_vision.dlo_detector_node",
+                ["--camera-distance-m", str(args.camera_distance_m)])  # fmt: skip
+    group.start("camera_pose_node", "remodel_vision.camera_pose_node")
+    group.start(
+        "grasp_coordinator_node",
+        "remodel_grasp.grasp_coordinator_node",
+        coordinator_args(args) + list(coordinator_extra),
+    )
+
+
+def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, out: Path) -> list[Trial]:
+    node = Node("grasp_demo", context=context)
+    observer = Observer()
+    port_topic = tactile_topic(str(Path(args.port_dir) / "ttyUSB0"), FINGER_ID, raw=False)
+    node.create_subscription(WireContact, "sim/world_truth", observer.keep("truth"), qos_profile_sensor_data)
+    node.create_subscription(Image, "debug_image", observer.keep("debug_image"), qos_profile_sensor_data)
+    node.create_subscription(TactileSensorData, port_topic, observer.keep("tactile"), qos_profile_sensor_data)
+    node.create_subscription(FirstOrderParams, first_order_topic(FINGER_ID), observer.keep("first"), 10)
+    node.create_subscription(WireEstimate, wire_estimate_topic(FINGER_ID), observer.keep("estimate"), 10)
+    client = ActionClient(node, GraspCable, "grasp_cable")
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    trials: list[Trial] = []
+    snapshot = Snapshot()
+    # This thread spins the executor itself (see spin_until): no spinner thread.
+
+    def spin(condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
+        return spin_until(executor, condition, timeout_s)
+
+    try:
+        if not spin(client.server_is_ready, 120.0):
+            group.check_alive()
+            raise BringupError("grasp_coordinator_node's action did not appear; see the logs")
+        if not spin(lambda: observer.estimate is not None or observer.tactile is not None, 60.0):
+            group.check_alive()
+            raise BringupError("the tactile chain published nothing within 60 s; see the logs")
+        for k in range(args.trials):
+            start = time.monotonic()
+            with observer.lock:
+                observer.feedback.clear()
+                observer.truth_at_first = None
+            goal = GraspCable.Goal(max_regrasps=args.max_regrasps, recompute_camera_pose=(k == 0))
+            handle = None
+            sent = client.send_goal_async(goal, feedback_callback=observer.on_feedback)
+            if spin(sent.done, 30.0) and sent.result().accepted:
+                handle = sent.result()
+            if handle is None:
+                raise BringupError("the coordinator refused the goal; see its log")
+            result_future = handle.get_result_async()
+            if not spin(result_future.done, args.trial_timeout_s):
+                group.check_alive()
+                raise BringupError(f"trial {k + 1} did not finish in {args.trial_timeout_s} s")
+            result = result_future.result().result
+            spin(lambda: False, 0.1)  # the truth of the grasp now held
+            with observer.lock:
+                final_truth = observer.truth
+                first_truth = observer.truth_at_first if result.regrasps else final_truth
+                if result.outcome == GraspCable.Result.SUCCESS and observer.tactile is not None:
+                    snapshot = Snapshot(
+                        to_rgb8(observer.debug_image) if observer.debug_image is not None else snapshot.image,
+                        np.asarray(observer.tactile.voltages),
+                        observer.first,
+                        observer.estimate,
+                        final_truth,
+                    )
+            success = result.outcome == GraspCable.Result.SUCCESS
+            trial = Trial(
+                k + 1,
+                OUTCOMES.get(result.outcome, str(result.outcome)),
+                result.message,
+                int(result.regrasps),
+                float(result.first_pos_err_mm),
+                float(result.first_ang_err_rad),
+                float(result.final_pos_err_mm),
+                float(result.final_ang_err_rad),
+                *_truth_errors(first_truth),
+                *(_truth_errors(final_truth) if success else (math.nan, math.nan)),
+                seconds=time.monotonic() - start,
+            )
+            trials.append(trial)
+            print(
+                f"  trial {k + 1:3d}/{args.trials}: {trial.outcome:<17} first |n| {trial.first_pos_err_mm:5.2f} mm "
+                f"|atan m| {trial.first_ang_err_rad:.3f} rad -> final {trial.final_pos_err_mm:5.2f} mm "
+                f"{trial.final_ang_err_rad:.3f} rad, {trial.regrasps} re-grasps ({trial.seconds:.1f} s)",
+                flush=True,
+            )
+            group.check_alive()
+    finally:
+        client.destroy()
+        node.destroy_node()
+    if snapshot.voltages is not None:
+        _grasp_picture(snapshot, out / "grasp.png")
+    return trials
+
+
+def summary(trials: list[Trial]) -> dict[str, float]:
+    ok = [t for t in trials if t.outcome == "SUCCESS"]
+
+    def stats(values: list[float]) -> tuple[float, float]:
+        finite = [v for v in values if math.isfinite(v)]
+        return (float(np.mean(finite)), float(np.std(finite))) if finite else (math.nan, math.nan)
+
+    figures: dict[str, float] = {"trials": len(trials), "success_rate": len(ok) / max(len(trials), 1)}
+    for prefix, source in (("", ""), ("true_", "true_")):
+        for stage in ("first", "final"):
+            for kind, unit in (("pos", "mm"), ("ang", "rad")):
+                name = f"{source}{stage}_{kind}_err_{unit}"
+                mean, std = stats([getattr(t, name) for t in (ok if stage == "final" else trials)])
+                figures[f"{prefix}{stage}_{kind}_err_mean_{unit}"] = mean
+                figures[f"{prefix}{stage}_{kind}_err_std_{unit}"] = std
+    figures["regrasps_mean"] = float(np.mean([t.regrasps for t in trials])) if trials else math.nan
+    return figures
+
+
+def print_table(figures: dict[str, float]) -> None:
+    print()
+    print("Figure 25: grasp errors before and after the tactile correction (mean +- standard deviation)")
+    print(f"{'':26}{'measured by the finger':>26}{'true (simulator)':>22}{'deliverable D5.2':>20}")
+
+    def pair(key: str) -> str:
+        return f"{figures[key.format('mean')]:.3f} +- {figures[key.format('std')]:.3f}"
+
+    for stage, label in (("first", "first grasp"), ("final", "after re-grasping")):
+        for kind, unit in (("pos", "mm"), ("ang", "rad")):
+            measured = pair(f"{stage}_{kind}_err_{{}}_{unit}")
+            true = pair(f"true_{stage}_{kind}_err_{{}}_{unit}")
+            d_mean, d_std = DELIVERABLE[f"{stage}_{kind}"]
+            name = f"{label}, {'position' if kind == 'pos' else 'angle'} ({unit})"
+            print(f"{name:26}{measured:>26}{true:>22}{f'{d_mean} +- {d_std}':>20}")
+    print(f"success rate {figures['success_rate']:.0%}, {figures['regrasps_mean']:.2f} re-grasps per trial on average")
+
+
+def _plots(trials: list[Trial], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    index = [t.index for t in trials]
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.6))
+    for ax, (kind, unit) in zip(axes[:2], (("pos", "mm"), ("ang", "rad")), strict=True):
+        ax.plot(index, [getattr(t, f"first_{kind}_err_{unit}") for t in trials], "o-", label="first grasp")
+        ax.plot(index, [getattr(t, f"final_{kind}_err_{unit}") for t in trials], "s-", label="after re-grasping")
+        ax.plot(index, [getattr(t, f"true_final_{kind}_err_{unit}") for t in trials], "k.", label="final, true")
+        ax.set_xlabel("trial")
+        ax.set_ylabel(f"{'position' if kind == 'pos' else 'angular'} error ({unit})")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    ax = axes[2]
+    ax.scatter([t.first_pos_err_mm for t in trials], [t.final_pos_err_mm for t in trials], label="position (mm)")
+    ax.scatter([t.first_ang_err_rad * 10 for t in trials], [t.final_ang_err_rad * 10 for t in trials],
+               marker="s", label="angle (rad x 10)")  # fmt: skip
+    top = max([1.0] + [t.first_pos_err_mm for t in trials if math.isfinite(t.first_pos_err_mm)])
+    ax.plot([0, top], [0, top], "k--", lw=0.8, label="no change")
+    ax.set_xlabel("first grasp")
+    ax.set_ylabel("after re-grasping")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.suptitle("Grasp errors per trial (cf. deliverable D5.2, Figure 25)")
+    fig.tight_layout()
+    fig.savefig(out / "errors.png", dpi=100)
+    plt.close(fig)
+
+
+def _grasp_picture(snapshot: Snapshot, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from remodel_tactile.plotting import LINE, ShapeOverlay, TrueWire, draw_tactile_map
+
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), gridspec_kw={"width_ratios": [1.5, 1]})
+    if snapshot.image is not None:
+        axes[0].imshow(snapshot.image)
+    axes[0].set_title("camera: detected cable, spline and grasp frame")
+    axes[0].axis("off")
+    first = snapshot.first
+    overlay = (
+        ShapeOverlay(in_contact=first.in_contact, main_direction=first.main_direction, m=first.m, n=first.n)
+        if first is not None
+        else None
+    )
+    truth = TrueWire(snapshot.truth.offset_mm, snapshot.truth.angle_rad) if snapshot.truth else None
+    refined = TrueWire(snapshot.estimate.offset_mm, snapshot.estimate.angle_rad) if snapshot.estimate else None
+    draw_tactile_map(axes[1], snapshot.voltages, mode=LINE, overlay=overlay, truth=truth, refined=refined,
+                     title="tactile pad after the last re-grasp")  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> dict[str, float]:
+    out = Path(args.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    wall_start = time.monotonic()
+    print(
+        f"[1/4] calibrating the tactile estimator for finger {FINGER_ID} ({args.calibration_poses} poses)", flush=True
+    )
+    calibration = out / "tactile_calibration.json"
+    save_calibration_file(calibration, calibrate_device_fingers([FINGER_ID], args.seed, args.calibration_poses))
+    args.port_dir = tempfile.mkdtemp(prefix="remodel_grasp_demo_")
+    print("[2/4] starting the cell: 8 processes talking over DDS, devices on real ptys", flush=True)
+    with ProcessGroup(out / "logs") as group:
+        start_pipeline(group, args, Path(args.port_dir), calibration)
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            print(f"[3/4] {args.trials} grasp trials (camera pose first, then each grasp and its corrections)",
+                  flush=True)  # fmt: skip
+            trials = run_trials(args, group, context, out)
+        finally:
+            rclpy.try_shutdown(context=context)
+    figures = summary(trials)
+    figures["wall_s"] = time.monotonic() - wall_start
+    print("[4/4] results")
+    print_table(figures)
+    with open(out / "trials.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(asdict(trials[0]).keys()) if trials else ["index"])
+        writer.writeheader()
+        for trial in trials:
+            writer.writerow(asdict(trial))
+    if trials:
+        _plots(trials, out)
+    print(f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}; node logs in {out / 'logs'}")
+    print(f"wall time {figures['wall_s']:.0f} s")
+    return figures
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="grasp_demo", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output-dir", default="out", help="where the CSV, plots and logs go (default out/)")
+    parser.add_argument("--trials", type=int, default=20, help="grasp trials (default 20, as in the deliverable)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the world, the noise and the offsets")
+    parser.add_argument("--max-regrasps", type=int, default=5, help="re-grasps allowed per trial")
+    parser.add_argument("--offset-mm", type=float, default=10.0, help="first-grasp offset along the approach, up to")
+    parser.add_argument("--offset-rad", type=float, default=0.65, help="first-grasp turn about the closing axis, up to")
+    parser.add_argument("--cable-diameter-mm", type=float, default=2.5, help="cable diameter (default 2.5 mm)")
+    parser.add_argument("--cable-sag-m", type=float, default=0.02, help="cable sag at mid-span (default 0.02 m)")
+    parser.add_argument("--camera-distance-m", type=float, default=0.615,
+                        help="the known camera-to-cable distance given to the detector (default 0.615 m)")  # fmt: skip
+    parser.add_argument("--tactile-noise", type=float, default=0.01, help="tactile noise, fraction of the response")
+    parser.add_argument("--camera-noise", type=float, default=3.0, help="camera noise, grey levels")
+    parser.add_argument(
+        "--background",
+        default="drip",
+        choices=BACKGROUNDS,
+        help="what the camera sees behind the cable (default drip: a drip-painting print like the deliverable's)",
+    )
+    parser.add_argument(
+        "--fresh-noise",
+        action="store_true",
+        help="fresh sensor noise in every tactile sample and camera frame (default: noise fixed by the seed and "
+        "the scene's state, so that the same seed repeats the run exactly)",
+    )
+    parser.add_argument("--wire-source", default="refined", choices=("refined", "first_order"),
+                        help="tactile estimate that corrects the grasp (first_order: Algorithm 1)")  # fmt: skip
+    parser.add_argument("--calibration-poses", type=int, default=300, help="poses for the tactile calibration")
+    parser.add_argument("--trial-timeout-s", type=float, default=120.0, help="give a trial up after this long")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.trials < 1:
+        print("[grasp_demo] error: --trials must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        run(args)
+    except (RemodelError, KeyboardInterrupt) as exc:
+        print(f"[grasp_demo] error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,12 @@
+"""ament_python build of remodel_common for colcon; executables and metadata from the root pyproject.toml."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from ament_python_setup import setup_package  # in the repository root, beside this package
+
+setup_package(
+    "remodel_common",
+    "What every REMODEL package shares: node runner, parameter specs, errors, serial transport, frames, topic names",
+)

@@ -1,0 +1,217 @@
+"""pg70_node: driver of a Schunk PG70 parallel gripper over the Schunk Motion Protocol.
+
+Opens the serial port (a real PG70, or sim_serial's pg70_device), references
+the module if it is not yet, publishes its state on ``gripper/state``
+(remodel_msgs/GripperState) and serves ``gripper/move`` (GripperMove),
+``gripper/reference``, ``gripper/stop`` and ``gripper/acknowledge``
+(GripperTrigger). No service waits for a motion: a move returns once the
+module has accepted it; watch ``position_reached`` / ``move_end`` on the
+state topic. Every reply's CRC is checked; an unplugged port is reported and
+reopened.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from rclpy.node import Node
+from remodel_common.errors import SerialLinkError
+from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.serial_transport import open_serial_port
+
+from remodel_grasp.errors import GraspError, GripperError, GripperLinkError, GripperTimeoutError
+from remodel_msgs.msg import GripperState
+from remodel_msgs.srv import GripperMove, GripperTrigger
+
+from . import smp
+from .driver import STATE_ALL, PG70Driver
+
+PARAMS = [
+    ParamSpec("port", "/dev/ttyUSB1", "Serial port of the PG70 (sim: the pg70_device's port)", read_only=True),
+    ParamSpec("baudrate", 9600, "Serial baud rate (the PG70 default is 9600)", 1200, 1_000_000, read_only=True),
+    ParamSpec("module_id", smp.DEFAULT_MODULE_ID, "SMP module id of the gripper", 0, 255, read_only=True),
+    ParamSpec("state_rate_hz", 10.0, "Rate of GET_STATE polls and of gripper/state, Hz", 0.5, 100.0, read_only=True),
+    ParamSpec("reference_on_start", True, "Reference the module at connection if it is not referenced"),
+    ParamSpec("default_speed_mm_s", 40.0, "Finger speed when a move gives 0, mm/s", 0.1, smp.VELOCITY_MAX_MM_S),
+    ParamSpec(
+        "default_acceleration_mm_s2",
+        200.0,
+        "Finger acceleration when a move gives 0, mm/s^2",
+        0.1,
+        smp.ACCELERATION_MAX_MM_S2,
+    ),
+    ParamSpec("reply_timeout_s", 0.2, "Time to wait for each reply, s", 0.005, 5.0, read_only=True),
+    ParamSpec("retries", 3, "Resends of a command whose reply was lost or corrupt", 0, 10, read_only=True),
+    ParamSpec("reconnect_period_s", 1.0, "Retry period while the port is closed, s", 0.05, 60.0),
+    ParamSpec("frame_id", "pg70", "frame_id of the state messages", read_only=True),
+]
+
+
+class PG70Node(Node):
+    """The ROS shell around :class:`~remodel_grasp.pg70.driver.PG70Driver`."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("pg70_node", **kwargs)  # type: ignore[arg-type]
+        self.params = declare_parameters(self, PARAMS)
+        self.driver: PG70Driver | None = None
+        self.state = GripperState(module_id=int(self.params["module_id"]), connected=False)
+        self.state.header.frame_id = str(self.params["frame_id"])
+        self.reconnects = 0
+        self._next_connect_s = 0.0
+        self._timeouts_in_a_row = 0
+        self.state_pub = self.create_publisher(GripperState, "gripper/state", 10)
+        self.create_service(GripperMove, "gripper/move", self._on_move)
+        for name, action in (("reference", "reference"), ("stop", "stop"), ("acknowledge", "acknowledge")):
+            self.create_service(GripperTrigger, f"gripper/{name}", self._trigger_handler(action))
+        self.create_timer(1.0 / float(self.params["state_rate_hz"]), self._on_timer)
+        self._on_timer()
+        self.get_logger().info(
+            f"PG70 module {self.params['module_id']} on {self.params['port']} at {self.params['baudrate']} baud"
+        )
+
+    # -- connection ----------------------------------------------------------------
+    def _connect(self) -> None:
+        now = time.monotonic()
+        if now < self._next_connect_s:
+            return
+        self._next_connect_s = now + float(self.params["reconnect_period_s"])
+        try:
+            transport = open_serial_port(str(self.params["port"]), int(self.params["baudrate"]))
+        except SerialLinkError as exc:
+            self.get_logger().warning(
+                f"{exc}; retrying every {self.params['reconnect_period_s']} s", throttle_duration_sec=10.0
+            )
+            return
+        driver = PG70Driver(
+            transport,
+            time.monotonic,
+            module_id=int(self.params["module_id"]),
+            reply_timeout_s=float(self.params["reply_timeout_s"]),
+            retries=int(self.params["retries"]),
+        )
+        try:
+            reply = driver.read_state(STATE_ALL)
+        except GripperError as exc:
+            driver.close()
+            self.get_logger().warning(
+                f"{self.params['port']}: no PG70 module {self.params['module_id']} answers ({exc})",
+                throttle_duration_sec=10.0,
+            )
+            return
+        self.driver = driver
+        self.reconnects += 1
+        self.get_logger().info(f"{self.params['port']}: PG70 connected, opening {reply.position_mm:.2f} mm")
+        if not reply.status & smp.Status.REFERENCED and self.get_parameter("reference_on_start").value:
+            self.get_logger().info("PG70 not referenced: referencing (the fingers open fully)")
+            try:
+                driver.reference()
+            except GripperError as exc:
+                self.get_logger().error(f"referencing failed: {exc}; call gripper/acknowledge, then gripper/reference")
+
+    def _disconnect(self, reason: str) -> None:
+        if self.driver is not None:
+            self.driver.close()
+        self.driver = None
+        self.state.connected = False
+        self.get_logger().error(
+            f"{self.params['port']}: {reason}; reconnecting every {self.params['reconnect_period_s']} s"
+        )
+
+    # -- state -------------------------------------------------------------------------
+    def _on_timer(self) -> None:
+        if self.driver is None:
+            self._connect()
+        if self.driver is not None:
+            self._refresh_state()
+        self.state.header.stamp = self.get_clock().now().to_msg()
+        self.state_pub.publish(self.state)
+
+    def _refresh_state(self) -> None:
+        """Read the module's state into :attr:`state`; on failure keep the last good one (never a guess)."""
+        assert self.driver is not None
+        try:
+            reply = self.driver.read_state(STATE_ALL)
+        except GripperLinkError as exc:
+            self._disconnect(str(exc))
+            return
+        except GripperTimeoutError as exc:
+            self._timeouts_in_a_row += 1
+            if self._timeouts_in_a_row >= 3:
+                self._disconnect(f"the module stopped answering ({exc})")
+            return
+        self._timeouts_in_a_row = 0
+        self._fill_state(reply)
+
+    def _fill_state(self, reply: smp.StateReply) -> None:
+        s, status = self.state, reply.status
+        s.connected = True
+        s.position_mm = float(reply.position_mm or 0.0)
+        s.velocity_mm_s = float(reply.velocity_mm_s or 0.0)
+        s.current_a = float(reply.current_a or 0.0)
+        s.status_byte = int(status)
+        s.referenced = bool(status & smp.Status.REFERENCED)
+        s.moving = bool(status & smp.Status.MOVING)
+        s.program_mode = bool(status & smp.Status.PROGRAM_MODE)
+        s.warning = bool(status & smp.Status.WARNING)
+        s.error = bool(status & smp.Status.ERROR)
+        s.brake = bool(status & smp.Status.BRAKE)
+        s.move_end = bool(status & smp.Status.MOVE_END)
+        s.position_reached = bool(status & smp.Status.POSITION_REACHED)
+        s.error_code = reply.error_code
+        s.error_text = smp.error_text(reply.error_code) if reply.error_code else ""
+
+    # -- services ------------------------------------------------------------------------
+    def _command(self, call: object, response: GripperMove.Response | GripperTrigger.Response) -> None:
+        """Run one driver call and fill ``success``, ``message`` and ``state`` of the response."""
+        if self.driver is None:
+            response.success, response.message = False, f"PG70 not connected on {self.params['port']}"
+            response.state = self.state
+            return
+        try:
+            result = call()  # type: ignore[operator]
+            response.success, response.message = True, "ok"
+            if isinstance(response, GripperMove.Response):
+                response.estimated_time_s = float(result)
+        except GripperLinkError as exc:
+            self._disconnect(str(exc))
+            response.success, response.message = False, str(exc)
+        except GraspError as exc:
+            response.success, response.message = False, str(exc)
+        if self.driver is not None:
+            self._refresh_state()
+        response.state = self.state
+        if not response.success:
+            self.get_logger().warning(response.message)
+
+    def _on_move(self, request: GripperMove.Request, response: GripperMove.Response) -> GripperMove.Response:
+        speed = request.speed_mm_s or self.get_parameter("default_speed_mm_s").value
+        acceleration = request.acceleration_mm_s2 or self.get_parameter("default_acceleration_mm_s2").value
+        driver = self.driver
+        self._command(
+            lambda: driver.move_position(request.position_mm, speed, acceleration) if driver else 0.0, response
+        )
+        return response
+
+    def _trigger_handler(self, action: str):  # type: ignore[no-untyped-def]
+        def handle(request: GripperTrigger.Request, response: GripperTrigger.Response) -> GripperTrigger.Response:
+            driver = self.driver
+            self._command(lambda: getattr(driver, action)() if driver else None, response)
+            return response
+
+        return handle
+
+    def destroy_node(self) -> None:
+        if self.driver is not None:
+            self.driver.close()
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(
+        PG70Node, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "pg70_node", argv
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

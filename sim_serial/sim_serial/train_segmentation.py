@@ -1,0 +1,355 @@
+"""train_segmentation: train the cable segmentation network on the CPU, reproducibly.
+
+Data: a pool of synthetic scenes rendered by :mod:`sim_serial.synthetic`
+(cluttered backgrounds, curled and loose cables, markers) and, with
+``--real-data``, the *training* split of the real photographs (the
+validation split is never seen). Crops of 160x120 network positions (320x240
+pixels for a full-resolution network, which sees every image at its own
+size; a half-size one sees them at 320x240), flips and colour jitter. Loss:
+binary cross-entropy plus soft Dice (or the Lovasz hinge, ``--loss``), in
+bfloat16 autocast where the CPU has bfloat16 units (``--precision``). Writes
+the weights (float16) and, beside them, a JSON record of the data, the seed
+and the losses.
+
+    train_segmentation --real-data ../shared/datasets --iterations 6000 --output stage1.pt
+    train_segmentation --real-data ../shared/datasets --init-weights stage1.pt --full-resolution ...
+    train_segmentation --output my_lab.pt --real-data my_images   # see docs/vision.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from remodel_vision.datasets import DatasetError, cables_dataset, segmentation_real
+from remodel_vision.segmentation import (
+    DEFAULT_WEIGHTS,
+    MEAN,
+    PRECISIONS,
+    STD,
+    CableNet,
+    WeightsError,
+    input_size,
+    load_cable_net,
+    network_dtype,
+    to_full_resolution,
+)
+from torch.nn import functional
+
+from .synthetic import SceneSpec, render_scene
+
+WIDTHS = (16, 24, 48, 64, 96)
+CROP = (160, 120)  # (width, height) in network positions: twice that in pixels for a full-resolution network
+# (image (H, W, 3) uint8, soft mask (H, W) float32, may be mirrored left-right) at the network's input size
+Pool = list[tuple[np.ndarray, np.ndarray, bool]]
+# cables_dataset's masks lie about 1 px left of its cables (the best 1 px shift of a mirror-trained
+# network's mask is leftward on 26 of its 30 training images, and none on 15 synthetic renders):
+# mirrored crops would teach the opposite offset too and cancel it, so that set is never mirrored.
+NO_MIRROR_DEFAULT = ("cables_dataset",)
+BORDER_CROP_FRACTION = 0.2  # share of crops put against the image's left or right edge, and (apart) top or bottom
+
+
+def _at_input_size(image: np.ndarray, mask: np.ndarray, full_resolution: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The image and its mask as the network is given them at inference (segmentation.input_size)."""
+    size = input_size(image.shape[1], image.shape[0], full_resolution)
+    if image.shape[1::-1] != size:
+        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    # Soft targets (the fraction of cable in each input pixel): thresholding after
+    # resizing widened thin strokes and capped the reachable IoU at full size near 0.88.
+    soft = mask.astype(np.float32)
+    if soft.shape[::-1] != size:
+        soft = np.asarray(cv2.resize(soft, size, interpolation=cv2.INTER_AREA), dtype=np.float32)
+    return image, soft
+
+
+def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool = False) -> Pool:
+    """``count`` scenes at the network's input size."""
+    specs = [
+        SceneSpec(cables=1, background="drip", marker=True),
+        SceneSpec(cables=3, background="drip", diameter_m=(0.004, 0.012), curl_m=(0.0, 0.12), loose_end_fraction=0.6),
+        SceneSpec(cables=2, background="texture", diameter_m=(0.003, 0.012), curl_m=(0.0, 0.08)),
+        SceneSpec(
+            cables=4, background="pattern", diameter_m=(0.004, 0.014), curl_m=(0.02, 0.15), loose_end_fraction=0.8
+        ),
+        SceneSpec(cables=5, background="plain", diameter_m=(0.005, 0.014), curl_m=(0.0, 0.1), loose_end_fraction=0.5),
+    ]
+    pool: Pool = []
+    k = 0
+    while len(pool) < count:
+        k += 1
+        try:
+            scene = render_scene(specs[k % len(specs)], rng)
+        except ValueError:
+            continue  # a loose, curled cable left the frame: draw another scene
+        pool.append((*_at_input_size(scene.image, scene.mask_all, full_resolution), True))
+        _progress("rendering synthetic scenes", len(pool), count)
+    return pool
+
+
+def real_pool(
+    root: str, full_resolution: bool = False, no_mirror: tuple[str, ...] = NO_MIRROR_DEFAULT
+) -> tuple[Pool, dict[str, list[str]]]:
+    """The training split of both real datasets at the network's input size, and the names used (and held out).
+
+    Crops of the datasets named in ``no_mirror`` are never flipped left-right (see NO_MIRROR_DEFAULT).
+    """
+    pool: Pool = []
+    record: dict[str, list[str]] = {}
+    for name, loader in (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real)):
+        train = loader(root, "train")
+        record[f"{name}_train"] = [s.name for s in train]
+        record[f"{name}_validation_never_trained_on"] = [s.name for s in loader(root, "val")]
+        for sample in train:
+            pool.append((*_at_input_size(sample.image_rgb(), sample.mask(), full_resolution), name not in no_mirror))
+    return pool, record
+
+
+def augment_batch(
+    pool: Pool, count: int, rng: np.random.Generator, crop: tuple[int, int] = CROP
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``count`` random ``crop``-sized (width, height) crops with flips, scale and colour jitter, normalised.
+
+    Crops keep about the network's own scale (0.8 to 1.25): cables must look as
+    wide in training as at inference, or the predicted width is off.
+    """
+    xs, ys = [], []
+    for _ in range(count):
+        image, mask, mirror_ok = pool[int(rng.integers(len(pool)))]
+        height, width = mask.shape
+        scale = rng.uniform(0.8, 1.25)  # output pixels per source pixel
+        cw, ch = min(int(crop[0] / scale), width), min(int(crop[1] / scale), height)
+        x0, y0 = int(rng.integers(0, width - cw + 1)), int(rng.integers(0, height - ch + 1))
+        # Every inference image has borders, a uniform crop almost never does (1 in 240 at this size):
+        # without these the network took table edges and print margins at the border for cables.
+        snap_x, snap_y, far_x, far_y = rng.random(4)
+        if snap_x < BORDER_CROP_FRACTION:
+            x0 = width - cw if far_x < 0.5 else 0
+        if snap_y < BORDER_CROP_FRACTION:
+            y0 = height - ch if far_y < 0.5 else 0
+        interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+        img = cv2.resize(image[y0 : y0 + ch, x0 : x0 + cw], crop, interpolation=interpolation)
+        msk = cv2.resize(mask[y0 : y0 + ch, x0 : x0 + cw], crop, interpolation=interpolation)
+        if rng.random() < 0.5 and mirror_ok:
+            img, msk = img[:, ::-1], msk[:, ::-1]
+        if rng.random() < 0.3:
+            img, msk = img[::-1], msk[::-1]
+        img = img.astype(np.float32) / 255.0
+        img = img[..., rng.permutation(3)] if rng.random() < 0.5 else img  # cables come in every colour
+        img = np.clip((img - 0.5) * rng.uniform(0.7, 1.3) + 0.5 + rng.uniform(-0.15, 0.15), 0, 1)
+        xs.append(((img - MEAN) / STD).transpose(2, 0, 1))
+        ys.append(np.clip(msk, 0.0, 1.0)[None].astype(np.float32))
+    return torch.from_numpy(np.ascontiguousarray(np.stack(xs))), torch.from_numpy(np.ascontiguousarray(np.stack(ys)))
+
+
+LOSSES = ("bce+dice", "bce+lovasz")
+
+
+def lovasz_hinge(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """The Lovasz hinge of each image of a batch, averaged: a convex surrogate of 1 - IoU (Berman et al., 2018).
+
+    ``target`` holds soft fractions of cable; a pixel counts as cable from 0.5, as in the
+    scored masks. Per image, because the benchmarks average IoU over images.
+    """
+    losses = []
+    for image_logits, image_target in zip(logits.flatten(1), target.flatten(1), strict=True):
+        labels = (image_target >= 0.5).to(image_logits.dtype)
+        errors = 1.0 - image_logits * (2.0 * labels - 1.0)
+        errors_sorted, order = torch.sort(errors, descending=True)
+        labels_sorted = labels[order]
+        positives = labels_sorted.sum()
+        # Jaccard loss after each prefix of the sorted errors; its increments weight the hinge errors.
+        jaccard = 1.0 - (positives - labels_sorted.cumsum(0)) / (positives + (1.0 - labels_sorted).cumsum(0))
+        weights = torch.cat((jaccard[:1], jaccard[1:] - jaccard[:-1]))
+        losses.append(torch.dot(functional.relu(errors_sorted), weights))
+    return torch.stack(losses).mean()
+
+
+def loss_fn(logits: torch.Tensor, target: torch.Tensor, kind: str = "bce+dice") -> torch.Tensor:
+    """Binary cross-entropy plus soft Dice (``bce+dice``) or plus the Lovasz hinge (``bce+lovasz``)."""
+    bce = functional.binary_cross_entropy_with_logits(logits, target, pos_weight=torch.tensor(1.5))
+    if kind == "bce+lovasz":
+        return bce + lovasz_hinge(logits, target)
+    if kind != "bce+dice":
+        raise ValueError(f"loss must be one of {LOSSES}, got {kind!r}")
+    prob = torch.sigmoid(logits)
+    inter = (prob * target).sum(dim=(1, 2, 3))
+    soft_dice = 1 - (2 * inter + 1) / (prob.sum(dim=(1, 2, 3)) + target.sum(dim=(1, 2, 3)) + 1)
+    return bce + soft_dice.mean()
+
+
+def _progress(label: str, done: int, total: int, extra: str = "", start: float | None = None) -> None:
+    width = 30
+    filled = int(width * done / total)
+    eta = ""
+    if start is not None and done:
+        eta = f" ETA {(time.monotonic() - start) / done * (total - done):4.0f} s"
+    sys.stderr.write(f"\r{label}: [{'#' * filled}{'.' * (width - filled)}] {done}/{total}{eta} {extra}")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def train(args: argparse.Namespace) -> dict[str, object]:
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(args.threads)
+    rng = np.random.default_rng(args.seed)
+    start = time.monotonic()
+    data_record: dict[str, object] = {"synthetic_scenes": args.synthetic, "synthetic_seed": args.seed}
+    if args.init_weights:  # fine-tune: start from trained weights (their widths win over --widths)
+        net = load_cable_net(Path(args.init_weights))
+        args.widths = list(net.widths)
+        if args.full_resolution and not net.full_resolution:
+            net = to_full_resolution(net)
+            data_record["initial_weights_converted_to_full_resolution"] = True
+        data_record["initial_weights"] = str(args.init_weights)
+        earlier = Path(args.init_weights).with_suffix(".json")
+        if earlier.is_file():  # how the starting weights were trained, so the chain stays on record
+            data_record["initial_weights_record"] = json.loads(earlier.read_text())
+    else:
+        net = CableNet(tuple(args.widths), args.full_resolution)
+    crop = (CROP[0] * 2, CROP[1] * 2) if net.full_resolution else CROP
+    synthetic = synthetic_pool(args.synthetic, rng, net.full_resolution)
+    real: Pool | None = None
+    if args.real_data:
+        real, names = real_pool(args.real_data, net.full_resolution, tuple(args.no_mirror))
+        data_record.update(real_data=str(args.real_data), never_mirrored=list(args.no_mirror), **names)
+    # channels-last runs the convolutions about 1.5 times faster on the CPU (oneDNN).
+    net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+    dtype = network_dtype(args.precision)
+    optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=args.lr, total_steps=args.iterations)
+    losses: list[float] = []
+    train_start = time.monotonic()
+    net.train()
+    for step in range(args.iterations):
+        if real is not None:
+            half = max(min(round(args.batch * args.real_fraction), args.batch - 1), 1)
+            xs, ys = augment_batch(synthetic, args.batch - half, rng, crop)
+            xr, yr = augment_batch(real, half, rng, crop)
+            x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
+        else:
+            x, y = augment_batch(synthetic, args.batch, rng, crop)
+        # bfloat16 autocast: the convolutions in bfloat16 (AMX), the weights and the loss in float32.
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=dtype == torch.bfloat16):
+            logits = net(x.to(memory_format=torch.channels_last))
+        loss = loss_fn(logits.float(), y, args.loss)
+        optimiser.zero_grad()
+        loss.backward()  # type: ignore[no-untyped-call]
+        optimiser.step()
+        schedule.step()
+        losses.append(loss.item())
+        if (step + 1) % 10 == 0 or step + 1 == args.iterations:
+            _progress("training", step + 1, args.iterations, f"loss {np.mean(losses[-50:]):.3f}", train_start)
+    output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
+    torch.save({"widths": list(args.widths), "full_resolution": net.full_resolution, "state_dict": state}, output)
+    record = {
+        "network": f"CableNet{tuple(args.widths)}" + (", full resolution" if net.full_resolution else ""),
+        "parameters": sum(p.numel() for p in net.parameters()),
+        "input_size": "the image's own, up to 640x480 pixels" if net.full_resolution else [320, 240],
+        "crop": list(crop),
+        "border_crop_fraction": BORDER_CROP_FRACTION,
+        "iterations": args.iterations,
+        "batch": args.batch,
+        "real_fraction": args.real_fraction if args.real_data else 0.0,
+        "learning_rate": args.lr,
+        "loss": args.loss,
+        "precision": str(dtype).removeprefix("torch.") + (" autocast" if dtype == torch.bfloat16 else ""),
+        "seed": args.seed,
+        "data": data_record,
+        "loss_first_50": round(float(np.mean(losses[:50])), 4),
+        "loss_last_50": round(float(np.mean(losses[-50:])), 4),
+        "seconds": round(time.monotonic() - start, 1),
+        "torch": torch.__version__,
+        "machine": f"{platform.machine()}, {torch.get_num_threads()} threads",
+    }
+    output.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="train_segmentation",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 1)[1],
+    )
+    parser.add_argument(
+        "--output",
+        default="out/cable_seg.pt",
+        help=f"weights file to write (default out/cable_seg.pt; the shipped ones are {DEFAULT_WEIGHTS}, "
+        "written only when named)",
+    )
+    parser.add_argument("--real-data", default="", help="folder laid out like ../shared/datasets (train split used)")
+    parser.add_argument("--synthetic", type=int, default=400, help="synthetic scenes in the pool (default 400)")
+    parser.add_argument("--iterations", type=int, default=2000)
+    parser.add_argument("--batch", type=int, default=8)
+    parser.add_argument("--lr", type=float, default=3e-3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--widths", type=int, nargs="+", default=list(WIDTHS), help=f"channels per scale (default {WIDTHS})"
+    )
+    parser.add_argument(
+        "--init-weights", default="", help="start from these weights (fine-tuning, e.g. on a lab's own images)"
+    )
+    parser.add_argument(
+        "--real-fraction", type=float, default=0.5, help="share of each batch from the real photographs (default 0.5)"
+    )
+    parser.add_argument(
+        "--full-resolution",
+        action="store_true",
+        help="output at the image's own resolution (pixel unshuffle / shuffle); with --init-weights of a "
+        "half-size network, converts it first",
+    )
+    parser.add_argument(
+        "--no-mirror",
+        nargs="*",
+        default=list(NO_MIRROR_DEFAULT),
+        help="real datasets whose crops are never flipped left-right, because their masks are offset to one side "
+        f"(default: {' '.join(NO_MIRROR_DEFAULT)}; give none to mirror all)",
+    )
+    parser.add_argument(
+        "--loss",
+        choices=LOSSES,
+        default="bce+dice",
+        help="binary cross-entropy plus soft Dice, or plus the Lovasz hinge (an IoU surrogate); default bce+dice",
+    )
+    parser.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        default="auto",
+        help="convolutions in bfloat16 (autocast, weights kept in float32) or float32; auto: bfloat16 where the "
+        "CPU has bfloat16 units (a 3,000-iteration stage 1.56 times faster on this project's machine)",
+    )
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args(argv)
+    if args.iterations < 1 or args.batch < 2 or args.synthetic < 1:
+        parser.error("--iterations, --synthetic must be positive and --batch at least 2")
+    if not 0.0 < args.real_fraction < 1.0:
+        parser.error("--real-fraction must be between 0 and 1 (exclusive)")
+    if len(args.widths) < 2 or min(args.widths) < 1:
+        parser.error("--widths needs at least two positive channel counts")
+    if args.init_weights and not Path(args.init_weights).is_file():
+        parser.error(f"--init-weights {args.init_weights}: no such file")
+    try:
+        record = train(args)
+    except (DatasetError, WeightsError) as exc:
+        print(f"[train_segmentation] error: {exc}", file=sys.stderr)
+        return 1
+    print(
+        f"wrote {args.output} and its record; loss {record['loss_first_50']} -> {record['loss_last_50']} "
+        f"in {record['seconds']} s"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

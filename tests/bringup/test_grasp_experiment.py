@@ -1,0 +1,198 @@
+"""The whole cell across processes: grasps corrected from touch, and the failures that must end cleanly.
+
+One pipeline (sim_world, the tactile chain, pg70_node, sim_arm, the vision
+nodes, grasp_coordinator_node: eight processes over DDS, devices on ptys) is
+started for the module; each test sends GraspCable goals to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from remodel_bringup.grasp_demo import FINGER_ID, build_parser, start_pipeline
+from remodel_bringup.launcher import ProcessGroup
+from remodel_grasp.grasp_geometry import grasp_errors
+from remodel_tactile.refined_fit import save_calibration_file
+from sensor_msgs.msg import JointState
+from sim_serial.calibration_rig import calibrate_device_fingers
+from std_msgs.msg import UInt8
+
+from remodel_msgs.action import GraspCable
+from remodel_msgs.msg import GripperState, WireContact
+from tests.conftest import spin_until
+
+R = GraspCable.Result
+LID_SCENE = """
+objects:
+  - {name: table, shape: box, size: [1.4, 1.2, 0.04], xyz: [0.35, 0.0, -0.02], touches: [panda_link0]}
+  - {name: lid_over_the_cable, shape: box, size: [0.5, 0.7, 0.02], xyz: [0.55, 0.0, 0.43]}
+"""
+
+
+class Cell:
+    """The running pipeline and a client node in this process."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.args: argparse.Namespace = build_parser().parse_args(["--seed", "3", "--calibration-poses", "60"])
+        self.tmp = tmp
+        self.calibration = tmp / "calibration.json"
+        save_calibration_file(self.calibration, calibrate_device_fingers([FINGER_ID], self.args.seed, 60))
+        self.group = ProcessGroup(tmp / "logs")
+        self.ports = tmp / "dev"
+        self.ports.mkdir()
+        extra = ["--detection-timeout-s", "4", "--search-offsets-mm", "6.0"]  # keep the fault tests short
+        start_pipeline(self.group, self.args, self.ports, self.calibration, extra)
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("experiment_test", context=self.context)
+        self.truth: list[WireContact] = []
+        self.gripper: list[GripperState] = []
+        self.node.create_subscription(WireContact, "sim/world_truth", self.truth.append, 10)
+        self.node.create_subscription(GripperState, "gripper/state", self.gripper.append, 10)
+        self.fault_pub = self.node.create_publisher(UInt8, "sim/pg70_fault", 10)
+        self.world_params = self.node.create_client(SetParameters, "/sim_world/set_parameters")
+        self.client = ActionClient(self.node, GraspCable, "grasp_cable")
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
+        return spin_until(self.executor, condition, timeout_s)
+
+    def grasp(self, timeout_s: float = 120.0, **goal: object) -> GraspCable.Result:
+        if not self.spin_until(lambda: self.client.server_is_ready(), 60.0):
+            self.group.check_alive()
+            pytest.fail("grasp_cable never appeared")
+        sent = self.client.send_goal_async(GraspCable.Goal(**goal))
+        assert self.spin_until(sent.done, 30.0) and sent.result().accepted
+        result = sent.result().get_result_async()
+        if not self.spin_until(result.done, timeout_s):
+            self.group.check_alive()
+            pytest.fail(f"the goal did not end in {timeout_s} s")
+        return result.result().result
+
+    def set_camera_error(self, shift_m: list[float]) -> None:
+        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=shift_m)
+        request = SetParameters.Request(parameters=[ParameterMsg(name="camera_error_shift_m", value=value)])
+        assert self.world_params.wait_for_service(timeout_sec=10)
+        future = self.world_params.call_async(request)
+        assert self.spin_until(future.done, 10) and future.result().results[0].successful
+
+    def gripper_open(self) -> bool:
+        self.spin_until(lambda: False, 0.3)  # a fresh state
+        state = self.gripper[-1]
+        return state.connected and not state.error and state.position_mm >= 25.0 and not state.moving
+
+    def close(self) -> None:
+        self.client.destroy()
+        self.node.destroy_node()
+        self.executor.shutdown(timeout_sec=1.0)
+        rclpy.try_shutdown(context=self.context)
+        self.group.stop()
+
+
+@pytest.fixture(scope="module")
+def cell() -> Iterator[Cell]:
+    with tempfile.TemporaryDirectory(prefix="remodel_cell_") as tmp:
+        running = Cell(Path(tmp))
+        try:
+            yield running
+        finally:
+            running.close()
+
+
+def test_grasps_are_corrected_from_touch(cell):
+    results = [cell.grasp(max_regrasps=5, recompute_camera_pose=(k == 0)) for k in range(2)]
+    for result in results:
+        assert result.outcome == R.SUCCESS, result.message
+        assert result.final_pos_err_mm <= 0.5 and result.final_ang_err_rad <= 0.02
+        assert result.final_pos_err_mm <= result.first_pos_err_mm + 1e-6
+        assert result.final_ang_err_rad <= result.first_ang_err_rad + 1e-6
+    assert any(r.regrasps >= 1 for r in results)  # the offsets made the first grasps need correcting
+    # The simulator agrees with what the finger measured: the cable really is centred on the pad.
+    truth = cell.truth[-1]
+    assert truth.in_contact
+    position, angle = grasp_errors(truth.offset_mm, truth.angle_rad)
+    assert position < 0.5 and angle < 0.02
+
+
+def test_gripper_error_ends_with_its_code_and_the_fingers_open(cell):
+    cell.fault_pub.publish(UInt8(data=0xDE))
+    assert cell.spin_until(lambda: cell.gripper and cell.gripper[-1].error, 5.0)
+    result = cell.grasp(max_regrasps=2)
+    assert result.outcome == R.GRIPPER_ERROR and "0xDE" in result.message and "current too high" in result.message
+    assert cell.gripper_open()
+
+
+def test_a_missed_cable_is_searched_for_then_reported(cell):
+    cell.set_camera_error([0.04, 0.0, 0.0])  # the camera places the cable 4 cm off along the closing axis
+    try:
+        result = cell.grasp(max_regrasps=2, timeout_s=180.0)
+    finally:
+        cell.set_camera_error([0.0, 0.0, 0.0])
+    assert result.outcome == R.NO_CONTACT, result.message
+    assert math.isnan(result.first_pos_err_mm)
+    assert cell.gripper_open()
+    with open(cell.tmp / "logs" / "grasp_coordinator_node.log") as log:
+        assert "searching" in log.read()
+
+
+def test_no_cable_in_view_is_no_cable_seen(cell):
+    cell.set_camera_error([0.0, 0.6, 0.0])  # drawn far outside the image
+    try:
+        result = cell.grasp(max_regrasps=2)
+    finally:
+        cell.set_camera_error([0.0, 0.0, 0.0])
+    assert result.outcome == R.NO_CABLE_SEEN, result.message
+    assert cell.gripper_open()
+
+
+def test_cancel_stops_the_arm_where_it_is(cell):
+    joints: list = []
+    subscription = cell.node.create_subscription(JointState, "joint_states", joints.append, 100)
+    feedback: list = []
+    sent = cell.client.send_goal_async(GraspCable.Goal(max_regrasps=2), feedback_callback=feedback.append)
+    assert cell.spin_until(sent.done, 30.0) and sent.result().accepted
+    approaching = GraspCable.Feedback.PHASE_APPROACH
+    assert cell.spin_until(lambda: any(f.feedback.phase == approaching for f in feedback), 60.0)
+    cancel = sent.result().cancel_goal_async()
+    assert cell.spin_until(cancel.done, 10.0)
+    result = sent.result().get_result_async()
+    assert cell.spin_until(result.done, 20.0)
+    assert result.result().result.outcome == R.CANCELED
+    cell.spin_until(lambda: False, 0.5)
+    still = np.asarray(joints[-1].position[:7])
+    cell.spin_until(lambda: False, 1.0)
+    np.testing.assert_allclose(joints[-1].position[:7], still, atol=1e-9)  # nothing moves after a cancel
+    cell.node.destroy_subscription(subscription)
+
+
+def test_planning_failure_ends_with_its_code(cell):
+    scene = cell.tmp / "lid.yaml"
+    scene.write_text(LID_SCENE)
+    cell.group.stop_node("grasp_coordinator_node")
+    cell.group.start(
+        "grasp_coordinator_node",
+        "remodel_grasp.grasp_coordinator_node",
+        ["--scene-file", str(scene), "--detection-timeout-s", "4", "--seed", "3"],
+    )
+    time.sleep(1.0)
+    result = cell.grasp(max_regrasps=2, recompute_camera_pose=False)
+    assert result.outcome in (R.PLANNING_FAILED, R.UNREACHABLE), result.message
+    assert "lid_over_the_cable" in result.message or "collide" in result.message
+    assert cell.gripper_open()
+    assert np.isnan(result.first_pos_err_mm)

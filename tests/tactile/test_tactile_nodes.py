@@ -1,0 +1,298 @@
+"""read_sensor_node, wire_params_node and tactile_device in-process, over DDS, against virtual fingers on ptys."""
+
+from __future__ import annotations
+
+import array
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from remodel_common.errors import ConfigurationError
+from remodel_common.topics import port_token, tactile_topic
+from remodel_tactile.errors import FingerSelectionError, NoFingerFoundError
+from remodel_tactile.protocol import VOLTS_PER_COUNT
+from remodel_tactile.read_sensor_node import ReadSensorNode
+from remodel_tactile.wire_fit import SeedWireEstimator
+from remodel_tactile.wire_params_node import WireParamsNode
+from sim_serial.tactile_device import TactileDeviceNode
+from sim_serial.tactile_physics import NO_CONTACT
+from sim_serial.tactile_physics import WireContact as Contact
+from sim_serial.virtual_finger import VirtualTactileDevice
+from std_srvs.srv import Trigger
+
+from remodel_msgs.msg import (
+    Centroids,
+    FirstOrderParams,
+    SecondOrderParams,
+    TactileSensorData,
+    WireContact,
+    WireEstimate,
+)
+from tests.conftest import spin_until
+
+
+def read_node(ros_context, port: str, **params) -> ReadSensorNode:
+    overrides = [
+        Parameter("ports", value=[port]),
+        Parameter("port_patterns", value=[""]),
+        Parameter("interactive", value=False),
+    ]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    return ReadSensorNode(context=ros_context, parameter_overrides=overrides)
+
+
+class Recorder(Node):
+    def __init__(self, context, topics: dict[str, type]) -> None:
+        super().__init__("recorder", context=context)
+        self.got: dict[str, list] = {t: [] for t in topics}
+        for topic, cls in topics.items():
+            self.create_subscription(cls, topic, self.got[topic].append, 5000)
+
+
+def test_topic_names_follow_the_deliverable():
+    assert tactile_topic("/dev/ttyUSB0", "F001", raw=True) == "TactileData_dev_ttyUSB0_F001_raw"
+    assert tactile_topic("/dev/ttyUSB0", "F001", raw=False) == "TactileData_dev_ttyUSB0_F001"
+    assert port_token("/tmp/a.b/ttyUSB1") == "tmp_a_b_ttyUSB1"
+
+
+def test_read_sensor_node_publishes_raw_and_offset_removed(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB0")
+    with VirtualTactileDevice(port, ["F001"], record_sent=20000) as dev:
+        node = read_node(ros_context, port, offset_samples=50)
+        raw_topic, topic = "/" + tactile_topic(port, "F001", True), "/" + tactile_topic(port, "F001", False)
+        rec = Recorder(
+            ros_context, {raw_topic: TactileSensorData, topic: TactileSensorData, "/diagnostics": DiagnosticArray}
+        )
+        for n in (node, rec):
+            executor.add_node(n)
+        try:
+            assert spin_until(executor, lambda: len(rec.got[topic]) >= 60, 15)
+            raw, removed = rec.got[raw_topic], rec.got[topic]
+            assert raw[0].port == port and raw[0].finger_id == "F001" and not raw[0].offset_removed
+            assert removed[0].offset_removed and len(removed[0].voltages) == 25
+            assert raw[0].header.frame_id == "finger_F001"
+            # Every offset-removed frame is its raw frame minus the node's offset (the mean of its
+            # first 50 samples: tests/test_offset.py), matched by stamp.
+            by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): np.asarray(m.voltages) for m in raw}
+            offset = node.channels[0].offset.offset_v
+            assert offset is not None and np.all((offset > 0.3) & (offset < 1.3))  # the cells' baselines
+            matched = 0
+            for m in removed[:30]:
+                key = (m.header.stamp.sec, m.header.stamp.nanosec)
+                if key in by_stamp:
+                    assert np.allclose(np.asarray(m.voltages), by_stamp[key] - offset, atol=1e-5)
+                    matched += 1
+            assert matched >= 10
+            # Rate within loose bounds over one second.
+            start = len(raw)
+            t0 = time.monotonic()
+            spin_until(executor, lambda: time.monotonic() - t0 > 1.0, 3)
+            rate = (len(rec.got[raw_topic]) - start) / (time.monotonic() - t0)
+            assert 250 < rate < 650
+            assert spin_until(executor, lambda: bool(rec.got["/diagnostics"]), 5)
+            status = rec.got["/diagnostics"][-1].status[0]
+            values = {kv.key: kv.value for kv in status.values}
+            assert values["bad_frames"] == "0" and values["connected"] == "True"
+            # Published voltages are exactly what the device sent.
+            sent = {tuple(c) for c in dev.sent_snapshot().values()}
+            for m in raw[:200]:
+                assert tuple(np.rint(np.asarray(m.voltages) / VOLTS_PER_COUNT).astype(int)) in sent
+        finally:
+            node.destroy_node()
+
+
+def test_corrupt_frames_are_counted_never_published(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB0")
+    with VirtualTactileDevice(port, ["F001", "F002"], contact=Contact(offset_mm=2.0), record_sent=50000) as dev:
+        node = read_node(ros_context, port, fingers=["all"], diagnostics_period_s=0.2)
+        raw_topic = "/" + tactile_topic(port, "F002", True)
+        rec = Recorder(ros_context, {raw_topic: TactileSensorData, "/diagnostics": DiagnosticArray})
+        for n in (node, rec):
+            executor.add_node(n)
+        try:
+            assert spin_until(executor, lambda: len(rec.got[raw_topic]) > 10, 15)
+            dev.faults.flip_bit_prob = 0.2
+            dev.faults.drop_byte_prob = 0.1
+            count = len(rec.got[raw_topic])
+            assert spin_until(executor, lambda: len(rec.got[raw_topic]) > count + 400, 20)
+
+            def diag_bad() -> int:
+                for array_msg in reversed(rec.got["/diagnostics"]):
+                    for st in array_msg.status:
+                        if st.hardware_id.endswith("F002"):
+                            return int({kv.key: kv.value for kv in st.values}["bad_frames"])
+                return 0
+
+            assert spin_until(executor, lambda: diag_bad() > 10, 5)
+            sent = {tuple(c) for (fid, _), c in dev.sent_snapshot().items() if fid == "F002"}
+            for m in rec.got[raw_topic]:
+                assert tuple(np.rint(np.asarray(m.voltages) / VOLTS_PER_COUNT).astype(int)) in sent
+        finally:
+            node.destroy_node()
+
+
+def test_unplug_is_reported_and_replug_recovers(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB0")
+    dev = VirtualTactileDevice(port, ["F001"])
+    dev.start()
+    node = read_node(ros_context, port, reconnect_period_s=0.1, diagnostics_period_s=0.2)
+    topic = "/" + tactile_topic(port, "F001", True)
+    rec = Recorder(ros_context, {topic: TactileSensorData, "/diagnostics": DiagnosticArray})
+    for n in (node, rec):
+        executor.add_node(n)
+    try:
+        assert spin_until(executor, lambda: len(rec.got[topic]) > 20, 15)
+        dev.unplug()
+        assert spin_until(executor, lambda: not node.workers[0].connected, 5)
+
+        def reported_disconnected() -> bool:
+            last = rec.got["/diagnostics"][-1:] or [DiagnosticArray()]
+            return any(s.level == s.ERROR and "disconnected" in s.message for s in last[0].status)
+
+        assert spin_until(executor, reported_disconnected, 5)
+        frozen = len(rec.got[topic])
+        dev.replug()
+        assert spin_until(executor, lambda: len(rec.got[topic]) > frozen + 50, 15)
+        assert node.workers[0].reconnects == 1
+    finally:
+        node.destroy_node()
+        dev.stop()
+
+
+def test_zero_offset_service_restarts_the_offset(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB0")
+    with VirtualTactileDevice(port, ["F001"]) as dev:
+        node = read_node(ros_context, port, offset_samples=20)
+        topic = "/" + tactile_topic(port, "F001", False)
+        rec = Recorder(ros_context, {topic: TactileSensorData})
+        client = rec.create_client(Trigger, "/read_sensor_node/zero_offset")
+        for n in (node, rec):
+            executor.add_node(n)
+        try:
+            assert spin_until(executor, lambda: len(rec.got[topic]) > 5, 15)
+            dev.set_contact(Contact(force_n=3.0))  # pressed after the offset: a clear signal
+            assert spin_until(executor, lambda: np.max(rec.got[topic][-1].voltages) > 0.2, 5)
+            future = client.call_async(Trigger.Request())
+            assert spin_until(executor, future.done, 5) and future.result().success
+            assert spin_until(executor, lambda: np.max(np.abs(rec.got[topic][-1].voltages)) < 0.05, 5)
+        finally:
+            node.destroy_node()
+
+
+def test_several_fingers_and_no_choice_stops_with_the_list(ros_context, port_dir):
+    port = str(port_dir / "ttyUSB0")
+    with VirtualTactileDevice(port, ["F001", "F002"]), pytest.raises(FingerSelectionError) as err:
+        read_node(ros_context, port)
+    assert "fingers" in str(err.value) and len(err.value.candidates) == 2
+
+
+def test_no_port_or_no_finger_is_a_clear_error(ros_context, port_dir):
+    with pytest.raises(NoFingerFoundError, match="cannot open"):
+        read_node(ros_context, str(port_dir / "absent"))
+    with pytest.raises(NoFingerFoundError, match="no serial port matches"):
+        read_node(ros_context, "", port_patterns=[str(port_dir / "ttyUSB*")])
+
+
+@pytest.mark.parametrize("name, value", [("rate_hz", 5000.0), ("legacy_finger_id", "X"), ("baudrate", "fast")])
+def test_invalid_parameter_stops_the_node_naming_it(ros_context, port_dir, name, value):
+    with pytest.raises(ConfigurationError, match=name):
+        read_node(ros_context, str(port_dir / "ttyUSB0"), **{name: value})
+
+
+def test_wire_params_node_runs_algorithm_1_per_finger(ros_context, executor):
+    node = WireParamsNode(context=ros_context, parameter_overrides=[Parameter("discovery_period_s", value=0.1)])
+    talker = Node("talker", context=ros_context)
+    pub = talker.create_publisher(TactileSensorData, "TactileData_dev_ttyUSB9_F007", 10)
+    rec = Recorder(
+        ros_context,
+        {
+            "/first_order_params_F007": FirstOrderParams,
+            "/second_order_params_F007": SecondOrderParams,
+            "/centroids_F007": Centroids,
+            "/wire_estimate_F007": WireEstimate,
+        },
+    )
+    for n in (node, talker, rec):
+        executor.add_node(n)
+    try:
+        assert spin_until(executor, lambda: "F007" in node.fingers, 10)
+        grid = np.zeros((5, 5))
+        grid[1] = 0.6
+        grid[2] = 0.3
+        frame = grid.reshape(-1).astype(np.float32)
+        msg = TactileSensorData(
+            port="/dev/ttyUSB9",
+            finger_id="F007",
+            offset_removed=True,
+            rows=5,
+            cols=5,
+            voltages=array.array("f", frame.tobytes()),
+        )
+        msg.header.frame_id = "finger_F007"
+
+        def all_arrived() -> bool:
+            if not rec.got["/first_order_params_F007"]:
+                pub.publish(msg)
+            return all(rec.got.values())
+
+        assert spin_until(executor, all_arrived, 10)
+        expected = SeedWireEstimator().estimate(frame)
+        first = rec.got["/first_order_params_F007"][0]
+        assert first.in_contact and first.main_direction == FirstOrderParams.HORIZONTAL
+        assert first.m == pytest.approx(expected.m, abs=1e-6) and first.n == pytest.approx(expected.n, abs=1e-5)
+        assert first.header.frame_id == "finger_F007"
+        assert rec.got["/second_order_params_F007"][0].c == pytest.approx(expected.c, abs=1e-5)
+        assert list(rec.got["/centroids_F007"][0].y_mm) == pytest.approx(expected.centroid_y_mm.tolist(), abs=1e-5)
+        # No contact: a clear output, no NaN.
+        for topic in rec.got:
+            rec.got[topic].clear()
+        msg.voltages = array.array("f", np.zeros(25, np.float32).tobytes())
+
+        def no_contact_arrived() -> bool:
+            pub.publish(msg)
+            return any(not m.in_contact for m in rec.got["/first_order_params_F007"]) and any(
+                not m.in_contact for m in rec.got["/wire_estimate_F007"]
+            )
+
+        assert spin_until(executor, no_contact_arrived, 10)
+        first = next(m for m in rec.got["/first_order_params_F007"] if not m.in_contact)
+        assert (first.m, first.n) == (0.0, 0.0)
+    finally:
+        node.destroy_node()
+
+
+def test_tactile_device_node_serves_a_pty_and_takes_contacts(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB0")
+    node = TactileDeviceNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("port", value=port),
+            Parameter("finger_count", value=2),
+            Parameter("contact_delay_s", value=0.05),
+            Parameter("offset_mm", value=1.5),
+            Parameter("truth_rate_hz", value=50.0),
+        ],
+    )
+    rec = Recorder(ros_context, {"/sim/tactile_truth": WireContact})
+    pub = rec.create_publisher(WireContact, "/sim/set_contact", 10)
+    for n in (node, rec):
+        executor.add_node(n)
+    try:
+        assert [f.finger_id for f in node.device.fingers] == ["F001", "F002"]
+        assert spin_until(executor, lambda: node.device.fingers[0].contact.offset_mm == 1.5, 5)
+        assert node.set_parameters([Parameter("angle_rad", value=0.2)])[0].successful
+        assert node.device.fingers[1].contact.angle_rad == pytest.approx(0.2)
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 5)
+        pub.publish(WireContact(finger_id="F002", in_contact=False, diameter_mm=2.0, force_n=1.0))
+        assert spin_until(executor, lambda: not node.device.fingers[1].contact.in_contact, 5)
+        assert node.device.fingers[0].contact.in_contact
+        assert spin_until(
+            executor, lambda: any(m.finger_id == "F002" and not m.in_contact for m in rec.got["/sim/tactile_truth"]), 5
+        )
+        assert node.set_parameters([Parameter("diameter_mm", value=50.0)])[0].successful is False
+        assert node.device.fingers[0].contact != NO_CONTACT
+    finally:
+        node.destroy_node()

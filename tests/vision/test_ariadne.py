@@ -1,0 +1,72 @@
+"""The superpixel graph walk orders cables, keeps to its own cable at a crossing, and fails clearly."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from remodel_vision.ariadne import detect_cables, region_graph
+from remodel_vision.cable_model import grasp_frame_in_image
+from remodel_vision.errors import NoCableError
+from sim_serial.synthetic import SceneSpec, render_scene
+
+
+def line_mask(*segments, width=7, shape=(480, 640)):
+    mask = np.zeros(shape, np.uint8)
+    for (u0, v0), (u1, v1) in segments:
+        cv2.line(mask, (u0, v0), (u1, v1), 1, width)
+    return mask > 0
+
+
+def distance_to_segment(points, a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    t = np.clip(((points - a) @ (b - a)) / ((b - a) @ (b - a)), 0, 1)
+    return np.hypot(*(points - (a + t[:, None] * (b - a))).T)
+
+
+def test_region_graph_of_a_straight_cable_is_a_chain():
+    graph = region_graph(line_mask(((50, 240), (590, 240))))
+    degrees = [len(graph.neighbours[n]) for n in range(1, graph.region_count + 1)]
+    assert graph.region_count > 5
+    assert degrees.count(1) == 2  # two ends
+
+
+def test_one_straight_cable():
+    cables = detect_cables(line_mask(((590, 200), (50, 280))))
+    assert len(cables) == 1
+    spline = cables[0].spline
+    assert spline.points(0.0)[0] == pytest.approx([50, 280], abs=6)  # s = 0 on the left
+    _, pts = spline.sample(50)
+    assert distance_to_segment(pts[1:-1], (50, 280), (590, 200)).max() < 2.5
+    assert distance_to_segment(pts[[0, -1]], (50, 280), (590, 200)).max() < 5  # the mask's round caps
+    frame = grasp_frame_in_image(spline)
+    assert frame.origin_px == pytest.approx([50 + 0.45 * 540, 280 - 0.45 * 80], abs=4)
+
+
+def test_two_crossing_cables_are_walked_straight_through():
+    a, b = ((40, 100), (600, 380)), ((40, 380), (600, 100))
+    cables = detect_cables(line_mask(a, b))
+    assert len(cables) == 2
+    for cable in cables:
+        _, pts = cable.spline.sample(60)
+        err = min(distance_to_segment(pts, *a).max(), distance_to_segment(pts, *b).max())
+        assert err < 4.0, "the walk turned onto the other cable at the crossing"
+
+
+def test_grasp_point_on_rendered_scenes():
+    rng = np.random.default_rng(11)
+    errors = []
+    for _ in range(6):
+        scene = render_scene(SceneSpec(cables=1), rng)
+        (cable,) = detect_cables(scene.mask_all)
+        errors.append(np.hypot(*(grasp_frame_in_image(cable.spline).origin_px - scene.grasp.origin_px)))
+    assert np.median(errors) < 3.0
+
+
+def test_no_cable_is_a_clear_error():
+    with pytest.raises(NoCableError, match="empty"):
+        detect_cables(np.zeros((100, 100), bool))
+    blob = np.zeros((100, 100), bool)
+    blob[40:48, 40:48] = True
+    with pytest.raises(NoCableError):
+        detect_cables(blob)

@@ -1,0 +1,97 @@
+"""dlo_detector_node in-process: a rendered scene gives the grasp frame; blank or corrupt images give 'no cable'."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from remodel_common.qos import LATCHED
+from remodel_common.ros_conversions import transform_from
+from remodel_vision.dlo_detector_node import DloDetectorNode
+from remodel_vision.image_conversion import array_to_image
+from sensor_msgs.msg import CameraInfo, Image
+from sim_serial.synthetic import SceneSpec, render_scene
+
+from remodel_msgs.msg import CableDetection
+from tests.conftest import spin_until
+
+
+class Camera(Node):
+    def __init__(self, context) -> None:
+        super().__init__("fake_camera", context=context)
+        self.image_pub = self.create_publisher(Image, "image", 5)
+        self.info_pub = self.create_publisher(CameraInfo, "camera_info", 5)
+        self.pose_pub = self.create_publisher(PoseStamped, "camera_pose", LATCHED)
+        self.detections: list[CableDetection] = []
+        self.debug: list[Image] = []
+        self.create_subscription(CableDetection, "cable_detection", self.detections.append, 10)
+        self.create_subscription(Image, "debug_image", self.debug.append, 10)
+
+
+@pytest.fixture
+def rig(ros_context, executor):
+    detector = DloDetectorNode(context=ros_context)
+    camera = Camera(ros_context)
+    for node in (detector, camera):
+        executor.add_node(node)
+    assert spin_until(executor, lambda: camera.image_pub.get_subscription_count() > 0, 10)
+    yield detector, camera
+    detector.destroy_node()
+
+
+def send(executor, camera, image_msg, extra=lambda: None):
+    before = len(camera.detections)
+
+    def arrived():
+        if len(camera.detections) == before:
+            extra()
+            camera.image_pub.publish(image_msg)
+        return len(camera.detections) > before
+
+    assert spin_until(executor, arrived, 20)
+    return camera.detections[-1]
+
+
+def test_rendered_scene_gives_the_grasp_frame_in_camera_and_world(rig, executor):
+    _, camera = rig
+    # The wiring under test, not the network (bench/vision_*.py measure that): a plain background.
+    scene = render_scene(SceneSpec(cables=1, background="plain", diameter_m=(0.006, 0.008)), np.random.default_rng(5))
+    cam = scene.camera
+    info = CameraInfo(width=cam.width, height=cam.height, k=[cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0])
+    pose = PoseStamped()
+    pose.header.frame_id = "world"
+    pose.pose.position.x, pose.pose.position.z = 1.0, 0.5
+    pose.pose.orientation.w = 1.0
+    camera.pose_pub.publish(pose)
+    msg = array_to_image(scene.image, "rgb8", "camera_optical")
+    det = send(executor, camera, msg, lambda: camera.info_pub.publish(info))
+    if not det.grasp_pose_world_valid:  # camera_info or camera_pose came after that image: once more
+        det = send(executor, camera, msg, lambda: camera.info_pub.publish(info))
+    assert det.cable_found and det.cable_count == 1, det.message
+    assert np.hypot(det.grasp_u_px - scene.grasp.origin_px[0], det.grasp_v_px - scene.grasp.origin_px[1]) < 15
+    assert det.samples_s[0] == 0.0 and det.samples_u_px[0] < det.samples_u_px[-1]  # s = 0 on the left
+    p = det.grasp_pose_camera.pose.position
+    assert p.z == pytest.approx(0.6) and det.grasp_pose_camera.header.frame_id == "camera_optical"
+    rotation = transform_from(det.grasp_pose_camera.pose)[:3, :3]
+    assert rotation[:, 2] == pytest.approx([0, 0, -1], abs=1e-6)  # z toward the camera
+    assert det.grasp_pose_world_valid and det.grasp_pose_world.header.frame_id == "world"
+    assert det.grasp_pose_world.pose.position.x == pytest.approx(1.0 + p.x)
+    assert spin_until(executor, lambda: bool(camera.debug), 5)
+    assert camera.debug[-1].encoding == "rgb8"
+
+
+@pytest.mark.parametrize("kind", ["blank", "corrupt", "mono"])
+def test_no_cable_is_reported_not_raised(rig, executor, kind):
+    _, camera = rig
+    if kind == "blank":
+        msg = array_to_image(np.full((480, 640, 3), 200, np.uint8), "rgb8")
+    elif kind == "corrupt":
+        msg = Image(height=480, width=640, encoding="rgb8", step=1920, data=bytes(1000))
+    else:
+        msg = array_to_image(np.zeros((480, 640), np.uint8), "mono8")
+    det = send(executor, camera, msg)
+    assert not det.cable_found
+    assert det.message.startswith("no cable")
+    if kind == "corrupt":
+        assert "corrupt" in det.message

@@ -1,0 +1,289 @@
+"""The shipped segmentation network: loads offline, beats a colour threshold, and says 'no cable' clearly."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from remodel_vision.ariadne import detect_cables
+from remodel_vision.errors import NoCableError, VisionError
+from remodel_vision.segmentation import DEFAULT_WEIGHTS, CableSegmenter, WeightsError, colour_threshold_mask, iou
+from sim_serial.synthetic import SceneSpec, render_scene
+
+
+@pytest.fixture(scope="module")
+def segmenter() -> CableSegmenter:
+    return CableSegmenter()
+
+
+def test_weights_ship_with_their_record(segmenter):
+    assert DEFAULT_WEIGHTS.stat().st_size < 1_000_000  # small enough for the repository
+    record = segmenter.record.data
+    assert record["iterations"] > 0 and "synthetic_scenes" in record["data"]
+    if "real_data" in record["data"]:  # the validation split was held out, and named
+        assert record["data"]["cables_dataset_validation_never_trained_on"]
+
+
+def test_network_beats_a_colour_threshold_on_fixed_synthetic_scenes(segmenter):
+    rng = np.random.default_rng(2024)  # a fixed set, not the training pool's seed
+    net, baseline = [], []
+    for background in ("drip", "texture", "pattern", "drip", "plain", "drip"):
+        scene = render_scene(SceneSpec(background=background, cables=2, diameter_m=(0.003, 0.008)), rng)
+        net.append(iou(segmenter.mask(scene.image), scene.mask_all))
+        baseline.append(iou(colour_threshold_mask(scene.image), scene.mask_all))
+    assert np.mean(net) > np.mean(baseline) + 0.2
+    assert np.mean(net) > 0.5
+
+
+def test_probability_map_has_the_image_size(segmenter):
+    image = np.zeros((200, 300, 3), np.uint8)
+    prob = segmenter.probability(image)
+    assert prob.shape == (200, 300) and prob.dtype == np.float32
+    assert prob.min() >= 0.0 and prob.max() <= 1.0
+
+
+@pytest.mark.parametrize("value", [0, 128, 255])
+def test_blank_image_gives_no_cable(segmenter, value):
+    image = np.full((480, 640, 3), value, np.uint8)
+    with pytest.raises(NoCableError):
+        detect_cables(segmenter.mask(image))
+
+
+def test_bad_input_and_missing_weights_are_clear_errors(segmenter, tmp_path):
+    with pytest.raises(VisionError, match="RGB"):
+        segmenter.probability(np.zeros((10, 10), np.uint8))
+    with pytest.raises(WeightsError, match="train_segmentation"):
+        CableSegmenter(tmp_path / "absent.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not weights")
+    with pytest.raises(WeightsError):
+        CableSegmenter(tmp_path / "junk.pt")
+
+
+def test_folding_batch_norm_keeps_the_function():
+    torch = pytest.importorskip("torch")
+    from remodel_vision.segmentation import CableNet, fold_batch_norm
+
+    torch.manual_seed(0)
+    net = CableNet((4, 8, 12))
+    for module in net.modules():  # give the norms statistics of their own, as training would
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.running_mean.uniform_(-0.5, 0.5)
+            module.running_var.uniform_(0.5, 2.0)
+            module.weight.data.uniform_(0.5, 1.5)
+    net.eval()
+    x = torch.randn(2, 3, 48, 64)
+    with torch.inference_mode():
+        before = net(x)
+        folded = fold_batch_norm(net)
+        after = folded(x.to(memory_format=torch.channels_last))
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())
+    assert torch.allclose(before, after, atol=1e-4)
+
+
+def test_a_converted_full_resolution_network_starts_as_the_half_size_one():
+    torch = pytest.importorskip("torch")
+    from remodel_vision.segmentation import CableNet, to_full_resolution
+    from torch.nn import functional
+
+    torch.manual_seed(1)
+    half = CableNet((4, 8, 12)).eval()
+    full = to_full_resolution(half).eval()
+    assert full.full_resolution and full.widths == half.widths
+    x = torch.randn(2, 3, 48, 64)
+    with torch.inference_mode():
+        expected = functional.interpolate(half(functional.avg_pool2d(x, 2)), scale_factor=2, mode="nearest")
+        got = full(x)
+    assert got.shape == (2, 1, 48, 64)
+    assert torch.allclose(got, expected, atol=1e-4)
+    with pytest.raises(WeightsError):
+        to_full_resolution(full)
+
+
+def test_input_size_keeps_small_images_and_scales_large_ones():
+    from remodel_vision.segmentation import NETWORK_SIZE, input_size
+
+    assert input_size(640, 480, full_resolution=False) == NETWORK_SIZE
+    assert input_size(640, 480, full_resolution=True) == (640, 480)
+    assert input_size(512, 512, full_resolution=True) == (512, 512)
+    assert input_size(1280, 960, full_resolution=True) == (640, 480)
+    width, height = input_size(81, 61, full_resolution=True)
+    assert width % 2 == 0 and height % 2 == 0 and abs(width - 81) <= 1 and abs(height - 61) <= 1
+
+
+def test_training_crops_keep_scale_and_soft_targets():
+    from sim_serial.train_segmentation import CROP, augment_batch
+
+    rng = np.random.default_rng(0)
+    image = np.zeros((240, 320, 3), np.uint8)
+    mask = np.zeros((240, 320), np.float32)
+    mask[:, 150:155] = 1.0  # a vertical band 5 px wide
+    mask[:, 155] = 0.5  # and a half-covered column: soft targets keep it soft
+    widths = []
+    for _ in range(20):
+        _, y = augment_batch([(image, mask, True)], 1, rng)
+        assert tuple(y.shape) == (1, 1, CROP[1], CROP[0])
+        column_sums = y[0, 0].numpy().sum(axis=1)
+        if column_sums.max() > 0:
+            widths.append(float(np.median(column_sums)))
+        assert float(y.min()) >= 0.0 and float(y.max()) <= 1.0
+    # The band stays about 5.5 px wide (scale 0.8 to 1.25), not shrunk to half as before.
+    assert widths and 4.0 < np.median(widths) < 7.5
+
+
+def test_crops_of_a_set_with_one_sided_masks_are_never_mirrored():
+    from sim_serial.train_segmentation import augment_batch
+
+    image = np.zeros((240, 320, 3), np.uint8)
+    step = np.zeros((240, 320), np.float32)
+    step[:, :160] = 1.0  # cable on the left, none on the right: a mirrored crop rises left to right
+
+    def mirrored_crops(mirror_ok: bool) -> int:
+        rng = np.random.default_rng(3)
+        count = 0
+        for _ in range(40):
+            _, y = augment_batch([(image, step, mirror_ok)], 1, rng)
+            row = y[0, 0, 0].numpy()
+            count += int(row[-1] > row[0])
+        return count
+
+    assert mirrored_crops(False) == 0
+    assert mirrored_crops(True) > 5
+
+
+def test_some_crops_lie_against_the_image_borders():
+    from sim_serial.train_segmentation import augment_batch
+
+    image = np.zeros((480, 640, 3), np.uint8)
+    edge = np.zeros((480, 640), np.float32)
+    edge[-1, :] = 1.0  # only the bottom row is marked
+    rng = np.random.default_rng(4)
+    touching = 0
+    for _ in range(100):
+        _, y = augment_batch([(image, edge, True)], 1, rng, crop=(320, 240))
+        rows = y[0, 0].numpy().max(axis=1)
+        touching += int(rows[0] > 0 or rows[-1] > 0)  # the bottom row, upright or flipped
+    # About 10 of 100 (a fifth snapped to top or bottom, half of those to the bottom); uniform crops: under 1.
+    assert 4 <= touching <= 20
+
+
+def test_speckle_is_dropped_and_cables_are_kept():
+    from remodel_vision.segmentation import drop_small_blobs
+
+    mask = np.zeros((120, 160), bool)
+    mask[60:67, 10:150] = True  # a cable, 7 x 140 = 980 px
+    mask[10:30, 10:30] = True  # a 400 px blob
+    mask[100, 100] = mask[101, 101] = True  # two pixels joined diagonally (8-connected): one piece of 2
+    kept = drop_small_blobs(mask, 401)
+    assert kept[60:67, 10:150].all() and kept.sum() == 980
+    assert drop_small_blobs(mask, 400).sum() == 1380  # the blob is exactly 400 px: kept
+    assert drop_small_blobs(mask, 2).sum() == 1382 and drop_small_blobs(mask, 3).sum() == 1380
+    assert np.array_equal(drop_small_blobs(mask, 0), mask)
+    assert not drop_small_blobs(np.zeros_like(mask), 10).any()
+
+
+def test_the_segmenter_mask_has_no_piece_below_its_minimum(segmenter):
+    scene = render_scene(SceneSpec(cables=2, background="drip"), np.random.default_rng(11))
+    raw = segmenter.probability(scene.image) > segmenter.threshold
+    _, _, stats, _ = cv2.connectedComponentsWithStats(segmenter.mask(scene.image).astype(np.uint8), connectivity=8)
+    assert (stats[1:, cv2.CC_STAT_AREA] >= segmenter.min_blob_px).all()
+    assert segmenter.mask(scene.image).sum() <= raw.sum()
+    assert iou(segmenter.mask(scene.image), scene.mask_all) > 0.5
+
+
+def test_bfloat16_units_are_read_from_the_cpu_flags():
+    import torch
+    from remodel_vision.segmentation import cpu_has_bfloat16_units, network_dtype
+
+    assert cpu_has_bfloat16_units("processor : 0\nflags\t\t: fpu sse avx2 amx_bf16 amx_tile\n")
+    assert cpu_has_bfloat16_units("flags : fpu avx512f avx512_bf16\n")
+    assert not cpu_has_bfloat16_units("flags : fpu sse avx2 avx512f\nbugs : amx_bf16\n")  # flags only
+    assert not cpu_has_bfloat16_units("")
+    assert network_dtype("float32") == torch.float32 and network_dtype("bfloat16") == torch.bfloat16
+    assert network_dtype("auto") == (torch.bfloat16 if cpu_has_bfloat16_units() else torch.float32)
+    with pytest.raises(VisionError, match="precision must be one of"):
+        network_dtype("float16")
+
+
+def test_bfloat16_inference_gives_the_float32_mask():
+    scenes = [render_scene(SceneSpec(cables=3, background="drip"), np.random.default_rng(k)) for k in (21, 22)]
+    exact, fast = CableSegmenter(precision="float32"), CableSegmenter(precision="bfloat16")
+    assert str(fast.dtype) == "torch.bfloat16" and str(exact.dtype) == "torch.float32"
+    for scene in scenes:
+        difference = np.abs(fast.probability(scene.image) - exact.probability(scene.image))
+        # bfloat16 keeps 8 bits of mantissa: pixels near the threshold may flip, few and by little.
+        assert difference.mean() < 1e-3 and np.percentile(difference, 99.9) < 0.05 and difference.max() < 0.3
+        assert iou(fast.mask(scene.image), exact.mask(scene.image)) > 0.97
+
+
+def test_lovasz_hinge_at_unit_margins_is_twice_one_minus_iou():
+    import torch
+    from sim_serial.train_segmentation import loss_fn, lovasz_hinge
+
+    rng = np.random.default_rng(5)
+    truth = rng.random((2, 1, 12, 16)) < 0.3
+    predicted = truth ^ (rng.random(truth.shape) < 0.2)  # a fifth of the pixels wrong
+    # Logits of +-1: right pixels have hinge error 0, wrong ones 2, and the Lovasz extension of
+    # the Jaccard loss at 2 * (indicator of the mistakes) is 2 * (1 - IoU).
+    logits = torch.from_numpy(np.where(predicted, 1.0, -1.0))
+    target = torch.from_numpy(truth.astype(np.float64))
+    expected = np.mean([2 * (1 - iou(p[0], t[0])) for p, t in zip(predicted, truth, strict=True)])
+    assert float(lovasz_hinge(logits, target)) == pytest.approx(expected, rel=1e-9)
+    # Correct with a margin: no loss; soft targets count as cable from 0.5.
+    assert float(lovasz_hinge(3 * (2 * target - 1), target * 0.6)) == 0.0
+    with pytest.raises(ValueError, match="bce\\+lovasz"):
+        loss_fn(logits, target, "dice")
+
+
+def test_train_segmentation_writes_loadable_weights_and_a_record(tmp_path):
+    from sim_serial.train_segmentation import main
+
+    output = tmp_path / "tiny.pt"
+    code = main(
+        ["--output", str(output), "--iterations", "3", "--synthetic", "3", "--batch", "2", "--widths", "4", "8"]
+    )
+    assert code == 0
+    loaded = CableSegmenter(output)
+    assert loaded.net.widths == (4, 8)
+    assert loaded.record.data["iterations"] == 3 and loaded.record.data["data"]["synthetic_scenes"] == 3
+    from remodel_vision.segmentation import cpu_has_bfloat16_units
+
+    assert loaded.record.data["precision"] == ("bfloat16 autocast" if cpu_has_bfloat16_units() else "float32")
+    assert loaded.probability(np.zeros((60, 80, 3), np.uint8)).shape == (60, 80)
+    # Fine-tuning starts from those weights and keeps their widths.
+    tuned = tmp_path / "tuned.pt"
+    code = main(
+        [
+            *("--output", str(tuned), "--init-weights", str(output)),
+            *("--iterations", "2", "--synthetic", "2", "--precision", "float32"),
+        ]
+    )
+    assert code == 0
+    assert CableSegmenter(tuned).record.data["precision"] == "float32"
+    assert CableSegmenter(tuned).net.widths == (4, 8)
+    assert CableSegmenter(tuned).record.data["data"]["initial_weights"] == str(output)
+    # Converted to full resolution: the output keeps the image's own pixels, odd sizes included.
+    full = tmp_path / "full.pt"
+    code = main(
+        [
+            "--output",
+            str(full),
+            "--init-weights",
+            str(output),
+            "--full-resolution",
+            "--iterations",
+            "2",
+            "--synthetic",
+            "2",
+            "--batch",
+            "2",
+        ]
+    )
+    assert code == 0
+    segmenter = CableSegmenter(full)
+    assert segmenter.net.full_resolution and segmenter.record.data["crop"] == [320, 240]
+    assert segmenter.record.data["data"]["initial_weights_converted_to_full_resolution"] is True
+    assert segmenter.probability(np.zeros((61, 81, 3), np.uint8)).shape == (61, 81)
+    with pytest.raises(SystemExit):
+        main(["--output", str(output), "--real-fraction", "1.5"])
+    with pytest.raises(SystemExit):
+        main(["--output", str(output), "--init-weights", str(tmp_path / "absent.pt")])
