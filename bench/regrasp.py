@@ -68,9 +68,9 @@ def main() -> None:
     ablations = {}
     if args.ablation_trials > 0:
         for name, extra in (
-            ("no_camera_noise", ["--camera-noise", "0"]),
-            ("no_tactile_noise", ["--tactile-noise", "0"]),
-            ("no_offsets", ["--offset-mm", "0", "--offset-rad", "0"]),
+            ("no_camera_noise", ["--camera-noise-std", "0"]),
+            ("no_tactile_noise", ["--tactile-noise-fraction", "0"]),
+            ("no_offsets", ["--first-grasp-offset-mm", "0", "--first-grasp-offset-rad", "0"]),
         ):
             ablations[name] = experiment(name, args.ablation_trials, args.seed + 1, extra, output_dir)
 

@@ -69,21 +69,6 @@ def test_package_xml_is_valid(package):
         assert f"install_scripts=$base/lib/{package}" in cfg
 
 
-@pytest.mark.slow
-def test_launch_file_names_only_executables_that_exist():
-    """ros2 launch is not on the pip route, so the launch file cannot run here: check what it names."""
-    source = (REPO / "remodel_bringup" / "launch" / "grasp_cell.launch.py").read_text()
-    tree = ast.parse(source)  # it compiles
-    named = set()
-    for call in ast.walk(tree):
-        if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "Node":
-            kwargs = {k.arg: ast.literal_eval(k.value) for k in call.keywords if k.arg in ("package", "executable")}
-            named.add((kwargs["package"], kwargs["executable"]))
-    assert len(named) == 8
-    for package, executable in named:
-        assert executable in package_scripts(package), f"{package} has no executable {executable}"
-
-
 def test_colcon_build_installs_every_executable(tmp_path: Path):
     venv = Path(sys.prefix)
     colcon = shutil.which("colcon", path=str(venv / "bin"))

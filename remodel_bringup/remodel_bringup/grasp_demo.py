@@ -25,30 +25,28 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import rclpy
-from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import RemodelError
-from remodel_common.ros_cli import spin_until, wait_until
 from remodel_common.topics import first_order_topic, tactile_topic, wire_estimate_topic
+from remodel_grasp.grasp_client import GraspClient, GraspClientError
 from remodel_grasp.grasp_geometry import grasp_errors
 from remodel_tactile.refined_fit import save_calibration_file
 from remodel_vision.image_conversion import to_rgb8
 from sensor_msgs.msg import Image
 from sim_serial.calibration_rig import calibrate_device_fingers
-from sim_serial.synthetic import BACKGROUNDS
 
 from remodel_msgs.action import GraspCable
 from remodel_msgs.msg import FirstOrderParams, TactileSensorData, WireContact, WireEstimate
 
+from .cell import CellConfig, ParamValue, add_config_options, config_from_args, start_cell
 from .errors import BringupError
 from .launcher import ProcessGroup
 
@@ -60,11 +58,6 @@ DELIVERABLE = {
     "final_ang": (0.11, 0.07),
 }
 FINGER_ID = "F001"
-OUTCOMES = {
-    value: name
-    for name in dir(GraspCable.Result)
-    if name.isupper() and isinstance(value := getattr(GraspCable.Result, name), int)
-}
 
 
 @dataclass
@@ -115,8 +108,7 @@ class Observer:
 
         return callback
 
-    def on_feedback(self, message: object) -> None:
-        feedback = message.feedback  # type: ignore[attr-defined]
+    def on_feedback(self, feedback: GraspCable.Feedback) -> None:
         with self.lock:
             self.feedback.append(feedback)
             # The first grasp is still closed on the cable when the first re-grasp begins.
@@ -130,46 +122,6 @@ def _truth_errors(truth: WireContact | None) -> tuple[float, float]:
     return grasp_errors(truth.offset_mm, truth.angle_rad)
 
 
-def coordinator_args(args: argparse.Namespace) -> list[str]:
-    return [
-        "--first-grasp-offset-mm", str(args.offset_mm), "--first-grasp-offset-rad", str(args.offset_rad),
-        "--seed", str(args.seed), "--wire-source", args.wire_source,
-    ]  # fmt: skip
-
-
-def start_pipeline(
-    group: ProcessGroup, args: argparse.Namespace, ports: Path, calibration: Path, coordinator_extra: Sequence[str] = ()
-) -> None:
-    """Start the eight processes of the cell (the coordinator last, with ``coordinator_extra`` arguments)."""
-    tactile_port, pg70_port = str(ports / "ttyUSB0"), str(ports / "ttyUSB1")
-    world = [
-        "--tactile-port", tactile_port, "--pg70-port", pg70_port, "--finger-id", FINGER_ID,
-        "--seed", str(args.seed), "--tactile-noise-fraction", str(args.tactile_noise),
-        "--camera-noise-std", str(args.camera_noise), "--background", args.background,
-        "--cable-diameter-m", str(args.cable_diameter_mm / 1000.0), "--cable-sag-m", str(args.cable_sag_m),
-        "--repeatable-noise", "false" if args.fresh_noise else "true",
-    ]  # fmt: skip
-    group.start("sim_world", "sim_serial.sim_world_node", world)
-    if not wait_until(lambda: os.path.exists(tactile_port) and os.path.exists(pg70_port), 30.0):
-        group.check_alive()
-        raise BringupError("sim_world's virtual ports did not appear")
-    time.sleep(0.5)
-    group.check_alive()  # the ports appear before the world's first timer runs: make sure it still lives
-    group.start("read_sensor_node", "remodel_tactile.read_sensor_node",
-                ["--ports", tactile_port, "--port-patterns", "--fingers", "all"])  # fmt: skip
-    group.start("wire_params_node", "remodel_tactile.wire_params_node", ["--calibration-file", str(calibration)])
-    group.start("pg70_node", "remodel_grasp.pg70.pg70_node", ["--port", pg70_port, "--state-rate-hz", "20"])
-    group.start("sim_arm", "sim_serial.sim_arm_node")
-    group.start("dlo_detector_node", "remodel_vision.dlo_detector_node",
-                ["--camera-distance-m", str(args.camera_distance_m)])  # fmt: skip
-    group.start("camera_pose_node", "remodel_vision.camera_pose_node")
-    group.start(
-        "grasp_coordinator_node",
-        "remodel_grasp.grasp_coordinator_node",
-        coordinator_args(args) + list(coordinator_extra),
-    )
-
-
 def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, out: Path) -> list[Trial]:
     node = Node("grasp_demo", context=context)
     observer = Observer()
@@ -179,18 +131,16 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
     node.create_subscription(TactileSensorData, port_topic, observer.keep("tactile"), qos_profile_sensor_data)
     node.create_subscription(FirstOrderParams, first_order_topic(FINGER_ID), observer.keep("first"), 10)
     node.create_subscription(WireEstimate, wire_estimate_topic(FINGER_ID), observer.keep("estimate"), 10)
-    client = ActionClient(node, GraspCable, "grasp_cable")
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    client = GraspClient(node, executor)
     trials: list[Trial] = []
     snapshot = Snapshot()
     # This thread spins the executor itself (see spin_until): no spinner thread.
 
-    def spin(condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
-        return spin_until(executor, condition, timeout_s)
-
+    spin = client.spin
     try:
-        if not spin(client.server_is_ready, 120.0):
+        if not client.wait_until_ready(120.0):
             group.check_alive()
             raise BringupError("grasp_coordinator_node's action did not appear; see the logs")
         if not spin(lambda: observer.estimate is not None or observer.tactile is not None, 60.0):
@@ -201,23 +151,21 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
             with observer.lock:
                 observer.feedback.clear()
                 observer.truth_at_first = None
-            goal = GraspCable.Goal(max_regrasps=args.max_regrasps, recompute_camera_pose=(k == 0))
-            handle = None
-            sent = client.send_goal_async(goal, feedback_callback=observer.on_feedback)
-            if spin(sent.done, 30.0) and sent.result().accepted:
-                handle = sent.result()
-            if handle is None:
-                raise BringupError("the coordinator refused the goal; see its log")
-            result_future = handle.get_result_async()
-            if not spin(result_future.done, args.trial_timeout_s):
+            try:
+                result = client.grasp_and_wait(
+                    args.trial_timeout_s,
+                    max_regrasps=args.max_regrasps,
+                    recompute_camera_pose=(k == 0),
+                    on_feedback=observer.on_feedback,
+                )
+            except GraspClientError as exc:
                 group.check_alive()
-                raise BringupError(f"trial {k + 1} did not finish in {args.trial_timeout_s} s")
-            result = result_future.result().result
+                raise BringupError(f"trial {k + 1}: {exc}") from exc
             spin(lambda: False, 0.1)  # the truth of the grasp now held
             with observer.lock:
                 final_truth = observer.truth
                 first_truth = observer.truth_at_first if result.regrasps else final_truth
-                if result.outcome == GraspCable.Result.SUCCESS and observer.tactile is not None:
+                if result.succeeded and observer.tactile is not None:
                     snapshot = Snapshot(
                         to_rgb8(observer.debug_image) if observer.debug_image is not None else snapshot.image,
                         np.asarray(observer.tactile.voltages),
@@ -225,16 +173,16 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
                         observer.estimate,
                         final_truth,
                     )
-            success = result.outcome == GraspCable.Result.SUCCESS
+            success = result.succeeded
             trial = Trial(
                 k + 1,
-                OUTCOMES.get(result.outcome, str(result.outcome)),
+                result.outcome.name,
                 result.message,
-                int(result.regrasps),
-                float(result.first_pos_err_mm),
-                float(result.first_ang_err_rad),
-                float(result.final_pos_err_mm),
-                float(result.final_ang_err_rad),
+                result.regrasps,
+                result.first_pos_err_mm,
+                result.first_ang_err_rad,
+                result.final_pos_err_mm,
+                result.final_ang_err_rad,
                 *_truth_errors(first_truth),
                 *(_truth_errors(final_truth) if success else (math.nan, math.nan)),
                 seconds=time.monotonic() - start,
@@ -364,7 +312,7 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     args.port_dir = tempfile.mkdtemp(prefix="remodel_grasp_demo_")
     print("[2/4] starting the cell: 8 processes talking over DDS, devices on real ptys", flush=True)
     with ProcessGroup(out / "logs") as group:
-        start_pipeline(group, args, Path(args.port_dir), calibration)
+        start_cell(group, cell_config(args, Path(args.port_dir), calibration))
         context = Context()
         rclpy.init(context=context)
         try:
@@ -389,34 +337,27 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     return figures
 
 
+def cell_config(
+    args: argparse.Namespace, ports: Path, calibration: Path, coordinator: dict[str, ParamValue] | None = None
+) -> CellConfig:
+    """The cell of these options, its virtual ports in ``ports`` and the finger calibrated in ``calibration``."""
+    return config_from_args(
+        args,
+        tactile_port=str(ports / "ttyUSB0"),
+        pg70_port=str(ports / "ttyUSB1"),
+        finger_id=FINGER_ID,
+        calibration_file=str(calibration),
+        coordinator=dict(coordinator or {}),
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="grasp_demo", description=__doc__.split("\n\n")[0])
     parser.add_argument("--output-dir", default="out", help="where the CSV, plots and logs go (default out/)")
     parser.add_argument("--trials", type=int, default=20, help="grasp trials (default 20, as in the deliverable)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the world, the noise and the offsets")
     parser.add_argument("--max-regrasps", type=int, default=5, help="re-grasps allowed per trial")
-    parser.add_argument("--offset-mm", type=float, default=10.0, help="first-grasp offset along the approach, up to")
-    parser.add_argument("--offset-rad", type=float, default=0.65, help="first-grasp turn about the closing axis, up to")
-    parser.add_argument("--cable-diameter-mm", type=float, default=2.5, help="cable diameter (default 2.5 mm)")
-    parser.add_argument("--cable-sag-m", type=float, default=0.02, help="cable sag at mid-span (default 0.02 m)")
-    parser.add_argument("--camera-distance-m", type=float, default=0.615,
-                        help="the known camera-to-cable distance given to the detector (default 0.615 m)")  # fmt: skip
-    parser.add_argument("--tactile-noise", type=float, default=0.01, help="tactile noise, fraction of the response")
-    parser.add_argument("--camera-noise", type=float, default=3.0, help="camera noise, grey levels")
-    parser.add_argument(
-        "--background",
-        default="drip",
-        choices=BACKGROUNDS,
-        help="what the camera sees behind the cable (default drip: a drip-painting print like the deliverable's)",
-    )
-    parser.add_argument(
-        "--fresh-noise",
-        action="store_true",
-        help="fresh sensor noise in every tactile sample and camera frame (default: noise fixed by the seed and "
-        "the scene's state, so that the same seed repeats the run exactly)",
-    )
-    parser.add_argument("--wire-source", default="refined", choices=("refined", "first_order"),
-                        help="tactile estimate that corrects the grasp (first_order: Algorithm 1)")  # fmt: skip
+    # The cell's own settings, named as the parameters they set (remodel_bringup.cell.CellConfig).
+    add_config_options(parser, skip=("tactile_port", "pg70_port", "finger_id", "calibration_file"))
     parser.add_argument("--calibration-poses", type=int, default=300, help="poses for the tactile calibration")
     parser.add_argument("--trial-timeout-s", type=float, default=120.0, help="give a trial up after this long")
     return parser

@@ -59,9 +59,8 @@ from remodel_msgs.msg import CableDetection, FirstOrderParams, GripperState, Wir
 from remodel_msgs.srv import CollectMarkerView, GripperMove, GripperTrigger
 
 from .errors import GraspError, PlanningError, UnreachablePoseError
-from .grasp_geometry import corrected_tcp, marker_in_world, offset_along, tcp_for_grasp
+from .grasp_geometry import marker_in_world, offset_along, tcp_for_grasp
 from .grasp_sequence import (
-    CorrectionPolicy,
     GraspTolerance,
     MotionPlanner,
     WireReading,
@@ -73,6 +72,20 @@ from .planning.panda_model import ARM_JOINTS, DEFAULT_SCENE, FINGER_JOINTS, READ
 from .planning.planner import JointPlanner, PlannerOptions
 from .planning.ros_conversions import to_msg
 from .planning.trajectory import JointTrajectory
+from .regrasp_policy import (
+    CorrectTo,
+    Felt,
+    Finished,
+    GraspAt,
+    Missed,
+    Moved,
+    NotReachable,
+    Outcome,
+    RegraspOptions,
+    RegraspPolicy,
+    ReturnTo,
+    StepResult,
+)
 
 R = GraspCable.Result
 F = GraspCable.Feedback
@@ -137,11 +150,6 @@ PARAMS = [
     ),
     ParamSpec("home_positions", [float(v) for v in READY_CONFIGURATION], "Home (safe) pose, rad", read_only=True),
 ]
-
-
-def clamp_correction(offset_mm: float, angle_rad: float, max_mm: float, max_rad: float) -> tuple[float, float]:
-    """Limit one re-grasp's correction: estimates of a wire near the pad's edge are the least reliable."""
-    return float(np.clip(offset_mm, -max_mm, max_mm)), float(np.clip(angle_rad, -max_rad, max_rad))
 
 
 def stamp_ns(header: Any) -> int:
@@ -460,22 +468,30 @@ class GraspCoordinatorNode(Node):
         await self.move_straight(offset_along(reached, float(self.params["pre_grasp_distance_m"])), goal)
         return await self.close_and_read(goal, attempt)
 
-    async def regrasp_at_camera_target(
-        self, camera_target: np.ndarray, fallback: np.ndarray, goal: ServerGoalHandle, attempt: int
-    ) -> WireReading:
-        """Let go and grasp at the camera's target; if the pad feels nothing there, back at ``fallback``."""
-        for target in (camera_target, fallback):
-            await self.release(goal)
-            try:
-                reading = await self.grasp_at(target, goal, attempt)
-            except GraspAbortedError as exc:
-                if exc.outcome not in (R.PLANNING_FAILED, R.UNREACHABLE):
-                    raise
-                self.get_logger().warning(f"re-grasp target not reachable ({exc})")
-                continue
-            if reading is not None:
-                return reading
-        raise GraspAbortedError(R.NO_CONTACT, "the cable was lost: neither the camera's grasp nor the last one felt it")
+    async def carry_out(self, step: GraspAt | CorrectTo | ReturnTo, goal: ServerGoalHandle) -> StepResult:
+        """Do what the re-grasp policy asks; a motion that cannot be planned is its result, not an error."""
+        if isinstance(step, GraspAt | CorrectTo) and step.shown is not None:
+            self.feedback(goal, F.PHASE_RELEASE, step.attempt, step.shown)
+        try:
+            if isinstance(step, GraspAt):
+                if step.release_first:
+                    await self.release(goal)
+                reading = await self.grasp_at(step.target, goal, step.attempt)
+            elif isinstance(step, CorrectTo):
+                await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
+                self.feedback(goal, F.PHASE_PLAN, step.attempt, step.shown)
+                # No twin here: turning the open hand by pi about the cable would sweep the fingers through it.
+                await self.move_to_pose(step.target, goal, twin=False)
+                reading = await self.close_and_read(goal, step.attempt)
+            else:
+                await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
+                await self.move_to_pose(step.target, goal, twin=False)
+                return Moved(self.motion.tcp(self.current_q()))
+        except GraspAbortedError as exc:
+            if exc.outcome not in (R.PLANNING_FAILED, R.UNREACHABLE):
+                raise
+            return NotReachable(Outcome(exc.outcome), str(exc))
+        return Missed() if reading is None else Felt(reading, self.motion.tcp(self.current_q()))
 
     async def release(self, goal: ServerGoalHandle) -> None:
         """Open, back off along the approach, go home: the end of every goal that does not hold the cable.
@@ -540,79 +556,30 @@ class GraspCoordinatorNode(Node):
                 float(self.get_parameter("first_grasp_offset_mm").value),
                 float(self.get_parameter("first_grasp_offset_rad").value),
             )
-            reading = await self.grasp_at(target, goal, 0)
-            searches = list(self.get_parameter("search_offsets_mm").value)
-            while reading is None and searches:
-                shift = searches.pop(0)
-                self.get_logger().warning(f"cable missed: searching {shift:+.0f} mm along the approach")
-                await self.release(goal)
-                reading = await self.grasp_at(offset_along(target, shift / 1000.0), goal, 0)
-            if reading is None:
-                raise GraspAbortedError(
-                    R.NO_CONTACT, "the fingers found no cable, even after searching along the approach"
-                )
-            result.first_pos_err_mm, result.first_ang_err_rad = reading.errors
-            attempt = 0
-            last_good = self.motion.tcp(self.current_q())  # the last pose at which the pad felt the cable
-            policy = CorrectionPolicy(restart_allowed=bool(self.get_parameter("restart_from_camera").value))
-            while not reading.within(tolerance):
-                if attempt >= request.max_regrasps:
-                    result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
-                    result.regrasps = attempt
-                    raise GraspAbortedError(
-                        R.TOLERANCE_NOT_MET,
-                        f"after {attempt} re-grasps |n| = {reading.errors[0]:.3f} mm, |atan m| = "
-                        f"{reading.errors[1]:.4f} rad, outside {tolerance.position_mm} mm / {tolerance.angle_rad} rad",
-                    )
-                attempt += 1
-                self.feedback(goal, F.PHASE_RELEASE, attempt, reading)
-                if policy.wants_restart:
-                    self.get_logger().warning(
-                        "the touch corrections went wrong: re-grasping where the camera saw the cable"
-                    )
-                    reading = await self.regrasp_at_camera_target(camera_target, last_good, goal, attempt)
-                    last_good = self.motion.tcp(self.current_q())
-                    policy.restarted()
-                    continue
-                await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
-                offset_mm, angle_rad = clamp_correction(
-                    reading.offset_mm * policy.step,
-                    reading.angle_rad * policy.step,
-                    float(self.get_parameter("max_correction_mm").value),
-                    float(self.get_parameter("max_correction_rad").value),
-                )
-                corrected = corrected_tcp(last_good, offset_mm, angle_rad)
-                self.feedback(goal, F.PHASE_PLAN, attempt, reading)
-                try:
-                    # No twin here: turning the open hand by pi about the cable would sweep the fingers through it.
-                    await self.move_to_pose(corrected, goal, twin=False)
-                except GraspAbortedError as exc:
-                    if exc.outcome not in (R.PLANNING_FAILED, R.UNREACHABLE):
-                        raise
-                    self.get_logger().warning(f"corrected pose not reachable ({exc}); trying half the correction")
-                    policy.correction_failed()
-                    continue
-                new_reading = await self.close_and_read(goal, attempt)
-                if new_reading is None:
-                    # The estimate was poor (the cable near the pad's edge): back to where the pad felt the
-                    # cable, and half the correction next time.
-                    self.get_logger().warning("the cable slipped out during a re-grasp: back, half the correction")
-                    await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
-                    await self.move_to_pose(last_good, goal, twin=False)
-                    policy.correction_failed()
-                    continue
-                policy.new_reading(reading, new_reading)
-                reading = new_reading
-                last_good = self.motion.tcp(self.current_q())
-            result.final_pos_err_mm, result.final_ang_err_rad = reading.errors
-            result.regrasps = attempt
-            result.outcome, result.message = (
-                R.SUCCESS,
-                (
-                    f"holding the cable after {attempt} re-grasps: |n| = {reading.errors[0]:.3f} mm, "
-                    f"|atan m| = {reading.errors[1]:.4f} rad"
-                ),
+            options = RegraspOptions(
+                tolerance=tolerance,
+                max_regrasps=int(request.max_regrasps),
+                search_offsets_mm=tuple(float(v) for v in self.get_parameter("search_offsets_mm").value),
+                max_correction_mm=float(self.get_parameter("max_correction_mm").value),
+                max_correction_rad=float(self.get_parameter("max_correction_rad").value),
+                restart_from_camera=bool(self.get_parameter("restart_from_camera").value),
             )
+            policy = RegraspPolicy(options, camera_target, target)
+            step = policy.first_step()
+            while not isinstance(step, Finished):
+                if step.why:
+                    self.get_logger().warning(step.why)
+                step = policy.next(await self.carry_out(step, goal))
+            if step.why:
+                self.get_logger().warning(step.why)
+            if step.first is not None:
+                result.first_pos_err_mm, result.first_ang_err_rad = step.first.errors
+            if step.final is not None:
+                result.final_pos_err_mm, result.final_ang_err_rad = step.final.errors
+            result.regrasps = step.regrasps
+            if step.outcome != Outcome.SUCCESS:
+                raise GraspAbortedError(int(step.outcome), step.message)
+            result.outcome, result.message = R.SUCCESS, step.message
             holding = True
             goal.succeed()
         except GraspAbortedError as exc:

@@ -20,13 +20,15 @@ import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from remodel_bringup.grasp_demo import FINGER_ID, build_parser, start_pipeline
+from remodel_bringup.cell import start_cell
+from remodel_bringup.grasp_demo import FINGER_ID, build_parser, cell_config
 from remodel_bringup.launcher import ProcessGroup
+from remodel_grasp.grasp_client import GraspClient, GraspClientError, GraspReport
 from remodel_grasp.grasp_geometry import grasp_errors
+from remodel_grasp.regrasp_policy import Outcome
 from remodel_tactile.refined_fit import save_calibration_file
 from sensor_msgs.msg import JointState
 from sim_serial.calibration_rig import calibrate_device_fingers
@@ -55,8 +57,8 @@ class Cell:
         self.group = ProcessGroup(tmp / "logs")
         self.ports = tmp / "dev"
         self.ports.mkdir()
-        extra = ["--detection-timeout-s", "4", "--search-offsets-mm", "6.0"]  # keep the fault tests short
-        start_pipeline(self.group, self.args, self.ports, self.calibration, extra)
+        quick = {"detection_timeout_s": 4.0, "search_offsets_mm": [6.0]}  # keep the fault tests short
+        start_cell(self.group, cell_config(self.args, self.ports, self.calibration, quick))
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = Node("experiment_test", context=self.context)
@@ -66,24 +68,22 @@ class Cell:
         self.node.create_subscription(GripperState, "gripper/state", self.gripper.append, 10)
         self.fault_pub = self.node.create_publisher(UInt8, "sim/pg70_fault", 10)
         self.world_params = self.node.create_client(SetParameters, "/sim_world/set_parameters")
-        self.client = ActionClient(self.node, GraspCable, "grasp_cable")
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self.client = GraspClient(self.node, self.executor)
 
     def spin_until(self, condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
         return spin_until(self.executor, condition, timeout_s)
 
-    def grasp(self, timeout_s: float = 120.0, **goal: object) -> GraspCable.Result:
-        if not self.spin_until(lambda: self.client.server_is_ready(), 60.0):
+    def grasp(self, timeout_s: float = 120.0, **goal: object) -> GraspReport:
+        if not self.client.wait_until_ready(60.0):
             self.group.check_alive()
             pytest.fail("grasp_cable never appeared")
-        sent = self.client.send_goal_async(GraspCable.Goal(**goal))
-        assert self.spin_until(sent.done, 30.0) and sent.result().accepted
-        result = sent.result().get_result_async()
-        if not self.spin_until(result.done, timeout_s):
+        try:
+            return self.client.grasp_and_wait(timeout_s, **goal)
+        except GraspClientError as exc:
             self.group.check_alive()
-            pytest.fail(f"the goal did not end in {timeout_s} s")
-        return result.result().result
+            pytest.fail(str(exc))
 
     def set_camera_error(self, shift_m: list[float]) -> None:
         value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=shift_m)
@@ -165,15 +165,13 @@ def test_cancel_stops_the_arm_where_it_is(cell):
     joints: list = []
     subscription = cell.node.create_subscription(JointState, "joint_states", joints.append, 100)
     feedback: list = []
-    sent = cell.client.send_goal_async(GraspCable.Goal(max_regrasps=2), feedback_callback=feedback.append)
-    assert cell.spin_until(sent.done, 30.0) and sent.result().accepted
+    assert cell.client.grasp(max_regrasps=2, on_feedback=feedback.append)
     approaching = GraspCable.Feedback.PHASE_APPROACH
-    assert cell.spin_until(lambda: any(f.feedback.phase == approaching for f in feedback), 60.0)
-    cancel = sent.result().cancel_goal_async()
-    assert cell.spin_until(cancel.done, 10.0)
-    result = sent.result().get_result_async()
-    assert cell.spin_until(result.done, 20.0)
-    assert result.result().result.outcome == R.CANCELED
+    assert cell.spin_until(lambda: any(f.phase == approaching for f in feedback), 60.0)
+    assert cell.client.get_feedback() is feedback[-1]
+    assert cell.client.cancel_task(10.0)
+    assert cell.spin_until(cell.client.is_task_complete, 20.0)
+    assert cell.client.get_result().outcome is Outcome.CANCELED
     cell.spin_until(lambda: False, 0.5)
     still = np.asarray(joints[-1].position[:7])
     cell.spin_until(lambda: False, 1.0)

@@ -1,0 +1,231 @@
+"""The simulated cell, described once: its eight nodes and the parameters each one gets.
+
+:class:`CellConfig` holds the settings a user changes; every field is named,
+and has the unit, of the node parameter it sets. :func:`cell_nodes` turns a
+config into the nodes (:class:`CellNode`: package, executable, module,
+parameters). From these come
+
+- the launch file (``launch/grasp_cell.launch.py``): one launch argument per
+  field, and a ``launch_ros`` Node per :class:`CellNode`;
+- the pip route's launcher (:func:`start_cell`, used by ``grasp_demo``, the
+  benchmarks and the tests): one process per node, parameters as
+  ``--ros-args -p name:=value``;
+- ``grasp_demo``'s command line (:func:`add_config_options`, :func:`config_from_args`).
+
+tests/bringup/test_cell.py checks that every parameter named here is one its
+node declares, and that the launch file is made from this description.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import BringupError
+from .launcher import ProcessGroup
+
+ParamValue = bool | int | float | str | list[str] | list[float]
+
+
+def _setting(default: Any, help_text: str, choices: tuple[str, ...] = ()) -> Any:
+    return field(default=default, metadata={"help": help_text, "choices": choices})
+
+
+@dataclass(frozen=True)
+class CellConfig:
+    """What a user sets of the simulated cell. Each name is the parameter it becomes, in that parameter's unit."""
+
+    tactile_port: str = _setting("/tmp/remodel_sim/ttyUSB0", "pty of the virtual finger (sim_world, read_sensor_node)")
+    pg70_port: str = _setting("/tmp/remodel_sim/ttyUSB1", "pty of the virtual PG70 (sim_world, pg70_node)")
+    finger_id: str = _setting("F001", "the sensing finger's ID (sim_world, grasp_coordinator_node)")
+    seed: int = _setting(0, "seed of the world, its noise and the first-grasp offsets (sim_world, coordinator)")
+    calibration_file: str = _setting("", "refined estimator's calibration JSON (wire_params_node); empty: none")
+    tactile_noise_fraction: float = _setting(0.01, "tactile noise, fraction of the response (sim_world)")
+    camera_noise_std: float = _setting(3.0, "camera noise, grey levels (sim_world)")
+    background: str = _setting(
+        "drip", "what the camera sees behind the cable", choices=("drip", "texture", "pattern", "plain")
+    )
+    cable_diameter_m: float = _setting(0.0025, "cable diameter, m (sim_world)")
+    cable_sag_m: float = _setting(0.02, "cable sag at mid-span, m (sim_world)")
+    repeatable_noise: bool = _setting(True, "noise fixed by the seed and the scene's state, so a run repeats")
+    camera_distance_m: float = _setting(0.615, "the known camera-to-cable distance, m (dlo_detector_node)")
+    first_grasp_offset_mm: float = _setting(10.0, "first-grasp shift along the approach, up to, mm (coordinator)")
+    first_grasp_offset_rad: float = _setting(0.65, "first-grasp turn about the closing axis, up to, rad (coordinator)")
+    wire_source: str = _setting(
+        "refined", "tactile estimate that corrects the grasp (Algorithm 1: first_order)", ("refined", "first_order")
+    )
+    # Further grasp_coordinator_node parameters (by their names), for tests and benchmarks.
+    coordinator: Mapping[str, ParamValue] = field(default_factory=dict, metadata={"cli": False})
+
+
+@dataclass(frozen=True)
+class CellNode:
+    """One node of the cell: where it lives, how the pip route runs it, and its parameters."""
+
+    name: str  # the node's name, and its log's
+    package: str
+    executable: str  # the console script / ros2 run executable
+    module: str  # ``python -m`` module of the pip route
+    parameters: Mapping[str, ParamValue]
+
+    def ros_args(self) -> list[str]:
+        """The parameters as ``--ros-args -p name:=value`` (values in YAML, as rclpy reads them)."""
+        args = ["--ros-args"]
+        for name, value in self.parameters.items():
+            args += ["-p", f"{name}:={yaml_value(value)}"]
+        return args
+
+
+def yaml_value(value: ParamValue) -> str:
+    """A parameter value as a ``-p`` override writes it: floats keep their point, an empty string list is [''].
+
+    (rclpy types an empty list as a byte array; the suite's nodes read [''] as the empty string list.)
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return "''" if value == "" else "'" + value.replace("'", "''") + "'"
+    items = list(value) or [""]
+    return "[" + ", ".join(yaml_value(v) for v in items) + "]"
+
+
+def cell_nodes(config: CellConfig) -> list[CellNode]:
+    """The eight nodes of the simulated cell, in the order they are started."""
+    coordinator: dict[str, ParamValue] = {
+        "finger_id": config.finger_id,
+        "seed": config.seed,
+        "first_grasp_offset_mm": float(config.first_grasp_offset_mm),
+        "first_grasp_offset_rad": float(config.first_grasp_offset_rad),
+        "wire_source": config.wire_source,
+    }
+    coordinator.update(config.coordinator)
+    return [
+        CellNode("sim_world", "sim_serial", "sim_world", "sim_serial.sim_world_node", {
+            "tactile_port": config.tactile_port,
+            "pg70_port": config.pg70_port,
+            "finger_id": config.finger_id,
+            "seed": config.seed,
+            "tactile_noise_fraction": float(config.tactile_noise_fraction),
+            "camera_noise_std": float(config.camera_noise_std),
+            "background": config.background,
+            "cable_diameter_m": float(config.cable_diameter_m),
+            "cable_sag_m": float(config.cable_sag_m),
+            "repeatable_noise": config.repeatable_noise,
+        }),
+        CellNode("read_sensor_node", "remodel_tactile", "read_sensor_node", "remodel_tactile.read_sensor_node", {
+            "ports": [config.tactile_port],
+            "port_patterns": [""],  # none: only the port above (the suite reads [""] as an empty list)
+            "fingers": ["all"],
+        }),
+        CellNode("wire_params_node", "remodel_tactile", "wire_params_node", "remodel_tactile.wire_params_node", {
+            "calibration_file": config.calibration_file,
+        }),
+        CellNode("pg70_node", "remodel_grasp", "pg70_node", "remodel_grasp.pg70.pg70_node", {
+            "port": config.pg70_port,
+            "state_rate_hz": 20.0,
+        }),
+        CellNode("sim_arm", "sim_serial", "sim_arm", "sim_serial.sim_arm_node", {}),
+        CellNode("dlo_detector_node", "remodel_vision", "dlo_detector_node", "remodel_vision.dlo_detector_node", {
+            "camera_distance_m": float(config.camera_distance_m),
+        }),
+        CellNode("camera_pose_node", "remodel_vision", "camera_pose_node", "remodel_vision.camera_pose_node", {}),
+        CellNode(
+            "grasp_coordinator_node",
+            "remodel_grasp",
+            "grasp_coordinator_node",
+            "remodel_grasp.grasp_coordinator_node",
+            coordinator,
+        ),
+    ]  # fmt: skip
+
+
+def start_cell(group: ProcessGroup, config: CellConfig, ports_timeout_s: float = 30.0) -> list[CellNode]:
+    """Start the cell's nodes as processes of ``group``; the world first, the others once its ports exist."""
+    nodes = cell_nodes(config)
+    world, *others = nodes
+    group.start(world.name, world.module, world.ros_args())
+    deadline = time.monotonic() + ports_timeout_s
+    while not (os.path.exists(config.tactile_port) and os.path.exists(config.pg70_port)):
+        group.check_alive()
+        if time.monotonic() > deadline:
+            raise BringupError(f"sim_world's virtual ports {config.tactile_port}, {config.pg70_port} did not appear")
+        time.sleep(0.05)
+    time.sleep(0.5)
+    group.check_alive()  # the ports appear before the world's first timer runs: make sure it still lives
+    for node in others:
+        group.start(node.name, node.module, node.ros_args())
+    return nodes
+
+
+# -- the command line and the launch file's arguments, from the same fields --------------------------------
+
+
+def config_fields() -> list[dataclasses.Field[Any]]:
+    """The fields a user sets on a command line or as launch arguments."""
+    return [f for f in dataclasses.fields(CellConfig) if f.metadata.get("cli", True)]
+
+
+def _parse_bool(text: str) -> bool:
+    lowered = str(text).lower()
+    if lowered in ("1", "true", "yes", "on"):
+        return True
+    if lowered in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"'{text}' is not true or false")
+
+
+def _field_type(f: dataclasses.Field[Any]) -> Any:
+    kind = type(f.default)
+    return _parse_bool if kind is bool else kind
+
+
+def add_config_options(parser: argparse.ArgumentParser, skip: Sequence[str] = ()) -> None:
+    """``--name value`` for every setting (``--first-grasp-offset-mm 10``), with the default in the help."""
+    for f in config_fields():
+        if f.name in skip:
+            continue
+        parser.add_argument(
+            "--" + f.name.replace("_", "-"),
+            dest=f.name,
+            type=_field_type(f),
+            default=f.default,
+            choices=f.metadata["choices"] or None,
+            help=f"{f.metadata['help']} (default {f.default!r})",
+        )
+
+
+def config_from_args(args: argparse.Namespace, **overrides: Any) -> CellConfig:
+    """The config of parsed options; ``overrides`` (ports in a temporary folder, say) win."""
+    values = {f.name: getattr(args, f.name) for f in config_fields() if hasattr(args, f.name)}
+    values.update(overrides)
+    return CellConfig(**values)
+
+
+def config_from_strings(values: Mapping[str, str]) -> CellConfig:
+    """The config of launch arguments (strings); a value that does not parse is refused with its name."""
+    parsed: dict[str, Any] = {}
+    for f in config_fields():
+        if f.name not in values:
+            continue
+        try:
+            parsed[f.name] = _field_type(f)(values[f.name])
+        except (ValueError, argparse.ArgumentTypeError) as exc:
+            raise BringupError(f"launch argument {f.name}:={values[f.name]!r}: {exc}") from exc
+        if f.metadata["choices"] and parsed[f.name] not in f.metadata["choices"]:
+            raise BringupError(f"launch argument {f.name}:={values[f.name]!r}: not one of {f.metadata['choices']}")
+    return CellConfig(**parsed)
+
+
+def default_text(f: dataclasses.Field[Any]) -> str:
+    """A field's default as a launch argument's default_value."""
+    return yaml_value(f.default) if isinstance(f.default, bool) else str(f.default)
+

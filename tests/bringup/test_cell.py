@@ -1,0 +1,139 @@
+"""The one description of the cell: the parameters it sets exist, the launch file and the launcher are made of it."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import tomllib
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from remodel_bringup.cell import (
+    CellConfig,
+    cell_nodes,
+    config_fields,
+    config_from_strings,
+    default_text,
+    start_cell,
+    yaml_value,
+)
+from remodel_bringup.errors import BringupError
+from remodel_bringup.grasp_demo import build_parser, cell_config
+from sim_serial.synthetic import BACKGROUNDS
+
+from tests.conftest import REPO
+
+CONFIG = CellConfig(coordinator={"search_offsets_mm": [6.0], "detection_timeout_s": 4.0})
+
+
+@pytest.mark.parametrize("node", cell_nodes(CONFIG), ids=lambda n: n.name)
+def test_every_parameter_the_cell_sets_is_one_its_node_declares_with_that_type(node):
+    specs = {spec.name: spec for spec in importlib.import_module(node.module).PARAMS}
+    for name, value in node.parameters.items():
+        assert name in specs, f"{node.name} declares no parameter {name}"
+        default = specs[name].default
+        if isinstance(default, list):
+            assert isinstance(value, list) and all(isinstance(v, type(default[0])) for v in value if default), name
+        else:
+            assert type(value) is type(default), f"{node.name}.{name}: {type(value).__name__} for {default!r}"
+        if specs[name].choices:
+            assert value in specs[name].choices
+
+
+@pytest.mark.parametrize("node", cell_nodes(CONFIG), ids=lambda n: n.name)
+def test_every_node_is_an_executable_of_its_package_and_the_module_the_launcher_runs(node):
+    scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts[node.executable] == f"{node.module}:main"
+    assert node.module.startswith(f"{node.package}.")
+
+
+def test_the_experiments_settings_reach_the_nodes_under_their_own_names():
+    nodes = {n.name: n.parameters for n in cell_nodes(CellConfig(first_grasp_offset_mm=7.0, cable_diameter_m=0.001))}
+    assert nodes["grasp_coordinator_node"]["first_grasp_offset_mm"] == 7.0
+    assert nodes["grasp_coordinator_node"]["first_grasp_offset_rad"] == CellConfig().first_grasp_offset_rad
+    assert nodes["sim_world"]["cable_diameter_m"] == 0.001
+    coordinator = {n.name: n.parameters for n in cell_nodes(CONFIG)}["grasp_coordinator_node"]
+    assert coordinator["search_offsets_mm"] == [6.0]
+
+
+def test_the_launchers_overrides_are_read_by_rcl_as_the_values_and_types_meant():
+    values = {"text": "/tmp/a b/ttyUSB0", "empty": "", "flag": False, "count": 3, "ratio": 20.0,
+              "names": ["all"], "none": [""], "shifts": [6.0, -6.0]}  # fmt: skip
+    args = ["node"]
+    for name, value in values.items():
+        args += ["-p", f"{name}:={yaml_value(value)}"]
+    context = Context()
+    rclpy.init(args=["node", "--ros-args", *args[1:]], context=context)
+    try:
+        node = Node("reader", context=context)
+        for name, value in values.items():
+            assert node.declare_parameter(name, value).value == value, name
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_launch_arguments_parse_back_to_the_defaults_and_bad_ones_are_refused():
+    defaults = {f.name: default_text(f) for f in config_fields()}
+    assert config_from_strings(defaults) == CellConfig()
+    assert config_from_strings({"repeatable_noise": "false", "seed": "4"}) == CellConfig(repeatable_noise=False, seed=4)
+    with pytest.raises(BringupError, match="seed"):
+        config_from_strings({"seed": "four"})
+    with pytest.raises(BringupError, match="background"):
+        config_from_strings({"background": "beach"})
+    assert {f.name for f in config_fields()} >= {"first_grasp_offset_mm", "first_grasp_offset_rad", "calibration_file"}
+    background = next(f for f in config_fields() if f.name == "background")
+    assert background.metadata["choices"] == BACKGROUNDS
+
+
+def test_the_demos_options_are_the_cells_settings(tmp_path):
+    args = build_parser().parse_args(
+        ["--first-grasp-offset-mm", "3", "--repeatable-noise", "false", "--background", "plain", "--seed", "5"]
+    )
+    config = cell_config(args, tmp_path, tmp_path / "cal.json", {"detection_timeout_s": 4.0})
+    assert config.first_grasp_offset_mm == 3.0 and not config.repeatable_noise and config.background == "plain"
+    assert config.seed == 5 and config.tactile_port == str(tmp_path / "ttyUSB0")
+    assert config.calibration_file == str(tmp_path / "cal.json") and config.coordinator == {"detection_timeout_s": 4.0}
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["--background", "beach"])
+
+
+def test_the_launch_file_is_made_from_the_description():
+    source = (REPO / "remodel_bringup" / "launch" / "grasp_cell.launch.py").read_text()
+    tree = ast.parse(source)
+    imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module ==
+                "remodel_bringup.cell" for alias in node.names}  # fmt: skip
+    assert {"cell_nodes", "config_fields", "config_from_strings"} <= imported
+    literals = [kw for call in ast.walk(tree) if isinstance(call, ast.Call) for kw in call.keywords
+                if kw.arg == "package" and isinstance(kw.value, ast.Constant)]  # fmt: skip
+    assert not literals, "the launch file names a package by hand instead of taking it from cell_nodes"
+
+
+class RecordingGroup:
+    """Stands in for ProcessGroup: records what would be started (no processes on this path of the test)."""
+
+    def __init__(self, create_ports: list[str]) -> None:
+        self.started: list[tuple[str, str, list[str]]] = []
+        self.create_ports = create_ports
+
+    def start(self, name: str, module: str, args: list[str]) -> None:
+        self.started.append((name, module, list(args)))
+        for port in self.create_ports:  # what sim_world does on start-up
+            Path(port).touch()
+
+    def check_alive(self) -> None:
+        pass
+
+
+def test_start_cell_starts_the_world_first_and_the_rest_once_its_ports_exist(tmp_path):
+    config = CellConfig(tactile_port=str(tmp_path / "t0"), pg70_port=str(tmp_path / "t1"))
+    group = RecordingGroup([config.tactile_port, config.pg70_port])
+    start_cell(group, config)  # type: ignore[arg-type]
+    assert [s[0] for s in group.started] == [n.name for n in cell_nodes(config)]
+    world_args = group.started[0][2]
+    assert world_args[0] == "--ros-args" and f"tactile_port:={yaml_value(config.tactile_port)}" in world_args
+    with pytest.raises(BringupError, match="did not appear"):
+        start_cell(RecordingGroup([]), CellConfig(tactile_port=str(tmp_path / "none")), ports_timeout_s=0.2)  # type: ignore[arg-type]
