@@ -15,10 +15,7 @@ STAMP_PKGS := $(VENV)/.stamp-pkgs
 MSG_SOURCES := $(shell find remodel_msgs -type f -not -name '*~')
 PACKAGE_DIRS := remodel_common/remodel_common remodel_tactile/remodel_tactile remodel_vision/remodel_vision \
                 remodel_grasp/remodel_grasp sim_serial/sim_serial remodel_bringup/remodel_bringup
-# mypy --strict covers every pure module, found here rather than listed: a module that imports no
-# rclpy, no message package and no ROS-shell helper. (The nodes follow with typed configs, issue 13.)
-ROS_IMPORTS := '^\s*(from|import) (rclpy|remodel_common\.(ros_cli|qos|ros_conversions)|\w+_msgs|std_srvs|builtin_interfaces|rcl_interfaces|launch)|^from \.(ros_cli|qos|ros_conversions|image_conversion) import'
-CORE_MODULES = $(shell grep -rL --include='*.py' -E $(ROS_IMPORTS) $(PACKAGE_DIRS) | sort)
+# mypy --strict covers every module of the packages, nodes included: it finds them in the folders.
 # Each test run gets a DDS domain of its own, limited to this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
@@ -61,8 +58,7 @@ lint: setup
 	$(VENV)/bin/ruff check .
 
 typecheck: setup
-	@echo "mypy --strict on $(words $(CORE_MODULES)) pure modules"
-	$(VENV)/bin/mypy $(CORE_MODULES)
+	$(VENV)/bin/mypy $(PACKAGE_DIRS)
 
 test: setup lint typecheck
 	$(PY) -m pytest

@@ -94,7 +94,7 @@ def yaml_value(value: ParamValue) -> str:
         return str(value)
     if isinstance(value, str):
         return "''" if value == "" else "'" + value.replace("'", "''") + "'"
-    items = list(value) or [""]
+    items: list[ParamValue] = list(value) or [""]
     return "[" + ", ".join(yaml_value(v) for v in items) + "]"
 
 
@@ -228,4 +228,3 @@ def config_from_strings(values: Mapping[str, str]) -> CellConfig:
 def default_text(f: dataclasses.Field[Any]) -> str:
     """A field's default as a launch argument's default_value."""
     return yaml_value(f.default) if isinstance(f.default, bool) else str(f.default)
-

@@ -292,6 +292,7 @@ def _grasp_picture(snapshot: Snapshot, path: Path) -> None:
     )
     truth = TrueWire(snapshot.truth.offset_mm, snapshot.truth.angle_rad) if snapshot.truth else None
     refined = TrueWire(snapshot.estimate.offset_mm, snapshot.estimate.angle_rad) if snapshot.estimate else None
+    assert snapshot.voltages is not None  # a picture is drawn only of a grasp with a tactile frame
     draw_tactile_map(axes[1], snapshot.voltages, mode=LINE, overlay=overlay, truth=truth, refined=refined,
                      title="tactile pad after the last re-grasp")  # fmt: skip
     fig.tight_layout()

@@ -1,4 +1,12 @@
-"""ROS-shell helpers shared by the suite's nodes: declared parameters, ``--help``, ``main()``.
+"""ROS-shell helpers shared by the suite's nodes: typed parameters, ``--help``, ``main()``.
+
+A node's parameters are the fields of a frozen dataclass, each made with
+:func:`param` (default, description, range, choices). :func:`declare_config`
+declares them and returns the typed config; the node reads ``self.config``,
+never a dict. A parameter is read-only (rclpy refuses a set, saying so) unless
+it is declared ``writable=True``; then the node must pass ``on_change``, which
+gets the new config after every accepted set and rebuilds what depends on it,
+so that a set does what it says.
 
 An empty string array cannot be passed to rclpy as an override (it is
 re-typed as a byte array); ``['']`` stands for it, and empty strings are
@@ -14,14 +22,16 @@ and ``--name value`` is a shortcut for ``--ros-args -p name:=value``.
 from __future__ import annotations
 
 import argparse
+import array
 import contextlib
+import dataclasses
 import gc
 import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -86,14 +96,87 @@ class ParamSpec:
         return f"  {self.name} (default {self.default!r}){rng}{choices}\n      {self.description}"
 
 
-REALTIME_PRIORITY = ParamSpec(
-    "realtime_priority",
-    0,
-    "SCHED_FIFO priority of this process's threads, 1 to 99 (needs rtprio rights); 0: the ordinary scheduler",
-    0,
-    99,
-    read_only=True,
-)
+ConfigT = TypeVar("ConfigT")
+
+
+def param(
+    default: bool | int | float | str | tuple[str, ...] | tuple[float, ...] | tuple[int, ...],
+    description: str,
+    min_value: float | None = None,
+    max_value: float | None = None,
+    choices: Sequence[str] = (),
+    *,
+    writable: bool = False,
+) -> Any:
+    """A field of a node's config dataclass: a declared parameter named as the field (arrays as tuples)."""
+    meta = {
+        "description": description,
+        "min_value": min_value,
+        "max_value": max_value,
+        "choices": tuple(choices),
+        "read_only": not writable,
+    }
+    return dataclasses.field(default=default, metadata={"param": meta})
+
+
+def param_specs(config_type: type) -> list[ParamSpec]:
+    """The ParamSpecs of a config dataclass's :func:`param` fields, in their order."""
+    specs = []
+    for f in dataclasses.fields(config_type):
+        meta = f.metadata.get("param")
+        if meta is None:
+            continue
+        default: Any = list(f.default) if isinstance(f.default, tuple) else f.default
+        specs.append(ParamSpec(f.name, default, **meta))
+    return specs
+
+
+def _frozen(value: Any) -> Any:
+    """Arrays as tuples: rclpy gives lists, or array.array for numbers set at run time."""
+    return tuple(value) if isinstance(value, list | tuple | array.array) else value
+
+
+def declare_config(
+    node: Node, config_type: type[ConfigT], on_change: Callable[[ConfigT], None] | None = None
+) -> ConfigT:
+    """Declare the parameters of ``config_type`` on ``node`` and return their values as that config.
+
+    After each accepted set of a writable parameter, ``on_change`` gets the new config. Raises
+    ConfigurationError naming a bad value, and when a writable parameter has no ``on_change``.
+    """
+    specs = param_specs(config_type)
+    values = declare_parameters(node, specs)
+    config = config_type(**{name: _frozen(value) for name, value in values.items()})
+    writable = {spec.name for spec in specs if not spec.read_only}
+    if writable and on_change is None:
+        raise ConfigurationError(sorted(writable)[0], "is writable but the node has no on_change to apply it")
+    current = [config]
+
+    def after_set(params: list[Parameter]) -> None:
+        changed = {p.name: _frozen(_clean(p.value)) for p in params if p.name in writable}
+        if changed and on_change is not None:
+            current[0] = dataclasses.replace(current[0], **changed)  # type: ignore[type-var]
+            on_change(current[0])
+
+    node.add_post_set_parameters_callback(after_set)
+    return config
+
+
+def _clean(value: Any) -> Any:
+    """A set value as declare_parameters gives it: empty strings dropped from string arrays."""
+    if isinstance(value, list) and all(isinstance(v, str) for v in value):
+        return [v for v in value if v]
+    return value
+
+
+def realtime_priority_param() -> Any:
+    """The ``realtime_priority`` field of the nodes that poll or fit at 500 Hz (read at start-up)."""
+    return param(
+        0,
+        "SCHED_FIFO priority of this process's threads, 1 to 99 (needs rtprio rights); 0: the ordinary scheduler",
+        0,
+        99,
+    )
 
 
 def apply_realtime_priority(node: Node, priority: int) -> bool:

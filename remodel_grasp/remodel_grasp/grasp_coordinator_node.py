@@ -35,6 +35,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -47,7 +48,7 @@ from rclpy.task import Future
 from remodel_common.errors import ConfigurationError
 from remodel_common.frames import transform
 from remodel_common.pad_line import line_offset_angle
-from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_common.ros_conversions import pose_from_transform
 from remodel_common.topics import first_order_topic, wire_estimate_topic
 from scipy.spatial.transform import Rotation
@@ -100,56 +101,69 @@ PHASE_NAMES = {
     F.PHASE_RETREAT: "retreat",
 }
 
-PARAMS = [
-    ParamSpec("finger_id", "F001", "ID of the sensing finger (on the TCP's +y side)", read_only=True),
-    ParamSpec(
-        "wire_source", "refined", "Which tactile estimate corrects the grasp", choices=("refined", "first_order")
-    ),
-    ParamSpec("position_tolerance_mm", 0.5, "Accept |n| below this, mm", 0.01, 20.0),
-    ParamSpec("angle_tolerance_rad", 0.02, "Accept |atan(m)| below this, rad", 0.001, 1.0),
-    ParamSpec("pre_grasp_distance_m", 0.06, "Pre-grasp pose this far back along the approach, m", 0.01, 0.3),
-    ParamSpec("velocity_scale", 0.7, "Arm speed as a fraction of the Panda's limits", 0.01, 1.0),
-    ParamSpec("acceleration_scale", 0.7, "Arm acceleration as a fraction of the Panda's limits", 0.01, 1.0),
-    ParamSpec("approach_scale", 0.3, "Speed fraction of the straight approach and retreat", 0.01, 1.0),
-    ParamSpec("planner", "RRTConnect", "OMPL planner", read_only=True),
-    ParamSpec("planning_timeout_s", 1.0, "OMPL time budget per plan, s", 0.01, 60.0, read_only=True),
-    ParamSpec("open_mm", 30.0, "Opening for the approach, mm", 5.0, 69.0),
-    ParamSpec("regrasp_open_mm", 12.0, "Opening for a re-grasp (the cable stays between the fingers), mm", 3.0, 69.0),
-    ParamSpec("gripper_speed_mm_s", 60.0, "Finger speed, mm/s", 1.0, 83.0),
-    ParamSpec("gripper_timeout_s", 5.0, "Longest wait for a finger motion, s", 0.5, 60.0),
-    ParamSpec("missed_below_mm", 1.0, "The fingers closed below this: nothing between them, mm", 0.0, 20.0),
-    ParamSpec("max_correction_mm", 8.0, "Largest shift of one re-grasp, mm", 0.1, 50.0),
-    ParamSpec("max_correction_rad", 0.5, "Largest turn of one re-grasp, rad", 0.01, 1.6),
-    ParamSpec("tactile_settle_s", 0.25, "Wait after closing before reading the pad, s", 0.0, 5.0),
-    ParamSpec("tactile_samples", 25, "Estimates averaged per reading", 1, 5000),
-    ParamSpec("tactile_timeout_s", 2.0, "Longest wait for the tactile estimates, s", 0.1, 60.0),
-    ParamSpec("detection_timeout_s", 10.0, "Longest wait for a cable detection, s", 0.5, 120.0),
-    ParamSpec("detection_attempts", 3, "Fresh detections tried before NO_CABLE_SEEN", 1, 100),
-    ParamSpec("search_offsets_mm", [6.0, -6.0, 12.0, -12.0], "Shifts along the approach tried after a miss, mm"),
-    ParamSpec(
-        "restart_from_camera",
+
+@dataclass(frozen=True)
+class CoordinatorConfig:
+    """grasp_coordinator_node's parameters, typed (``grasp_coordinator_node --help`` lists them)."""
+
+    finger_id: str = param("F001", "ID of the sensing finger (on the TCP's +y side)")
+    wire_source: str = param(
+        "refined", "Which tactile estimate corrects the grasp", choices=("refined", "first_order"), writable=True
+    )
+    position_tolerance_mm: float = param(0.5, "Accept |n| below this, mm", 0.01, 20.0, writable=True)
+    angle_tolerance_rad: float = param(0.02, "Accept |atan(m)| below this, rad", 0.001, 1.0, writable=True)
+    pre_grasp_distance_m: float = param(
+        0.06, "Pre-grasp pose this far back along the approach, m", 0.01, 0.3, writable=True
+    )
+    velocity_scale: float = param(0.7, "Arm speed as a fraction of the Panda's limits", 0.01, 1.0, writable=True)
+    acceleration_scale: float = param(
+        0.7, "Arm acceleration as a fraction of the Panda's limits", 0.01, 1.0, writable=True
+    )
+    approach_scale: float = param(0.3, "Speed fraction of the straight approach and retreat", 0.01, 1.0, writable=True)
+    planner: str = param("RRTConnect", "OMPL planner")
+    planning_timeout_s: float = param(1.0, "OMPL time budget per plan, s", 0.01, 60.0)
+    open_mm: float = param(30.0, "Opening for the approach, mm", 5.0, 69.0, writable=True)
+    regrasp_open_mm: float = param(
+        12.0, "Opening for a re-grasp (the cable stays between the fingers), mm", 3.0, 69.0, writable=True
+    )
+    gripper_speed_mm_s: float = param(60.0, "Finger speed, mm/s", 1.0, 83.0, writable=True)
+    gripper_timeout_s: float = param(5.0, "Longest wait for a finger motion, s", 0.5, 60.0, writable=True)
+    missed_below_mm: float = param(
+        1.0, "The fingers closed below this: nothing between them, mm", 0.0, 20.0, writable=True
+    )
+    max_correction_mm: float = param(8.0, "Largest shift of one re-grasp, mm", 0.1, 50.0, writable=True)
+    max_correction_rad: float = param(0.5, "Largest turn of one re-grasp, rad", 0.01, 1.6, writable=True)
+    tactile_settle_s: float = param(0.25, "Wait after closing before reading the pad, s", 0.0, 5.0, writable=True)
+    tactile_samples: int = param(25, "Estimates averaged per reading", 1, 5000, writable=True)
+    tactile_timeout_s: float = param(2.0, "Longest wait for the tactile estimates, s", 0.1, 60.0, writable=True)
+    detection_timeout_s: float = param(10.0, "Longest wait for a cable detection, s", 0.5, 120.0, writable=True)
+    detection_attempts: int = param(3, "Fresh detections tried before NO_CABLE_SEEN", 1, 100, writable=True)
+    search_offsets_mm: tuple[float, ...] = param(
+        (6.0, -6.0, 12.0, -12.0), "Shifts along the approach tried after a miss, mm", writable=True
+    )
+    restart_from_camera: bool = param(
         True,
         "Once per goal, re-grasp where the camera saw the cable when the touch corrections go wrong",
-    ),
-    ParamSpec(
-        "first_grasp_offset_mm", 0.0, "Random shift of the first grasp along the approach (up to), mm", 0.0, 50.0
-    ),
-    ParamSpec("first_grasp_offset_rad", 0.0, "Random turn of the first grasp about the closing axis (up to)", 0.0, 1.5),
-    ParamSpec("seed", 0, "Seed of the first-grasp offsets and of the IK restarts", 0, 2**31 - 1, read_only=True),
-    ParamSpec("camera_position", [0.55, 0.0, 1.0], "Rough camera position, m, for the marker poses", read_only=True),
-    ParamSpec("marker_on_finger_xyz", [0.0, 0.012, 0.03], "Marker centre in the finger's frame, m", read_only=True),
-    ParamSpec(
-        "marker_on_finger_rpy",
-        [-1.5707963267948966, 0.0, 0.0],
-        "Marker orientation in the finger's frame (roll, pitch, yaw), rad",
-        read_only=True,
-    ),
-    ParamSpec("scene_file", "", "Collision scene YAML; empty: the shipped scene", read_only=True),
-    ParamSpec(
-        "tcp_offset_m", -0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1, read_only=True
-    ),
-    ParamSpec("home_positions", [float(v) for v in READY_CONFIGURATION], "Home (safe) pose, rad", read_only=True),
-]
+        writable=True,
+    )
+    first_grasp_offset_mm: float = param(
+        0.0, "Random shift of the first grasp along the approach (up to), mm", 0.0, 50.0, writable=True
+    )
+    first_grasp_offset_rad: float = param(
+        0.0, "Random turn of the first grasp about the closing axis (up to)", 0.0, 1.5, writable=True
+    )
+    seed: int = param(0, "Seed of the first-grasp offsets and of the IK restarts", 0, 2**31 - 1)
+    camera_position: tuple[float, ...] = param((0.55, 0.0, 1.0), "Rough camera position, m, for the marker poses")
+    marker_on_finger_xyz: tuple[float, ...] = param((0.0, 0.012, 0.03), "Marker centre in the finger's frame, m")
+    marker_on_finger_rpy: tuple[float, ...] = param(
+        (-1.5707963267948966, 0.0, 0.0), "Marker orientation in the finger's frame (roll, pitch, yaw), rad"
+    )
+    scene_file: str = param("", "Collision scene YAML; empty: the shipped scene")
+    tcp_offset_m: float = param(-0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1)
+    home_positions: tuple[float, ...] = param(tuple(float(v) for v in READY_CONFIGURATION), "Home (safe) pose, rad")
+
+
+PARAMS = param_specs(CoordinatorConfig)
 
 
 def stamp_ns(header: Any) -> int:
@@ -169,25 +183,25 @@ class GraspCoordinatorNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("grasp_coordinator_node", **kwargs)  # type: ignore[arg-type]
-        p = declare_parameters(self, PARAMS)
-        self.params = p
-        scene = load_scene(str(p["scene_file"]) or DEFAULT_SCENE)
-        self.panda = PandaModel(scene, tcp_offset_m=float(p["tcp_offset_m"]))
-        self.rng = np.random.default_rng(int(p["seed"]))
-        options = PlannerOptions(planner=str(p["planner"]), timeout_s=float(p["planning_timeout_s"]))
+        self.config = declare_config(self, CoordinatorConfig, self._on_config)
+        scene = load_scene(self.config.scene_file or DEFAULT_SCENE)
+        self.panda = PandaModel(scene, tcp_offset_m=self.config.tcp_offset_m)
+        self.rng = np.random.default_rng(self.config.seed)
+        options = PlannerOptions(planner=self.config.planner, timeout_s=self.config.planning_timeout_s)
         self.motion = MotionPlanner(
             self.panda,
-            JointPlanner(self.panda, options, seed=int(p["seed"])),
+            JointPlanner(self.panda, options, seed=self.config.seed),
             self.rng,
-            float(p["velocity_scale"]),
-            float(p["acceleration_scale"]),
-            float(p["approach_scale"]),
+            self.config.velocity_scale,
+            self.config.acceleration_scale,
+            self.config.approach_scale,
         )
-        self.home = np.asarray(p["home_positions"], dtype=float)
-        if len(p["marker_on_finger_xyz"]) != 3 or len(p["marker_on_finger_rpy"]) != 3:
+        self.home = np.asarray(self.config.home_positions, dtype=float)
+        if len(self.config.marker_on_finger_xyz) != 3 or len(self.config.marker_on_finger_rpy) != 3:
             raise ConfigurationError("marker_on_finger_xyz", "it and marker_on_finger_rpy need 3 values each")
         self.transform_marker_to_finger = transform(
-            Rotation.from_euler("xyz", p["marker_on_finger_rpy"]).as_matrix(), np.asarray(p["marker_on_finger_xyz"])
+            Rotation.from_euler("xyz", self.config.marker_on_finger_rpy).as_matrix(),
+            np.asarray(self.config.marker_on_finger_xyz),
         )
         self.q: np.ndarray | None = None
         self.finger_opening_m = 0.0  # both finger joints together, from joint_states
@@ -198,7 +212,7 @@ class GraspCoordinatorNode(Node):
         self.camera_pose_known = False
         self._active_trajectory: Any = None
         group = ReentrantCallbackGroup()
-        finger = str(p["finger_id"])
+        finger = self.config.finger_id
         self.create_subscription(JointState, "joint_states", self._on_joints, qos_profile_sensor_data)
         self.create_subscription(GripperState, "gripper/state", self._on_gripper, 10)
         self.create_subscription(CableDetection, "cable_detection", self._on_detection, 10)
@@ -221,9 +235,17 @@ class GraspCoordinatorNode(Node):
             callback_group=group,
         )
         self.get_logger().info(
-            f"ready: grasp_cable action; correcting from {p['wire_source']} estimates of finger {finger}, "
-            f"tolerance {p['position_tolerance_mm']} mm / {p['angle_tolerance_rad']} rad"
+            f"ready: grasp_cable action; correcting from {self.config.wire_source} estimates of finger {finger}, "
+            f"tolerance {self.config.position_tolerance_mm} mm / {self.config.angle_tolerance_rad} rad"
         )
+
+    def _on_config(self, config: CoordinatorConfig) -> None:
+        """A writable parameter was set: it holds from the next step of a goal on (each step reads the
+        config); the motion planner keeps its own copy of the speed scales."""
+        self.config = config
+        self.motion.velocity_scale = config.velocity_scale
+        self.motion.acceleration_scale = config.acceleration_scale
+        self.motion.approach_scale = config.approach_scale
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
@@ -242,11 +264,11 @@ class GraspCoordinatorNode(Node):
         self.detections.append((time.monotonic(), msg))
 
     def _on_estimate(self, msg: WireEstimate) -> None:
-        if self.params["wire_source"] == "refined":
+        if self.config.wire_source == "refined":
             self.wire.append((time.monotonic(), float(msg.offset_mm), float(msg.angle_rad), bool(msg.in_contact)))
 
     def _on_first(self, msg: FirstOrderParams) -> None:
-        if self.params["wire_source"] == "first_order":
+        if self.config.wire_source == "first_order":
             offset, angle = line_offset_angle(msg.main_direction, msg.m, msg.n)
             self.wire.append((time.monotonic(), float(offset), float(angle), bool(msg.in_contact)))
 
@@ -350,7 +372,7 @@ class GraspCoordinatorNode(Node):
         """Move the fingers and wait until they stop (reached, or blocked by the cable)."""
         response = await self.call(
             self.move_client,
-            GripperMove.Request(position_mm=float(opening_mm), speed_mm_s=float(self.params["gripper_speed_mm_s"])),
+            GripperMove.Request(position_mm=float(opening_mm), speed_mm_s=self.config.gripper_speed_mm_s),
             "gripper",
         )
         if not response.success:
@@ -365,7 +387,7 @@ class GraspCoordinatorNode(Node):
         def cancelled() -> bool:
             return goal is not None and goal.is_cancel_requested
 
-        ok = await self.wait_for(lambda: stopped() or cancelled(), float(self.params["gripper_timeout_s"]))
+        ok = await self.wait_for(lambda: stopped() or cancelled(), self.config.gripper_timeout_s)
         state = self.gripper
         if goal is not None and goal.is_cancel_requested:
             await self.call(self.stop_client, GripperTrigger.Request(), "gripper stop")
@@ -380,14 +402,14 @@ class GraspCoordinatorNode(Node):
 
     async def read_wire(self) -> WireReading | None:
         """The wire on the pad averaged over fresh estimates; None when the pad feels nothing."""
-        await self.sleep(float(self.params["tactile_settle_s"]))
+        await self.sleep(self.config.tactile_settle_s)
         since = time.monotonic()
-        wanted = int(self.params["tactile_samples"])
+        wanted = self.config.tactile_samples
 
         def fresh() -> list[tuple[float, float, float, bool]]:
             return [w for w in self.wire if w[0] >= since]
 
-        await self.wait_for(lambda: len(fresh()) >= wanted, float(self.params["tactile_timeout_s"]))
+        await self.wait_for(lambda: len(fresh()) >= wanted, self.config.tactile_timeout_s)
         samples = fresh()
         touching = [w for w in samples if w[3]]
         if len(touching) < max(1, len(samples) // 2):
@@ -409,7 +431,7 @@ class GraspCoordinatorNode(Node):
         self.feedback(goal, F.PHASE_CAMERA_POSE, 0, None)
         await self.call(self.reset_client, Trigger.Request(), "camera pose reset")
         shown = 0
-        for pose in marker_view_poses(self.params["camera_position"]):
+        for pose in marker_view_poses(self.config.camera_position):
             await self.move_to_pose(pose, goal, twin=False)
             await self.sleep(0.3)  # let the arm settle in the images
             hand = self.panda.frame_pose(self.current_q(), "panda_hand").homogeneous
@@ -429,7 +451,7 @@ class GraspCoordinatorNode(Node):
     async def detect(self, goal: ServerGoalHandle, cable_index: int) -> np.ndarray:
         """transform_grasp_to_world of the chosen cable, from a detection made after the arm came home."""
         self.feedback(goal, F.PHASE_DETECT_CABLE, 0, None)
-        for attempt in range(int(self.params["detection_attempts"])):
+        for attempt in range(self.config.detection_attempts):
             # Only an image taken after this moment counts: one taken while the arm was still moving
             # home may show the arm over the cable.
             since_ns = self.get_clock().now().nanoseconds
@@ -437,7 +459,7 @@ class GraspCoordinatorNode(Node):
             def fresh(since: int = since_ns) -> list[CableDetection]:
                 return [d for _, d in self.detections if stamp_ns(d.header) >= since]
 
-            if not await self.wait_for(lambda: bool(fresh()), float(self.params["detection_timeout_s"])):
+            if not await self.wait_for(lambda: bool(fresh()), self.config.detection_timeout_s):
                 raise GraspAbortedError(R.NO_CABLE_SEEN, "no cable_detection arrived: is dlo_detector_node running?")
             detection = fresh()[0]
             if detection.cable_found and detection.grasp_pose_world_valid and detection.cable_index == cable_index:
@@ -447,12 +469,12 @@ class GraspCoordinatorNode(Node):
                 ).as_matrix()
                 return transform(rotation, np.array([pose.position.x, pose.position.y, pose.position.z]))
             self.get_logger().warning(f"detection {attempt + 1}: {detection.message or 'no grasp pose in the world'}")
-        raise GraspAbortedError(R.NO_CABLE_SEEN, f"no cable seen in {self.params['detection_attempts']} detections")
+        raise GraspAbortedError(R.NO_CABLE_SEEN, f"no cable seen in {self.config.detection_attempts} detections")
 
     async def close_and_read(self, goal: ServerGoalHandle, attempt: int) -> WireReading | None:
         self.feedback(goal, F.PHASE_CLOSE, attempt, None)
         state = await self.gripper_to(0.0, goal)
-        if state.position_mm < float(self.params["missed_below_mm"]):
+        if state.position_mm < self.config.missed_below_mm:
             return None  # closed on nothing
         self.feedback(goal, F.PHASE_EVALUATE, attempt, None)
         return await self.read_wire()
@@ -460,12 +482,12 @@ class GraspCoordinatorNode(Node):
     async def grasp_at(self, target: np.ndarray, goal: ServerGoalHandle, attempt: int) -> WireReading | None:
         """Open, pre-grasp, straight approach, close, read. None: the cable was missed."""
         self.feedback(goal, F.PHASE_PLAN, attempt, None)
-        await self.gripper_to(float(self.params["open_mm"]), goal)
-        await self.move_to_pose(offset_along(target, -float(self.params["pre_grasp_distance_m"])), goal)
+        await self.gripper_to(self.config.open_mm, goal)
+        await self.move_to_pose(offset_along(target, -self.config.pre_grasp_distance_m), goal)
         self.feedback(goal, F.PHASE_APPROACH, attempt, None)
         # Approach the pose the pre-grasp IK chose (the twin, if it was flipped).
         reached = self.motion.tcp(self.current_q())
-        await self.move_straight(offset_along(reached, float(self.params["pre_grasp_distance_m"])), goal)
+        await self.move_straight(offset_along(reached, self.config.pre_grasp_distance_m), goal)
         return await self.close_and_read(goal, attempt)
 
     async def carry_out(self, step: GraspAt | CorrectTo | ReturnTo, goal: ServerGoalHandle) -> StepResult:
@@ -478,13 +500,13 @@ class GraspCoordinatorNode(Node):
                     await self.release(goal)
                 reading = await self.grasp_at(step.target, goal, step.attempt)
             elif isinstance(step, CorrectTo):
-                await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
+                await self.gripper_to(self.config.regrasp_open_mm, goal)
                 self.feedback(goal, F.PHASE_PLAN, step.attempt, step.shown)
                 # No twin here: turning the open hand by pi about the cable would sweep the fingers through it.
                 await self.move_to_pose(step.target, goal, twin=False)
                 reading = await self.close_and_read(goal, step.attempt)
             else:
-                await self.gripper_to(float(self.params["regrasp_open_mm"]), goal)
+                await self.gripper_to(self.config.regrasp_open_mm, goal)
                 await self.move_to_pose(step.target, goal, twin=False)
                 return Moved(self.motion.tcp(self.current_q()))
         except GraspAbortedError as exc:
@@ -504,10 +526,10 @@ class GraspCoordinatorNode(Node):
             self.get_logger().warning(f"acknowledging PG70 error 0x{self.gripper.error_code:02X} to open the fingers")
             await self.call(self.ack_client, GripperTrigger.Request(), "gripper acknowledge")
             await self.wait_for(lambda: self.gripper is not None and not self.gripper.error, 2.0)
-        await self.gripper_to(float(self.params["open_mm"]), None)
+        await self.gripper_to(self.config.open_mm, None)
         self.feedback(goal, F.PHASE_RETREAT, 0, None)
         try:
-            back = offset_along(self.motion.tcp(self.current_q()), -float(self.params["pre_grasp_distance_m"]))
+            back = offset_along(self.motion.tcp(self.current_q()), -self.config.pre_grasp_distance_m)
             await self.move_straight(back, None)
         except GraspAbortedError as exc:
             self.get_logger().warning(f"straight retreat not possible ({exc}); going home directly")
@@ -520,8 +542,8 @@ class GraspCoordinatorNode(Node):
             first_pos_err_mm=math.nan, first_ang_err_rad=math.nan, final_pos_err_mm=math.nan, final_ang_err_rad=math.nan
         )
         tolerance = GraspTolerance(
-            request.position_tolerance_mm or float(self.get_parameter("position_tolerance_mm").value),
-            request.angle_tolerance_rad or float(self.get_parameter("angle_tolerance_rad").value),
+            request.position_tolerance_mm or self.config.position_tolerance_mm,
+            request.angle_tolerance_rad or self.config.angle_tolerance_rad,
         )
         holding = False
         try:
@@ -544,7 +566,7 @@ class GraspCoordinatorNode(Node):
             if np.max(np.abs(self.current_q() - self.home)) > 1e-3:
                 await self.release(goal)  # still holding the last cable, or left elsewhere: let go, back off
             else:
-                await self.gripper_to(float(self.params["open_mm"]), goal)
+                await self.gripper_to(self.config.open_mm, goal)
             if request.recompute_camera_pose or not self.camera_pose_known:
                 await self.camera_pose(goal)
             await self.move_home(goal)
@@ -553,16 +575,16 @@ class GraspCoordinatorNode(Node):
             target = perturb_grasp(
                 camera_target,
                 self.rng,
-                float(self.get_parameter("first_grasp_offset_mm").value),
-                float(self.get_parameter("first_grasp_offset_rad").value),
+                self.config.first_grasp_offset_mm,
+                self.config.first_grasp_offset_rad,
             )
             options = RegraspOptions(
                 tolerance=tolerance,
                 max_regrasps=int(request.max_regrasps),
-                search_offsets_mm=tuple(float(v) for v in self.get_parameter("search_offsets_mm").value),
-                max_correction_mm=float(self.get_parameter("max_correction_mm").value),
-                max_correction_rad=float(self.get_parameter("max_correction_rad").value),
-                restart_from_camera=bool(self.get_parameter("restart_from_camera").value),
+                search_offsets_mm=tuple(float(v) for v in self.config.search_offsets_mm),
+                max_correction_mm=self.config.max_correction_mm,
+                max_correction_rad=self.config.max_correction_rad,
+                restart_from_camera=self.config.restart_from_camera,
             )
             policy = RegraspPolicy(options, camera_target, target)
             step = policy.first_step()
@@ -616,10 +638,7 @@ class GraspCoordinatorNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     return run_node(
-        GraspCoordinatorNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "grasp_coordinator_node",
-        argv
+        GraspCoordinatorNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "grasp_coordinator_node", argv
     )
 
 

@@ -78,8 +78,9 @@ class PlotterNode(Node):
         found: dict[str, str] = {}
         for name, types in self.get_topic_names_and_types():
             parsed = parse_tactile_topic(name)
-            publishing = parsed and not parsed[2] and "remodel_msgs/msg/TactileSensorData" in types
-            if publishing and self.count_publishers(name) > 0:
+            if parsed is None or parsed[2] or "remodel_msgs/msg/TactileSensorData" not in types:
+                continue
+            if self.count_publishers(name) > 0:
                 found[f"{parsed[0]}:{parsed[1]}"] = name
         return found
 
@@ -277,13 +278,14 @@ def _draw(args: argparse.Namespace, latest: Latest, finger_id: str, mode: str) -
         draw_latest(ax, latest, finger_id, mode, args.full_scale)
         fig.savefig(args.output, dpi=110, bbox_inches="tight")
         plt.close(fig)
-        return args.output
+        return str(args.output)
     from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.artist import Artist
 
     period = 1.0 / args.fps
     last = [time.monotonic()]
 
-    def update(_frame: int) -> list[object]:
+    def update(_frame: int) -> list[Artist]:
         # Follow real time: a saved animation is otherwise drawn as fast as matplotlib can.
         wait = last[0] + period - time.monotonic()
         if wait > 0:
@@ -296,7 +298,7 @@ def _draw(args: argparse.Namespace, latest: Latest, finger_id: str, mode: str) -
         anim = FuncAnimation(fig, update, frames=args.frames, interval=1000 / args.fps, blit=False)
         anim.save(args.output, writer=PillowWriter(fps=args.fps))
         plt.close(fig)
-        return args.output
+        return str(args.output)
     anim = FuncAnimation(fig, update, interval=1000 / args.fps, blit=False, cache_frame_data=False)
     plt.show()
     return "window"

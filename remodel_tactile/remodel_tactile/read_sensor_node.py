@@ -20,6 +20,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -28,7 +29,14 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from remodel_common.errors import ConfigurationError, SerialLinkError
-from remodel_common.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
+from remodel_common.ros_cli import (
+    apply_realtime_priority,
+    declare_config,
+    param,
+    param_specs,
+    realtime_priority_param,
+    run_node,
+)
 from remodel_common.serial_transport import open_serial_port
 from remodel_common.topics import tactile_topic
 from std_srvs.srv import Trigger
@@ -42,34 +50,40 @@ from .offset import OffsetEstimator
 
 GIL_SWITCH_INTERVAL_S = 0.0005
 
-PARAMS = [
-    ParamSpec(
-        "port_patterns",
-        ["/dev/ttyUSB*", "/dev/ttyACM*"],
-        "Glob patterns of the serial ports to scan for tactile fingers",
-    ),
-    ParamSpec("ports", [], "Ports to probe before the patterns, e.g. ['/dev/ttyUSB0'] or a simulator's port"),
-    ParamSpec(
-        "fingers", [], "Fingers to poll: IDs (F001), port:ID labels, or ['all']; empty: the only one found, else ask"
-    ),
-    ParamSpec("baudrate", 1000000, "Serial baud rate of the fingers", 9600, 4000000),
-    ParamSpec("rate_hz", 500.0, "Polling rate of every finger, Hz", 1.0, 2000.0),
-    ParamSpec("offset_samples", 50, "Samples averaged into the per-cell offset", 1, 1000000),
-    ParamSpec("reply_timeout_ms", 20.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0),
-    ParamSpec(
-        "identify_timeout_ms", 100.0, "Wait for an answer to the identify request on each port, ms", 5.0, 10000.0
-    ),
-    ParamSpec("reconnect_period_s", 0.5, "Retry period while a port is unplugged, s", 0.05, 60.0),
-    ParamSpec("legacy_finger_id", "F000", "ID given to a legacy finger, which reports none (4 characters)"),
-    ParamSpec("frame_id_prefix", "finger_", "header.frame_id is this prefix plus the finger ID"),
-    ParamSpec("diagnostics_period_s", 1.0, "Period of the /diagnostics report, s", 0.05, 60.0),
-    ParamSpec(
-        "interactive",
+
+@dataclass(frozen=True)
+class ReadSensorConfig:
+    """read_sensor_node's parameters, typed (``read_sensor_node --help`` lists them)."""
+
+    port_patterns: tuple[str, ...] = param(
+        ("/dev/ttyUSB*", "/dev/ttyACM*"), "Glob patterns of the serial ports to scan for tactile fingers"
+    )
+    ports: tuple[str, ...] = param(
+        (), "Ports to probe before the patterns, e.g. ['/dev/ttyUSB0'] or a simulator's port"
+    )
+    fingers: tuple[str, ...] = param(
+        (),
+        "Fingers to poll: IDs (F001), port:ID labels, or ['all']; empty: the only one found, else ask",
+    )
+    baudrate: int = param(1000000, "Serial baud rate of the fingers", 9600, 4000000)
+    rate_hz: float = param(500.0, "Polling rate of every finger, Hz", 1.0, 2000.0)
+    offset_samples: int = param(50, "Samples averaged into the per-cell offset", 1, 1000000)
+    reply_timeout_ms: float = param(20.0, "Wait for a finger's reply before counting it lost, ms", 0.2, 1000.0)
+    identify_timeout_ms: float = param(
+        100.0, "Wait for an answer to the identify request on each port, ms", 5.0, 10000.0
+    )
+    reconnect_period_s: float = param(0.5, "Retry period while a port is unplugged, s", 0.05, 60.0)
+    legacy_finger_id: str = param("F000", "ID given to a legacy finger, which reports none (4 characters)")
+    frame_id_prefix: str = param("finger_", "header.frame_id is this prefix plus the finger ID")
+    diagnostics_period_s: float = param(1.0, "Period of the /diagnostics report, s", 0.05, 60.0)
+    interactive: bool = param(
         True,
         "Ask on the terminal which fingers to use when several are found (only when stdin is a terminal)",
-    ),
-    REALTIME_PRIORITY,
-]
+    )
+    realtime_priority: int = realtime_priority_param()
+
+
+PARAMS = param_specs(ReadSensorConfig)
 
 MAX_BACKLOG = 25  # polling periods the loop may catch up after a late reply
 
@@ -140,12 +154,12 @@ class _PortWorker:
     """Polls the chosen fingers of one port from a thread; reopens the port when it comes back."""
 
     def __init__(
-        self, node: ReadSensorNode, port: str, channels: list[_FingerChannel], params: dict[str, object]
+        self, node: ReadSensorNode, port: str, channels: list[_FingerChannel], config: ReadSensorConfig
     ) -> None:
         self.node = node
         self.port = port
         self.channels = channels
-        self.params = params
+        self.config = config
         self.link: TactileLink | None = None
         self.connected = False
         self.reconnects = 0
@@ -163,17 +177,17 @@ class _PortWorker:
             self.link.close()
 
     def _connect(self) -> TactileLink:
-        p = self.params
-        transport = open_serial_port(self.port, int(p["baudrate"]))  # type: ignore[call-overload]
+        config = self.config
+        transport = open_serial_port(self.port, config.baudrate)
         link = TactileLink(
             transport,
             self.port,
             time.monotonic,
-            reply_timeout_s=float(p["reply_timeout_ms"]) / 1000.0,  # type: ignore[arg-type]
-            legacy_finger_id=str(p["legacy_finger_id"]),
+            reply_timeout_s=config.reply_timeout_ms / 1000.0,
+            legacy_finger_id=config.legacy_finger_id,
         )
         try:
-            present = {f.finger_id: f for f in link.identify(float(p["identify_timeout_ms"]) / 1000.0)}  # type: ignore[arg-type]
+            present = {f.finger_id: f for f in link.identify(config.identify_timeout_ms / 1000.0)}
         except (TactileError, SerialLinkError):
             link.close()
             raise
@@ -187,7 +201,7 @@ class _PortWorker:
         return link
 
     def _run(self) -> None:
-        period = 1.0 / float(self.params["rate_hz"])  # type: ignore[arg-type]
+        period = 1.0 / self.config.rate_hz
         log = self.node.get_logger()
         while not self._stop.is_set():
             if self.link is None or not self.connected:
@@ -195,9 +209,9 @@ class _PortWorker:
                     self.link = self._connect()
                 except (TactileError, SerialLinkError) as exc:
                     if self.connected or not self.last_error:
-                        log.error(f"{self.port}: {exc}; retrying every {self.params['reconnect_period_s']} s")
+                        log.error(f"{self.port}: {exc}; retrying every {self.config.reconnect_period_s} s")
                     self.last_error = str(exc)
-                    self._stop.wait(float(self.params["reconnect_period_s"]))  # type: ignore[arg-type]
+                    self._stop.wait(self.config.reconnect_period_s)
                     continue
                 if self.last_error:
                     self.reconnects += 1
@@ -216,7 +230,7 @@ class _PortWorker:
                 self.connected = False
                 self.last_error = str(exc)
                 log.error(
-                    f"{self.port}: {exc}; device unplugged? reconnecting every {self.params['reconnect_period_s']} s"
+                    f"{self.port}: {exc}; device unplugged? reconnecting every {self.config.reconnect_period_s} s"
                 )
                 assert self.link is not None
                 self.link.close()
@@ -258,25 +272,25 @@ class ReadSensorNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("read_sensor_node", **kwargs)  # type: ignore[arg-type]
-        self.params = declare_parameters(self, PARAMS)
+        self.config = declare_config(self, ReadSensorConfig)
         # The 500 Hz thread shares the GIL with the executor's thread: hand it over every 0.5 ms
         # instead of CPython's 5 ms, so a timer callback cannot hold a frame up for that long.
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-        legacy_id = str(self.params["legacy_finger_id"])
+        legacy_id = self.config.legacy_finger_id
         if len(legacy_id) != proto.FINGER_ID_SIZE or not legacy_id.isascii():
             raise ConfigurationError("legacy_finger_id", f"'{legacy_id}' is not 4 ASCII characters such as F000")
-        ports = candidate_ports(self.params["port_patterns"], self.params["ports"])
+        ports = candidate_ports(self.config.port_patterns, self.config.ports)
         if not ports:
             raise NoFingerFoundError(
-                f"no serial port matches {list(self.params['port_patterns'])} or {list(self.params['ports'])}; "
+                f"no serial port matches {list(self.config.port_patterns)} or {list(self.config.ports)}; "
                 "plug a finger in, or set 'ports' (e.g. to a simulator's port)"
             )
         self.get_logger().info(f"scanning {len(ports)} port(s): {', '.join(ports)}")
         report = scan_ports(
             ports,
-            lambda path: open_serial_port(path, int(self.params["baudrate"])),
+            lambda path: open_serial_port(path, self.config.baudrate),
             time.monotonic,
-            identify_timeout_s=float(self.params["identify_timeout_ms"]) / 1000.0,
+            identify_timeout_s=self.config.identify_timeout_ms / 1000.0,
             legacy_finger_id=legacy_id,
         )
         for port, why in report.failures.items():
@@ -284,31 +298,31 @@ class ReadSensorNode(Node):
         if not report.found:
             details = "; ".join(f"{p}: {w}" for p, w in report.failures.items())
             raise NoFingerFoundError(f"no tactile finger answered on {len(ports)} scanned port(s) ({details})")
-        ask = ask_on_terminal if self.params["interactive"] and sys.stdin.isatty() else None
-        chosen = select_fingers(report.found, list(self.params["fingers"]), ask)
-        prefix = str(self.params["frame_id_prefix"])
+        ask = ask_on_terminal if self.config.interactive and sys.stdin.isatty() else None
+        chosen = select_fingers(report.found, list(self.config.fingers), ask)
+        prefix = self.config.frame_id_prefix
         self.workers: list[_PortWorker] = []
         for port in dict.fromkeys(f.port for f in chosen):
             channels = [
-                _FingerChannel(self, f, int(self.params["offset_samples"]), prefix + f.finger_id)
+                _FingerChannel(self, f, self.config.offset_samples, prefix + f.finger_id)
                 for f in chosen
                 if f.port == port
             ]
-            self.workers.append(_PortWorker(self, port, channels, self.params))
+            self.workers.append(_PortWorker(self, port, channels, self.config))
         for worker in self.workers:
             for channel in worker.channels:
                 self.get_logger().info(
-                    f"polling {channel.finger.label} ({channel.finger.mode}) at {self.params['rate_hz']} Hz on "
+                    f"polling {channel.finger.label} ({channel.finger.mode}) at {self.config.rate_hz} Hz on "
                     f"{channel.raw_pub.topic_name} and {channel.pub.topic_name}"
                 )
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.zero_srv = self.create_service(Trigger, "~/zero_offset", self._on_zero)
         self._last_diag = (time.monotonic(), {id(c): 0 for w in self.workers for c in w.channels})
-        self.create_timer(float(self.params["diagnostics_period_s"]), self._publish_diagnostics)
+        self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         self.context.on_shutdown(self._stop_workers)
         for worker in self.workers:
             worker.start()
-        apply_realtime_priority(self, int(self.params["realtime_priority"]))  # after the threads exist
+        apply_realtime_priority(self, self.config.realtime_priority)  # after the threads exist
 
     def _stop_workers(self) -> None:
         for worker in self.workers:
@@ -323,7 +337,7 @@ class ReadSensorNode(Node):
             channel.zero_requested = True
         response.success = True
         response.message = (
-            f"re-zeroing {len(self.channels)} finger(s) over the next {self.params['offset_samples']} samples"
+            f"re-zeroing {len(self.channels)} finger(s) over the next {self.config.offset_samples} samples"
         )
         self.get_logger().info(response.message)
         return response
@@ -346,7 +360,7 @@ class ReadSensorNode(Node):
                 status.hardware_id = channel.finger.label
                 if not worker.connected:
                     status.level, status.message = DiagnosticStatus.ERROR, f"disconnected: {worker.last_error}"
-                elif rate < 0.9 * float(self.params["rate_hz"]):  # type: ignore[arg-type]
+                elif rate < 0.9 * self.config.rate_hz:
                     status.level, status.message = DiagnosticStatus.WARN, f"rate {rate:.1f} Hz below target"
                 else:
                     status.level, status.message = DiagnosticStatus.OK, "polling"
@@ -377,12 +391,7 @@ class ReadSensorNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(
-        ReadSensorNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "read_sensor_node",
-        argv
-    )
+    return run_node(ReadSensorNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "read_sensor_node", argv)
 
 
 if __name__ == "__main__":

@@ -194,7 +194,7 @@ def _lm_kernel(dv, x, y, gains, p, q, max_iterations, fix_pose):  # type: ignore
             cost += e[k] * e[k]
         return cost
 
-    cost = evaluate(q, f, r, e)  # type: ignore[no-untyped-call]
+    cost = evaluate(q, f, r, e)
     lam = 1e-3
     iterations = 0
     f_t = np.empty(n)
@@ -240,7 +240,7 @@ def _lm_kernel(dv, x, y, gains, p, q, max_iterations, fix_pose):  # type: ignore
                 for a in range(4):
                     trial[a] += step[a]
             trial[3] = min(max(trial[3], -1.0), 2.5)  # W in [0.37, 12] mm
-            cost_t = evaluate(trial, f_t, r_t, e_t)  # type: ignore[no-untyped-call]
+            cost_t = evaluate(trial, f_t, r_t, e_t)
             if cost_t < cost:
                 for a in range(4):
                     q[a] = trial[a]

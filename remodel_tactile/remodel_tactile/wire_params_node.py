@@ -16,6 +16,7 @@ A frame with no contact is published with ``in_contact`` false and zeros.
 from __future__ import annotations
 
 import array
+import functools
 import sys
 from dataclasses import dataclass, field
 
@@ -23,7 +24,14 @@ import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from remodel_common.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
+from remodel_common.ros_cli import (
+    apply_realtime_priority,
+    declare_config,
+    param,
+    param_specs,
+    realtime_priority_param,
+    run_node,
+)
 from remodel_common.topics import (
     centroids_topic,
     first_order_topic,
@@ -44,21 +52,28 @@ QUIET = PublisherEventCallbacks(use_default_callbacks=False)
 
 GIL_SWITCH_INTERVAL_S = 0.0005
 
-PARAMS = [
-    ParamSpec("fingers", [], "Finger IDs to process (F001 ...); empty: every finger whose tactile topic appears"),
-    ParamSpec("discovery_period_s", 1.0, "How often to look for new tactile topics, s", 0.05, 60.0),
-    ParamSpec(
-        "contact_threshold_v", 0.05, "No contact when every offset-removed voltage is below this, V", 0.0001, 3.3
-    ),
-    ParamSpec("refined", True, "Also publish the refined estimate on wire_estimate_FXXX"),
-    ParamSpec(
-        "calibration_file",
+
+@dataclass(frozen=True)
+class WireParamsConfig:
+    """wire_params_node's parameters, typed (``wire_params_node --help`` lists them)."""
+
+    fingers: tuple[str, ...] = param(
+        (), "Finger IDs to process (F001 ...); empty: every finger whose tactile topic appears"
+    )
+    discovery_period_s: float = param(1.0, "How often to look for new tactile topics, s", 0.05, 60.0)
+    contact_threshold_v: float = param(
+        0.05, "No contact when every offset-removed voltage is below this, V", 0.0001, 3.3
+    )
+    refined: bool = param(True, "Also publish the refined estimate on wire_estimate_FXXX")
+    calibration_file: str = param(
         "",
         "JSON calibration of the refined estimator, per finger ID (from tactile_calibrate); empty: uncalibrated",
-    ),
-    ParamSpec("max_iterations", 8, "Iterations of the refined fit per frame", 1, 100),
-    REALTIME_PRIORITY,
-]
+    )
+    max_iterations: int = param(8, "Iterations of the refined fit per frame", 1, 100)
+    realtime_priority: int = realtime_priority_param()
+
+
+PARAMS = param_specs(WireParamsConfig)
 
 
 @dataclass
@@ -84,27 +99,26 @@ class WireParamsNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("wire_params_node", **kwargs)  # type: ignore[arg-type]
-        self.params = declare_parameters(self, PARAMS)
-        self.calibrations = load_calibration_file(str(self.params["calibration_file"]))
+        self.config = declare_config(self, WireParamsConfig)
+        self.calibrations = load_calibration_file(self.config.calibration_file)
         self.fingers: dict[str, _Finger] = {}
         self._warned: set[str] = set()
         self.fast_lane = FastLane(self)
         # The 500 Hz thread shares the GIL with the executor's thread: hand it over every 0.5 ms
         # instead of CPython's 5 ms, so a timer callback cannot hold a frame up for that long.
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-        if self.params["refined"]:
+        if self.config.refined:
             warm_up()  # compile the refined fit now (seconds on a cold cache), not on the first frame
-        self.create_timer(float(self.params["discovery_period_s"]), self._discover)
+        self.create_timer(self.config.discovery_period_s, self._discover)
         self._discover()
         # The fast lane's thread, started later from this one, inherits the priority.
-        apply_realtime_priority(self, int(self.params["realtime_priority"]))
+        apply_realtime_priority(self, self.config.realtime_priority)
         self.get_logger().info(
-            "waiting for tactile topics"
-            + (f" of {', '.join(self.params['fingers'])}" if self.params["fingers"] else "")
+            "waiting for tactile topics" + (f" of {', '.join(self.config.fingers)}" if self.config.fingers else "")
         )
 
     def _discover(self) -> None:
-        wanted = set(self.params["fingers"])
+        wanted = set(self.config.fingers)
         for name, types in self.get_topic_names_and_types():
             parsed = parse_tactile_topic(name)
             if parsed is None or parsed[2] or "remodel_msgs/msg/TactileSensorData" not in types:
@@ -123,17 +137,17 @@ class WireParamsNode(Node):
             self._add_finger(finger_id, name)
 
     def _add_finger(self, finger_id: str, topic: str) -> None:
-        threshold = float(self.params["contact_threshold_v"])
+        threshold = self.config.contact_threshold_v
         refined = None
-        if self.params["refined"]:
+        if self.config.refined:
             calibration = self.calibrations.get(finger_id)
             if calibration is None:
                 self.get_logger().warning(
-                    f"{finger_id}: no calibration in '{self.params['calibration_file']}'; "
+                    f"{finger_id}: no calibration in '{self.config.calibration_file}'; "
                     "the refined estimate is uncalibrated (run tactile_calibrate)"
                 )
             refined = RefinedWireEstimator(
-                calibration, contact_threshold_v=threshold, max_iterations=int(self.params["max_iterations"])
+                calibration, contact_threshold_v=threshold, max_iterations=self.config.max_iterations
             )
         finger = _Finger(
             topic=topic,
@@ -153,7 +167,7 @@ class WireParamsNode(Node):
         self.fingers[finger_id] = finger
         # The 500 Hz frames go through the fast lane, not the executor (see fast_lane.py).
         self.fast_lane.add(
-            TactileSensorData, topic, qos_profile_sensor_data, lambda msg, fid=finger_id: self._on_frame(fid, msg)
+            TactileSensorData, topic, qos_profile_sensor_data, functools.partial(self._on_frame, finger_id)
         )
         self.get_logger().info(f"{finger_id}: fitting {topic}")
 
@@ -215,12 +229,7 @@ class WireParamsNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(
-        WireParamsNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "wire_params_node",
-        argv
-    )
+    return run_node(WireParamsNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "wire_params_node", argv)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ into b), so ``transform_camera_to_world`` is the camera's pose in the world.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -31,7 +32,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.task import Future
 from remodel_common.errors import ConfigurationError
 from remodel_common.qos import LATCHED
-from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_common.ros_conversions import pose_from, transform_from
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
@@ -51,19 +52,25 @@ from .marker_pose import (
     transform_error,
 )
 
-PARAMS = [
-    ParamSpec("marker_id", 7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49, read_only=True),
-    ParamSpec("marker_size_m", 0.04, "Side of the marker's black square, m", 0.005, 0.5, read_only=True),
-    ParamSpec(
-        "prior_camera_rpy",
-        [3.141592653589793, 0.0, -1.5707963267948966],
+
+@dataclass(frozen=True)
+class CameraPoseConfig:
+    """camera_pose_node's parameters, typed (``camera_pose_node --help`` lists them)."""
+
+    marker_id: int = param(7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49)
+    marker_size_m: float = param(0.04, "Side of the marker's black square, m", 0.005, 0.5)
+    prior_camera_rpy: tuple[float, ...] = param(
+        (3.141592653589793, 0.0, -1.5707963267948966),
         "Rough orientation of the installed camera in the world (within about 20 deg), rad",
-        read_only=True,
-    ),
-    ParamSpec("frames_per_pose", 5, "Frames taken at each arm pose", 1, 100),
-    ParamSpec("frame_timeout_s", 10.0, "Give up a collect when this passes without enough frames, s", 0.5, 120.0),
-    ParamSpec("world_frame", "world", "frame_id of the published pose", read_only=True),
-]
+    )
+    frames_per_pose: int = param(5, "Frames taken at each arm pose", 1, 100, writable=True)
+    frame_timeout_s: float = param(
+        10.0, "Give up a collect when this passes without enough frames, s", 0.5, 120.0, writable=True
+    )
+    world_frame: str = param("world", "frame_id of the published pose")
+
+
+PARAMS = param_specs(CameraPoseConfig)
 
 
 class CameraPoseNode(Node):
@@ -71,11 +78,10 @@ class CameraPoseNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("camera_pose_node", **kwargs)  # type: ignore[arg-type]
-        p = declare_parameters(self, PARAMS)
-        self.params = p
-        if len(p["prior_camera_rpy"]) != 3:
+        self.config = declare_config(self, CameraPoseConfig, self._on_config)
+        if len(self.config.prior_camera_rpy) != 3:
             raise ConfigurationError("prior_camera_rpy", "needs 3 values (roll, pitch, yaw)")
-        self.prior_camera_rotation = Rotation.from_euler("xyz", p["prior_camera_rpy"]).as_matrix()
+        self.prior_camera_rotation = Rotation.from_euler("xyz", self.config.prior_camera_rpy).as_matrix()
         self.camera: PinholeCamera | None = None
         self.transform_marker_to_world: np.ndarray | None = None  # of the collect that is running
         self.corners_world: list[np.ndarray] = []  # (4, 3) per collected frame, m
@@ -92,7 +98,13 @@ class CameraPoseNode(Node):
             CollectMarkerView, "camera_pose/collect", self._on_collect, callback_group=ReentrantCallbackGroup()
         )
         self.create_service(Trigger, "camera_pose/reset", self._on_reset)
-        self.get_logger().info(f"marker {p['marker_id']} ({p['marker_size_m'] * 100:.1f} cm); call camera_pose/collect")
+        self.get_logger().info(
+            f"marker {self.config.marker_id} ({self.config.marker_size_m * 100:.1f} cm); call camera_pose/collect"
+        )
+
+    def _on_config(self, config: CameraPoseConfig) -> None:
+        """A writable parameter was set: each collect reads the config."""
+        self.config = config
 
     def _on_info(self, msg: CameraInfo) -> None:
         self.camera = PinholeCamera(msg.k[0], msg.k[4], msg.k[2], msg.k[5], msg.width, msg.height)
@@ -108,14 +120,14 @@ class CameraPoseNode(Node):
             seen = detect_marker(
                 to_rgb8(msg),
                 self.camera,
-                int(self.params["marker_id"]),
-                float(self.params["marker_size_m"]),
+                self.config.marker_id,
+                self.config.marker_size_m,
                 prior_rotation=prior,
             )
         except (MarkerNotFoundError, VisionError) as exc:
             self.get_logger().warning(f"frame skipped: {exc}", throttle_duration_sec=2.0)
             return
-        corners_world = marker_object_points(float(self.params["marker_size_m"])) @ marker_to_world[:3, :3].T
+        corners_world = marker_object_points(self.config.marker_size_m) @ marker_to_world[:3, :3].T
         corners_world += marker_to_world[:3, 3]
         single = camera_in_world(marker_to_world, seen.transform_marker_to_camera)
         self._batch.append((corners_world, seen.corners_px, single))
@@ -129,10 +141,10 @@ class CameraPoseNode(Node):
             response.success, response.message = False, "a collect is already running"
             return response
         self.transform_marker_to_world = transform_from(request.marker_pose_world)
-        self._batch, self._wanted = [], int(self.get_parameter("frames_per_pose").value)
+        self._batch, self._wanted = [], self.config.frames_per_pose
         self._since_ns = self.get_clock().now().nanoseconds
         self._done = Future()
-        timer = self.create_timer(float(self.get_parameter("frame_timeout_s").value), lambda: self._time_out())
+        timer = self.create_timer(self.config.frame_timeout_s, lambda: self._time_out())
         await self._done
         self.destroy_timer(timer)
         if len(self._batch) < self._wanted:
@@ -143,6 +155,7 @@ class CameraPoseNode(Node):
                 else f"only {len(self._batch)} of {self._wanted} frames showed the marker: is it in view?"
             )
             return response
+        assert self.camera is not None  # frames are only taken once camera_info came
         self.corners_world += [b[0] for b in self._batch]
         self.corners_px += [b[1] for b in self._batch]
         try:
@@ -156,7 +169,7 @@ class CameraPoseNode(Node):
         spread_m, spread_rad = (max(transform_error(pose, e)[k] for e in singles) for k in (0, 1))
         msg = PoseStamped()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = str(self.params["world_frame"])
+        msg.header.frame_id = self.config.world_frame
         msg.pose = pose_from(pose[:3, 3], pose[:3, :3])
         self.pose_pub.publish(msg)
         response.success = True
@@ -181,12 +194,7 @@ class CameraPoseNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
 
-    return run_node(
-        CameraPoseNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "camera_pose_node",
-        argv
-    )
+    return run_node(CameraPoseNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "camera_pose_node", argv)
 
 
 if __name__ == "__main__":

@@ -26,13 +26,15 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from remodel_common.errors import ConfigurationError
 from remodel_common.qos import LATCHED
-from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_common.ros_conversions import pose_from, transform_from
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
@@ -47,55 +49,63 @@ from .image_conversion import array_to_image, to_rgb8
 from .segmentation import DEFAULT_WEIGHTS, MIN_BLOB_PX, PRECISIONS, CableSegmenter
 from .stereo import StereoError, StereoRig, grasp_pose_stereo
 
-PARAMS = [
-    ParamSpec("weights", "", "Segmentation weights (.pt from train_segmentation); empty: the shipped ones"),
-    ParamSpec("threshold", 0.5, "Probability above which a pixel is cable", 0.01, 0.99),
-    ParamSpec(
-        "precision",
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """dlo_detector_node's parameters, typed (``dlo_detector_node --help`` lists them)."""
+
+    weights: str = param("", "Segmentation weights (.pt from train_segmentation); empty: the shipped ones")
+    threshold: float = param(0.5, "Probability above which a pixel is cable", 0.01, 0.99, writable=True)
+    precision: str = param(
         "auto",
         "Network arithmetic; auto: bfloat16 where the CPU multiplies it in hardware (AMX, AVX-512 BF16), "
         "about half the time, else float32",
         choices=PRECISIONS,
-    ),
-    ParamSpec(
-        "min_blob_px",
+    )
+    min_blob_px: int = param(
         MIN_BLOB_PX,
         "Mask pieces of fewer pixels are dropped as speckle (image pixels; 0 keeps all)",
         0,
         1_000_000,
-    ),
-    ParamSpec("cable_index", 0, "Which cable to grasp, counted left to right by their left ends", 0, 100),
-    ParamSpec("camera_distance_m", 0.6, "Known distance from the camera to the cable plane, m", 0.05, 10.0),
-    ParamSpec("region_size_px", 10.0, "Superpixel size of the graph walk, pixels", 3.0, 100.0),
-    ParamSpec("publish_debug_image", True, "Publish debug_image with the splines and the grasp frame"),
-    ParamSpec("stereo", False, "Triangulate the grasp depth with a second camera (right/image, right/camera_info)"),
-    ParamSpec(
-        "right_camera_xyz_m",
-        [0.0, -0.12, 0.0],
+        writable=True,
+    )
+    cable_index: int = param(0, "Which cable to grasp, counted left to right by their left ends", 0, 100, writable=True)
+    camera_distance_m: float = param(
+        0.6, "Known distance from the camera to the cable plane, m", 0.05, 10.0, writable=True
+    )
+    region_size_px: float = param(10.0, "Superpixel size of the graph walk, pixels", 3.0, 100.0, writable=True)
+    publish_debug_image: bool = param(True, "Publish debug_image with the splines and the grasp frame", writable=True)
+    stereo: bool = param(False, "Triangulate the grasp depth with a second camera (right/image, right/camera_info)")
+    right_camera_xyz_m: tuple[float, ...] = param(
+        (0.0, -0.12, 0.0),
         "Position of the second camera in this camera's optical frame (x right, y down, z forward), m",
-    ),
-    ParamSpec(
-        "right_camera_rpy_rad",
-        [-0.19739556, 0.0, 0.0],
+    )
+    right_camera_rpy_rad: tuple[float, ...] = param(
+        (-0.19739556, 0.0, 0.0),
         "Orientation of the second camera in this camera's optical frame: roll, pitch, yaw about x, y, z, rad",
-    ),
-    ParamSpec("stereo_max_age_s", 0.5, "Oldest second-camera detection paired with an image, s", 0.0, 10.0),
-    ParamSpec(
-        "stereo_min_crossing_deg", 20.0, "Smallest angle between epipolar line and cable for a match, deg", 1.0, 89.0
-    ),
-]
+    )
+    stereo_max_age_s: float = param(
+        0.5, "Oldest second-camera detection paired with an image, s", 0.0, 10.0, writable=True
+    )
+    stereo_min_crossing_deg: float = param(
+        20.0, "Smallest angle between epipolar line and cable for a match, deg", 1.0, 89.0, writable=True
+    )
+
+
+PARAMS = param_specs(DetectorConfig)
+
 
 class DloDetectorNode(Node):
     """See the module docstring."""
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("dlo_detector_node", **kwargs)  # type: ignore[arg-type]
-        self.params = declare_parameters(self, PARAMS)
+        self.config = declare_config(self, DetectorConfig, self._on_config)
         self.segmenter = CableSegmenter(
-            self.params["weights"] or DEFAULT_WEIGHTS,
-            float(self.params["threshold"]),
-            min_blob_px=int(self.params["min_blob_px"]),
-            precision=str(self.params["precision"]),
+            self.config.weights or DEFAULT_WEIGHTS,
+            self.config.threshold,
+            min_blob_px=self.config.min_blob_px,
+            precision=self.config.precision,
         )
         self.get_logger().info(f"segmentation network in {str(self.segmenter.dtype).removeprefix('torch.')}")
         self.camera: PinholeCamera | None = None
@@ -112,28 +122,30 @@ class DloDetectorNode(Node):
         self.right_camera: PinholeCamera | None = None
         self.right_cables: tuple[float, list[DetectedCable]] | None = None  # (stamp s, cables)
         self.transform_right_to_left = self._right_camera_pose()
-        if self.params["stereo"]:
+        if self.config.stereo:
             self.create_subscription(CameraInfo, "right/camera_info", self._on_right_info, qos_profile_sensor_data)
             self.create_subscription(Image, "right/image", self._on_right_image, qos_profile_sensor_data)
         self.get_logger().info(
-            f"segmentation weights {self.params['weights'] or DEFAULT_WEIGHTS} "
+            f"segmentation weights {self.config.weights or DEFAULT_WEIGHTS} "
             f"({self.segmenter.record.data.get('iterations', '?')} training iterations); waiting for images"
-            + (
-                f"; stereo with the second camera {self.params['right_camera_xyz_m']} m away"
-                if self.params["stereo"]
-                else ""
-            )
+            + (f"; stereo with the second camera {self.config.right_camera_xyz_m} m away" if self.config.stereo else "")
         )
 
+    def _on_config(self, config: DetectorConfig) -> None:
+        """A writable parameter was set: every frame reads the config; the segmenter keeps its own copy."""
+        self.config = config
+        self.segmenter.threshold = config.threshold
+        self.segmenter.min_blob_px = config.min_blob_px
+
     def _right_camera_pose(self) -> np.ndarray:
-        xyz, rpy = list(self.params["right_camera_xyz_m"]), list(self.params["right_camera_rpy_rad"])
+        xyz, rpy = list(self.config.right_camera_xyz_m), list(self.config.right_camera_rpy_rad)
         if len(xyz) != 3 or len(rpy) != 3:
-            raise VisionError("right_camera_xyz_m and right_camera_rpy_rad need three numbers each")
+            raise ConfigurationError("right_camera_xyz_m", "it and right_camera_rpy_rad need three numbers each")
         transform = np.eye(4)
         transform[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
         transform[:3, 3] = xyz
-        if self.params["stereo"] and float(np.linalg.norm(transform[:3, 3])) < 1e-6:
-            raise VisionError("stereo is on but right_camera_xyz_m is zero: a stereo rig needs a baseline")
+        if self.config.stereo and float(np.linalg.norm(transform[:3, 3])) < 1e-6:
+            raise ConfigurationError("right_camera_xyz_m", "stereo is on but this is zero: stereo needs a baseline")
         return transform
 
     def _on_right_info(self, msg: CameraInfo) -> None:
@@ -144,9 +156,7 @@ class DloDetectorNode(Node):
     def _on_right_image(self, msg: Image) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         try:
-            cables = detect_cables(
-                self.segmenter.mask(to_rgb8(msg)), region_size_px=float(self.params["region_size_px"])
-            )
+            cables = detect_cables(self.segmenter.mask(to_rgb8(msg)), region_size_px=self.config.region_size_px)
         except (VisionError, NoCableError):
             cables = []
         self.right_cables = (stamp, cables)
@@ -177,10 +187,10 @@ class DloDetectorNode(Node):
         mask_msg.header = msg.header
         self.mask_pub.publish(mask_msg)
         try:
-            cables = detect_cables(mask, region_size_px=float(self.params["region_size_px"]))
+            cables = detect_cables(mask, region_size_px=self.config.region_size_px)
         except NoCableError as exc:
             cables, detection.message = [], f"no cable: {exc}"
-        index = int(self.params["cable_index"])
+        index = self.config.cable_index
         chosen = frame = None
         if cables and index >= len(cables):
             detection.message = f"no cable {index}: {len(cables)} found (cable_index counts from 0 at the left)"
@@ -189,7 +199,7 @@ class DloDetectorNode(Node):
             cable = cables[index]
             frame = grasp_frame_in_image(cable.spline)
             self._fill(detection, cable, frame, len(cables), index)
-        if self.params["publish_debug_image"]:
+        if self.config.publish_debug_image:
             debug = array_to_image(draw_detection(image, cables, chosen, frame), "rgb8", msg.header.frame_id)
             debug.header = msg.header
             self.debug_pub.publish(debug)
@@ -214,9 +224,9 @@ class DloDetectorNode(Node):
         if self.camera is None:
             detection.message = "no camera_info yet: grasp pose in pixels only"
             return
-        position, rotation = grasp_pose_in_camera(frame, self.camera, float(self.params["camera_distance_m"]))
+        position, rotation = grasp_pose_in_camera(frame, self.camera, self.config.camera_distance_m)
         detection.depth_source = "known_distance"
-        if self.params["stereo"]:
+        if self.config.stereo:
             stamp = detection.header.stamp.sec + 1e-9 * detection.header.stamp.nanosec
             try:
                 position, rotation = self._stereo_pose(frame, index, stamp)
@@ -239,13 +249,13 @@ class DloDetectorNode(Node):
         """Both grasp points triangulated with the second camera's cable (the same index when it can be)."""
         if self.right_camera is None or self.camera is None:
             raise StereoError("no right/camera_info yet")
-        if self.right_cables is None or abs(stamp - self.right_cables[0]) > float(self.params["stereo_max_age_s"]):
+        if self.right_cables is None or abs(stamp - self.right_cables[0]) > self.config.stereo_max_age_s:
             raise StereoError("no second-camera image close enough in time")
         cables = self.right_cables[1]
         if not cables:
             raise StereoError("no cable in the second camera's image")
         rig = StereoRig(self.camera, self.right_camera, self.transform_right_to_left)
-        min_angle = math.radians(float(self.params["stereo_min_crossing_deg"]))
+        min_angle = math.radians(self.config.stereo_min_crossing_deg)
         order = sorted(range(len(cables)), key=lambda k: abs(k - index))  # same index first, then neighbours
         errors = []
         for k in order:
@@ -259,12 +269,7 @@ class DloDetectorNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(
-        DloDetectorNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "dlo_detector_node",
-        argv
-    )
+    return run_node(DloDetectorNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "dlo_detector_node", argv)
 
 
 if __name__ == "__main__":

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
 from rclpy.task import Future
-from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_grasp.planning.panda_model import FINGER_JOINTS, READY_CONFIGURATION, PandaModel
 from remodel_grasp.planning.ros_conversions import from_msg
 from sensor_msgs.msg import JointState
@@ -38,22 +39,23 @@ from .arm_sim import (
 )
 from .errors import DeviceConfigError
 
-PARAMS = [
-    ParamSpec("rate_hz", 100.0, "Rate of /joint_states and of the control loop, Hz", 100.0, 1000.0, read_only=True),
-    ParamSpec(
-        "initial_positions",
-        [float(v) for v in READY_CONFIGURATION],
-        "Arm joint positions at start-up, rad (panda_joint1..7)",
-        read_only=True,
-    ),
-    ParamSpec(
-        "start_tolerance_rad", 0.01, "Largest allowed gap between a trajectory's start and the state, rad", 1e-5, 1.0
-    ),
-    ParamSpec("feedback_rate_hz", 20.0, "Rate of action feedback, Hz", 1.0, 1000.0, read_only=True),
-    ParamSpec(
-        "initial_opening_mm", 60.0, "Finger opening until gripper/state says otherwise, mm", 0.0, 80.0, read_only=True
-    ),
-]
+
+@dataclass(frozen=True)
+class SimArmConfig:
+    """sim_arm's parameters, typed (``sim_arm --help`` lists them)."""
+
+    rate_hz: float = param(100.0, "Rate of /joint_states and of the control loop, Hz", 100.0, 1000.0)
+    initial_positions: tuple[float, ...] = param(
+        tuple(float(v) for v in READY_CONFIGURATION), "Arm joint positions at start-up, rad (panda_joint1..7)"
+    )
+    start_tolerance_rad: float = param(
+        0.01, "Largest allowed gap between a trajectory's start and the state, rad", 1e-5, 1.0, writable=True
+    )
+    feedback_rate_hz: float = param(20.0, "Rate of action feedback, Hz", 1.0, 1000.0)
+    initial_opening_mm: float = param(60.0, "Finger opening until gripper/state says otherwise, mm", 0.0, 80.0)
+
+
+PARAMS = param_specs(SimArmConfig)
 
 
 class SimArmNode(Node):
@@ -61,23 +63,23 @@ class SimArmNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("sim_arm", **kwargs)  # type: ignore[arg-type]
-        p = declare_parameters(self, PARAMS)
+        self.config = declare_config(self, SimArmConfig, self._on_config)
         panda = PandaModel()
         self.limits = ArmLimits(
             panda.joint_names, panda.lower_limits, panda.upper_limits, panda.velocity_limits, panda.acceleration_limits
         )
         try:
-            self.q = parse_configuration(p["initial_positions"], panda.dof)
+            self.q = parse_configuration(self.config.initial_positions, panda.dof)
         except TrajectoryRejectedError as exc:
             raise DeviceConfigError("initial_positions", str(exc)) from exc
         if not panda.within_limits(self.q):
             raise DeviceConfigError("initial_positions", f"{self.q.tolist()} is outside the joint limits")
         self.v = np.zeros_like(self.q)
-        self.opening_mm = float(p["initial_opening_mm"])
+        self.opening_mm = self.config.initial_opening_mm
         self.follower: TrajectoryFollower | None = None
         self._done: Future | None = None
         self._goal: ServerGoalHandle | None = None
-        self._feedback_period_s = 1.0 / float(p["feedback_rate_hz"])
+        self._feedback_period_s = 1.0 / self.config.feedback_rate_hz
         self._next_feedback_s = 0.0
         self.joint_pub = self.create_publisher(JointState, "joint_states", 10)
         self.create_subscription(GripperState, "gripper/state", self._on_gripper, 10)
@@ -89,8 +91,14 @@ class SimArmNode(Node):
             goal_callback=self._on_goal,
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
         )
-        self.create_timer(1.0 / float(p["rate_hz"]), self._on_tick)
-        self.get_logger().info(f"simulated Panda at {np.round(self.q, 3).tolist()}, /joint_states at {p['rate_hz']} Hz")
+        self.create_timer(1.0 / self.config.rate_hz, self._on_tick)
+        self.get_logger().info(
+            f"simulated Panda at {np.round(self.q, 3).tolist()}, /joint_states at {self.config.rate_hz} Hz"
+        )
+
+    def _on_config(self, config: SimArmConfig) -> None:
+        """A writable parameter was set: each goal reads the config."""
+        self.config = config
 
     def _on_gripper(self, msg: GripperState) -> None:
         if msg.connected:
@@ -109,7 +117,7 @@ class SimArmNode(Node):
                 from_msg(goal.request.trajectory),
                 self.limits,
                 self.q,
-                float(self.get_parameter("start_tolerance_rad").value),
+                self.config.start_tolerance_rad,
             )
         except TrajectoryRejectedError as exc:
             self.get_logger().warning(f"trajectory rejected: {exc}")
@@ -164,12 +172,7 @@ class SimArmNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
 
-    return run_node(
-        SimArmNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "sim_arm",
-        argv
-    )
+    return run_node(SimArmNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "sim_arm", argv)
 
 
 if __name__ == "__main__":

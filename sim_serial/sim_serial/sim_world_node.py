@@ -27,13 +27,15 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from remodel_common.errors import ConfigurationError
 from remodel_common.frames import inverse
-from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, marker_in_world
 from remodel_grasp.planning.panda_model import ARM_JOINTS, PandaModel
 from remodel_vision.image_conversion import array_to_image, camera_info
@@ -50,43 +52,48 @@ from .virtual_finger import VirtualTactileDevice
 from .virtual_pg70 import VirtualPG70
 from .world import CableSpec, CameraRig, pad_contact
 
-PARAMS = [
-    ParamSpec("tactile_port", "/tmp/remodel_sim/ttyUSB0", "Path of the virtual tactile finger's port", read_only=True),
-    ParamSpec("pg70_port", "/tmp/remodel_sim/ttyUSB1", "Path of the virtual PG70's port", read_only=True),
-    ParamSpec("finger_id", "F001", "ID of the sensing finger (4 characters)", read_only=True),
-    ParamSpec("seed", 0, "Seed of the finger's cells, the noise and the camera's scene", 0, 2**31 - 1, read_only=True),
-    ParamSpec("tactile_noise_fraction", 0.01, "Tactile noise, fraction of the peak response", 0.0, 1.0, read_only=True),
-    ParamSpec(
-        "repeatable_noise",
+
+@dataclass(frozen=True)
+class SimWorldConfig:
+    """sim_world's parameters, typed (``sim_world --help`` lists them)."""
+
+    tactile_port: str = param("/tmp/remodel_sim/ttyUSB0", "Path of the virtual tactile finger's port")
+    pg70_port: str = param("/tmp/remodel_sim/ttyUSB1", "Path of the virtual PG70's port")
+    finger_id: str = param("F001", "ID of the sensing finger (4 characters)")
+    seed: int = param(0, "Seed of the finger's cells, the noise and the camera's scene", 0, 2**31 - 1)
+    tactile_noise_fraction: float = param(0.01, "Tactile noise, fraction of the peak response", 0.0, 1.0)
+    repeatable_noise: bool = param(
         True,
         "Noise fixed by the seed and the scene's state (each contact and each still view gets one draw), so "
         "that a run repeats exactly; false: fresh noise in every tactile sample and camera frame",
-        read_only=True,
-    ),
-    ParamSpec("cable_end_a", [0.55, -0.23, 0.40], "One support top, m (world)", read_only=True),
-    ParamSpec("cable_end_b", [0.55, 0.23, 0.40], "The other support top, m (world)", read_only=True),
-    ParamSpec("cable_sag_m", 0.02, "Sag of the cable at mid-span, m", 0.0, 0.3, read_only=True),
-    ParamSpec("cable_diameter_m", 0.0025, "Cable diameter, m", 0.0005, 0.01, read_only=True),
-    ParamSpec(
-        "camera_position", [0.55, 0.0, 1.0], "Camera position, m (world); it looks straight down", read_only=True
-    ),
-    ParamSpec("background", "drip", "What the camera sees behind the cable", choices=BACKGROUNDS, read_only=True),
-    ParamSpec("camera_noise_std", 3.0, "Camera sensor noise per frame, grey levels", 0.0, 50.0),
-    ParamSpec("camera_rate_hz", 2.0, "Camera frame rate, Hz (0: no camera)", 0.0, 30.0, read_only=True),
-    ParamSpec(
-        "rate_hz", 200.0, "Rate of the contact computation and of sim/world_truth, Hz", 10.0, 1000.0, read_only=True
-    ),
-    ParamSpec("marker_id", 7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49, read_only=True),
-    ParamSpec("marker_size_m", 0.04, "Side of the marker's black square, m", 0.005, 0.5, read_only=True),
-    ParamSpec(
-        "camera_error_shift_m",
-        [0.0, 0.0, 0.0],
+    )
+    cable_end_a: tuple[float, ...] = param((0.55, -0.23, 0.40), "One support top, m (world)")
+    cable_end_b: tuple[float, ...] = param((0.55, 0.23, 0.40), "The other support top, m (world)")
+    cable_sag_m: float = param(0.02, "Sag of the cable at mid-span, m", 0.0, 0.3)
+    cable_diameter_m: float = param(0.0025, "Cable diameter, m", 0.0005, 0.01)
+    camera_position: tuple[float, ...] = param((0.55, 0.0, 1.0), "Camera position, m (world); it looks straight down")
+    background: str = param("drip", "What the camera sees behind the cable", choices=BACKGROUNDS)
+    camera_noise_std: float = param(3.0, "Camera sensor noise per frame, grey levels", 0.0, 50.0, writable=True)
+    camera_rate_hz: float = param(2.0, "Camera frame rate, Hz (0: no camera)", 0.0, 30.0)
+    rate_hz: float = param(200.0, "Rate of the contact computation and of sim/world_truth, Hz", 10.0, 1000.0)
+    marker_id: int = param(7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49)
+    marker_size_m: float = param(0.04, "Side of the marker's black square, m", 0.005, 0.5)
+    camera_error_shift_m: tuple[float, ...] = param(
+        (0.0, 0.0, 0.0),
         "Fault: the camera draws the cable shifted by this (world, m), as a mis-calibrated camera would",
-    ),
-    ParamSpec(
-        "tcp_offset_m", -0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1, read_only=True
-    ),
-]
+        writable=True,
+    )
+    tcp_offset_m: float = param(-0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1)
+
+
+PARAMS = param_specs(SimWorldConfig)
+
+
+def xyz(values: tuple[float, ...], parameter: str) -> tuple[float, float, float]:
+    """A point parameter as (x, y, z), m; anything but three numbers is refused with the parameter's name."""
+    if len(values) != 3:
+        raise ConfigurationError(parameter, f"needs 3 numbers (x, y, z in m), got {len(values)}")
+    return (values[0], values[1], values[2])
 
 
 class SimWorldNode(Node):
@@ -94,25 +101,29 @@ class SimWorldNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("sim_world", **kwargs)  # type: ignore[arg-type]
-        p = declare_parameters(self, PARAMS)
-        self.params = p
+        self.config = declare_config(self, SimWorldConfig, self._on_config)
         self.cable = CableSpec(
-            tuple(p["cable_end_a"]), tuple(p["cable_end_b"]), float(p["cable_sag_m"]), float(p["cable_diameter_m"])
+            xyz(self.config.cable_end_a, "cable_end_a"),
+            xyz(self.config.cable_end_b, "cable_end_b"),
+            self.config.cable_sag_m,
+            self.config.cable_diameter_m,
         ).validated()
         self.cable_world = self.cable.points_world()
-        self.camera_rig = CameraRig(tuple(p["camera_position"]))
+        self.camera_rig = CameraRig(xyz(self.config.camera_position, "camera_position"))
         self.transform_camera_to_world = self.camera_rig.transform_camera_to_world()
-        self.panda = PandaModel(tcp_offset_m=float(p["tcp_offset_m"]))
+        self.panda = PandaModel(tcp_offset_m=self.config.tcp_offset_m)
         self.q = np.zeros(7)
         self.have_joint_states = False
         self.capture_opening_m = 0.0
         self.last_opening_m = 0.0
         self.contact = NO_CONTACT
-        seed = int(p["seed"])
-        silicone = SiliconeModel(noise_fraction=float(p["tactile_noise_fraction"]))
-        self.finger = VirtualTactileDevice(str(p["tactile_port"]), [str(p["finger_id"])], seed=seed, silicone=silicone)
-        self.pg70 = VirtualPG70(str(p["pg70_port"]), seed=seed)
-        self.finger.repeatable_noise = bool(p["repeatable_noise"])
+        seed = self.config.seed
+        silicone = SiliconeModel(noise_fraction=self.config.tactile_noise_fraction)
+        self.finger = VirtualTactileDevice(
+            self.config.tactile_port, [self.config.finger_id], seed=seed, silicone=silicone
+        )
+        self.pg70 = VirtualPG70(self.config.pg70_port, seed=seed)
+        self.finger.repeatable_noise = self.config.repeatable_noise
         self.fresh_noise_rng = np.random.default_rng(seed + 101)
         self.finger.start()
         self.pg70.start()
@@ -120,28 +131,33 @@ class SimWorldNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, "sim/set_cable", self._on_set_cable, 10)
         self.create_subscription(UInt8, "sim/pg70_fault", self._on_pg70_fault, 10)
-        self.create_timer(1.0 / float(p["rate_hz"]), self._update_contact)
+        self.create_timer(1.0 / self.config.rate_hz, self._update_contact)
         self.spec = SceneSpec(
             camera=DEFAULT_CAMERA,
-            background=str(p["background"]),
+            background=self.config.background,
             marker=True,
-            marker_id=int(p["marker_id"]),
-            marker_size_m=float(p["marker_size_m"]),
+            marker_id=self.config.marker_id,
+            marker_size_m=self.config.marker_size_m,
             noise_std=(0.0, 0.0),
             blur_sigma_px=(0.3, 0.3),
         )
-        if float(p["camera_rate_hz"]) > 0:
+        if self.config.camera_rate_hz > 0:
             self.info = camera_info(DEFAULT_CAMERA, "camera_optical")
             self.image_pub = self.create_publisher(Image, "image", qos_profile_sensor_data)
             self.info_pub = self.create_publisher(CameraInfo, "camera_info", qos_profile_sensor_data)
-            self.create_timer(1.0 / float(p["camera_rate_hz"]), self._render)
+            self.create_timer(1.0 / self.config.camera_rate_hz, self._render)
         self.get_logger().info(
             f"cable {self.cable.diameter_m * 1000:.1f} mm between {list(self.cable.end_a_m)} and "
-            f"{list(self.cable.end_b_m)}; tactile finger {p['finger_id']} on {self.finger.port_path}, "
+            f"{list(self.cable.end_b_m)}; tactile finger {self.config.finger_id} on {self.finger.port_path}, "
             f"PG70 on {self.pg70.port_path}; camera at {list(self.camera_rig.position_m)}"
         )
 
     # -- inputs ---------------------------------------------------------------------
+
+    def _on_config(self, config: SimWorldConfig) -> None:
+        """A writable parameter was set: each camera frame reads the config."""
+        self.config = config
+
     def _on_joint_states(self, msg: JointState) -> None:
         try:
             self.q = np.array([msg.position[list(msg.name).index(name)] for name in ARM_JOINTS])
@@ -155,7 +171,7 @@ class SimWorldNode(Node):
         yaw = (
             Rotation.from_quat([q.x, q.y, q.z, q.w]).as_euler("xyz")[2] if (q.x, q.y, q.z, q.w) != (0, 0, 0, 0) else 0.0
         )
-        base_a, base_b = np.asarray(self.params["cable_end_a"]), np.asarray(self.params["cable_end_b"])
+        base_a, base_b = np.asarray(self.config.cable_end_a), np.asarray(self.config.cable_end_b)
         centre = (base_a + base_b) / 2
         turn = Rotation.from_euler("z", yaw).as_matrix()
         end_a, end_b = (centre + turn @ (end - centre) + shift for end in (base_a, base_b))
@@ -196,7 +212,7 @@ class SimWorldNode(Node):
             self.finger.set_contact(contact)
             self.contact = contact
         msg = WireContactMsg(
-            finger_id=str(self.params["finger_id"]),
+            finger_id=self.config.finger_id,
             in_contact=contact.in_contact,
             offset_mm=float(contact.offset_mm),
             angle_rad=float(contact.angle_rad),
@@ -205,14 +221,14 @@ class SimWorldNode(Node):
             force_n=float(force),
         )
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = f"finger_{self.params['finger_id']}"
+        msg.header.frame_id = f"finger_{self.config.finger_id}"
         self.truth_pub.publish(msg)
 
     # -- the camera ----------------------------------------------------------------------------
     def _render(self) -> None:
         stamp = self.get_clock().now().to_msg()  # the moment the scene is read, not when the render is done
         world_to_camera = inverse(self.transform_camera_to_world)
-        drawn = self.cable_world + np.asarray(self.get_parameter("camera_error_shift_m").value, dtype=float)
+        drawn = self.cable_world + np.asarray(self.config.camera_error_shift_m, dtype=float)
         cable_camera = drawn @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
         opening_m = self.last_opening_m
         hand = self.panda.frame_pose(self.q, "panda_hand").homogeneous
@@ -223,7 +239,7 @@ class SimWorldNode(Node):
         try:
             scene = render_scene(
                 self.spec,
-                np.random.default_rng(int(self.params["seed"])),  # the same still scene every frame
+                np.random.default_rng(self.config.seed),  # the same still scene every frame
                 transform_marker_to_camera=marker_camera,
                 cable_points_camera_m=[cable_camera],
                 cable_diameters_m=[self.cable.diameter_m],
@@ -232,15 +248,15 @@ class SimWorldNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
             return
-        if self.params["repeatable_noise"]:
+        if self.config.repeatable_noise:
             # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
             # (The opening matters only to a marker in view: the fingers may still be opening at home.)
             seen = (*self.q, opening_m if drawn_marker else 0.0, *self.cable.end_a_m, *self.cable.end_b_m)
             state = [round(v * 1e4) for v in seen]
-            noise_rng = np.random.default_rng([int(self.params["seed"]) + 101, *(abs(v) for v in state)])
+            noise_rng = np.random.default_rng([self.config.seed + 101, *(abs(v) for v in state)])
         else:
             noise_rng = self.fresh_noise_rng
-        noisy = with_sensor_noise(scene.image, float(self.get_parameter("camera_noise_std").value), noise_rng)
+        noisy = with_sensor_noise(scene.image, self.config.camera_noise_std, noise_rng)
         image = array_to_image(noisy, "rgb8", "camera_optical")
         image.header.stamp = stamp
         self.info.header.stamp = stamp
@@ -256,12 +272,7 @@ class SimWorldNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
 
-    return run_node(
-        SimWorldNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "sim_world",
-        argv
-    )
+    return run_node(SimWorldNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "sim_world", argv)
 
 
 if __name__ == "__main__":

@@ -11,11 +11,17 @@ ground truth goes out on ``sim/tactile_truth`` for evaluation only.
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from remodel_common.ros_cli import REALTIME_PRIORITY, ParamSpec, apply_realtime_priority, declare_parameters, run_node
+from remodel_common.ros_cli import (
+    apply_realtime_priority,
+    declare_config,
+    param,
+    param_specs,
+    realtime_priority_param,
+    run_node,
+)
 
 from remodel_msgs.msg import WireContact as WireContactMsg
 
@@ -26,35 +32,34 @@ from .virtual_finger import FRAMED, LEGACY, VirtualTactileDevice
 # Named alike in the parameters, the WireContact message and the physics' WireContact.
 CONTACT_PARAMS = ("in_contact", "offset_mm", "angle_rad", "curvature_per_mm", "diameter_mm", "force_n")
 
-PARAMS = [
-    ParamSpec(
-        "port",
-        "/tmp/remodel_sim/ttyUSB0",
-        "Path of the virtual port (a symlink to the pty is made there)",
-        read_only=True,
-    ),
-    ParamSpec("finger_count", 1, "Number of fingers on the link", 1, 16, read_only=True),
-    ParamSpec("finger_ids", [], "Finger IDs (4 characters each); empty: F001, F002, ...", read_only=True),
-    ParamSpec("protocol", FRAMED, "Link protocol", choices=(FRAMED, LEGACY), read_only=True),
-    ParamSpec("seed", 0, "Seed of the cells' baselines and gains and of the noise", 0, 2**31 - 1, read_only=True),
-    ParamSpec("noise_fraction", 0.01, "Noise std as a fraction of the peak contact response", 0.0, 1.0, read_only=True),
-    ParamSpec("in_contact", True, "Whether the wire touches the pads"),
-    ParamSpec("offset_mm", 0.0, "Signed distance of the wire from the pad centre, mm", -50.0, 50.0),
-    ParamSpec("angle_rad", 0.0, "Angle of the wire from the pad's x-axis, rad", -3.2, 3.2),
-    ParamSpec("curvature_per_mm", 0.0, "Curvature of the wire, 1/mm", -1.0, 1.0),
-    ParamSpec("diameter_mm", 2.5, "Wire diameter, mm", 0.1, 10.0),
-    ParamSpec("force_n", 2.0, "Pressing force, N", 0.0, 100.0),
-    ParamSpec(
-        "contact_delay_s",
+
+@dataclass(frozen=True)
+class TactileDeviceConfig:
+    """tactile_device's parameters, typed (``tactile_device --help`` lists them)."""
+
+    port: str = param("/tmp/remodel_sim/ttyUSB0", "Path of the virtual port (a symlink to the pty is made there)")
+    finger_count: int = param(1, "Number of fingers on the link", 1, 16)
+    finger_ids: tuple[str, ...] = param((), "Finger IDs (4 characters each); empty: F001, F002, ...")
+    protocol: str = param(FRAMED, "Link protocol", choices=(FRAMED, LEGACY))
+    seed: int = param(0, "Seed of the cells' baselines and gains and of the noise", 0, 2**31 - 1)
+    noise_fraction: float = param(0.01, "Noise std as a fraction of the peak contact response", 0.0, 1.0)
+    in_contact: bool = param(True, "Whether the wire touches the pads", writable=True)
+    offset_mm: float = param(0.0, "Signed distance of the wire from the pad centre, mm", -50.0, 50.0, writable=True)
+    angle_rad: float = param(0.0, "Angle of the wire from the pad's x-axis, rad", -3.2, 3.2, writable=True)
+    curvature_per_mm: float = param(0.0, "Curvature of the wire, 1/mm", -1.0, 1.0, writable=True)
+    diameter_mm: float = param(2.5, "Wire diameter, mm", 0.1, 10.0, writable=True)
+    force_n: float = param(2.0, "Pressing force, N", 0.0, 100.0, writable=True)
+    contact_delay_s: float = param(
         1.0,
         "The wire is pressed this long after start-up, so the driver can take its offset on a free pad, s",
         0.0,
         3600.0,
-        read_only=True,
-    ),
-    ParamSpec("truth_rate_hz", 20.0, "Rate of the ground truth on sim/tactile_truth, Hz (0: off)", 0.0, 1000.0),
-    REALTIME_PRIORITY,
-]
+    )
+    truth_rate_hz: float = param(20.0, "Rate of the ground truth on sim/tactile_truth, Hz (0: off)", 0.0, 1000.0)
+    realtime_priority: int = realtime_priority_param()
+
+
+PARAMS = param_specs(TactileDeviceConfig)
 
 
 class TactileDeviceNode(Node):
@@ -62,31 +67,32 @@ class TactileDeviceNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("tactile_device", **kwargs)  # type: ignore[arg-type]
-        p = declare_parameters(self, PARAMS)
-        ids = list(p["finger_ids"]) or [f"F{k + 1:03d}" for k in range(int(p["finger_count"]))]
-        if p["finger_ids"] and int(p["finger_count"]) not in (1, len(ids)):
-            raise DeviceConfigError("finger_ids", f"{len(ids)} IDs given but finger_count is {p['finger_count']}")
-        silicone = replace(SiliconeModel(), noise_fraction=float(p["noise_fraction"]))
+        self.config = declare_config(self, TactileDeviceConfig, self._on_config)
+        ids = list(self.config.finger_ids) or [f"F{k + 1:03d}" for k in range(self.config.finger_count)]
+        if self.config.finger_ids and self.config.finger_count not in (1, len(ids)):
+            raise DeviceConfigError(
+                "finger_ids", f"{len(ids)} IDs given but finger_count is {self.config.finger_count}"
+            )
+        silicone = replace(SiliconeModel(), noise_fraction=self.config.noise_fraction)
         self.device = VirtualTactileDevice(
-            str(p["port"]),
+            self.config.port,
             ids,
-            mode=str(p["protocol"]),
-            seed=int(p["seed"]),
+            mode=self.config.protocol,
+            seed=self.config.seed,
             silicone=silicone,
         )
         self.device.start()
         self.get_logger().info(
-            f"{len(ids)} virtual finger(s) {', '.join(ids)} ({p['protocol']}) on {self.device.port_path} "
+            f"{len(ids)} virtual finger(s) {', '.join(ids)} ({self.config.protocol}) on {self.device.port_path} "
             f"-> {self.device.port.slave_name}"
         )
         self._pressed = False
-        self._press_timer = self.create_timer(max(float(p["contact_delay_s"]), 1e-3), self._press)
-        self.add_post_set_parameters_callback(self._on_params_set)
+        self._press_timer = self.create_timer(max(self.config.contact_delay_s, 1e-3), self._press)
         self.create_subscription(WireContactMsg, "sim/set_contact", self._on_contact_msg, 10)
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/tactile_truth", 10)
-        if float(p["truth_rate_hz"]) > 0:
-            self.create_timer(1.0 / float(p["truth_rate_hz"]), self._publish_truth)
-        apply_realtime_priority(self, int(p["realtime_priority"]))  # after the device's thread started
+        if self.config.truth_rate_hz > 0:
+            self.create_timer(1.0 / self.config.truth_rate_hz, self._publish_truth)
+        apply_realtime_priority(self, self.config.realtime_priority)  # after the device's thread started
 
     def _press(self) -> None:
         self._press_timer.cancel()
@@ -94,10 +100,12 @@ class TactileDeviceNode(Node):
         self.device.set_contact(self._contact_from_parameters())
 
     def _contact_from_parameters(self) -> WireContact:
-        return WireContact(**{name: self.get_parameter(name).value for name in CONTACT_PARAMS})
+        return WireContact(**{name: getattr(self.config, name) for name in CONTACT_PARAMS})
 
-    def _on_params_set(self, params: list[Parameter]) -> None:
-        if self._pressed and any(param.name in CONTACT_PARAMS for param in params):
+    def _on_config(self, config: TactileDeviceConfig) -> None:
+        """A contact parameter was set: the wire moves there (once it has been pressed)."""
+        self.config = config
+        if self._pressed:
             self.device.set_contact(self._contact_from_parameters())
 
     def _on_contact_msg(self, msg: WireContactMsg) -> None:
@@ -128,12 +136,7 @@ class TactileDeviceNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
 
-    return run_node(
-        TactileDeviceNode,
-        PARAMS,
-        __doc__.split("\n\n")[0] if __doc__ else "tactile_device",
-        argv
-    )
+    return run_node(TactileDeviceNode, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "tactile_device", argv)
 
 
 if __name__ == "__main__":

@@ -241,7 +241,7 @@ def train(args: argparse.Namespace) -> dict[str, object]:
             logits = net(x.to(memory_format=torch.channels_last))
         loss = loss_fn(logits.float(), y, args.loss)
         optimiser.zero_grad()
-        loss.backward()  # type: ignore[no-untyped-call]
+        loss.backward()
         optimiser.step()
         schedule.step()
         losses.append(loss.item())

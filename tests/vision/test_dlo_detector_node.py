@@ -95,3 +95,66 @@ def test_no_cable_is_reported_not_raised(rig, executor, kind):
     assert det.message.startswith("no cable")
     if kind == "corrupt":
         assert "corrupt" in det.message
+
+
+def set_through_service(executor, client_node, node_name: str, **values):
+    """Set parameters the way `ros2 param set` does: a SetParameters request to the node's service."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    client = client_node.create_client(SetParameters, f"/{node_name}/set_parameters")
+    assert spin_until(executor, client.service_is_ready, 10)
+    request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    future = client.call_async(request)
+    assert spin_until(executor, future.done, 10)
+    client_node.destroy_client(client)
+    return future.result().results
+
+
+def test_a_parameter_set_at_run_time_changes_what_the_detector_does(rig, executor):
+    detector, camera = rig
+    scene = render_scene(SceneSpec(cables=2, background="plain", diameter_m=(0.006, 0.008)), np.random.default_rng(7))
+    cam = scene.camera
+    info = CameraInfo(width=cam.width, height=cam.height, k=[cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0])
+    msg = array_to_image(scene.image, "rgb8", "camera_optical")
+    masks: list[Image] = []
+    camera.create_subscription(Image, "cable_mask", masks.append, 10)
+
+    def detect():
+        # Each image its own stamp, and the answer to that image: images sent before may still be queued.
+        msg.header.stamp.sec += 1
+        stamp = msg.header.stamp
+
+        def answered() -> bool:
+            camera.info_pub.publish(info)
+            camera.image_pub.publish(msg)
+            return spin_until(executor, lambda: any(d.header.stamp == stamp for d in camera.detections), 0.5)
+
+        assert spin_until(executor, answered, 20)
+        assert spin_until(executor, lambda: any(m.header.stamp == stamp for m in masks), 5)
+        det = next(d for d in camera.detections if d.header.stamp == stamp)
+        mask = next(m for m in masks if m.header.stamp == stamp)
+        return det, int(np.count_nonzero(np.frombuffer(bytes(mask.data), np.uint8)))
+
+    before, area = detect()
+    assert before.cable_found and before.cable_count == 2 and before.cable_index == 0, before.message
+    assert all(r.successful for r in set_through_service(executor, camera, "dlo_detector_node", cable_index=1))
+    after, _ = detect()
+    moved = np.hypot(after.grasp_u_px - before.grasp_u_px, after.grasp_v_px - before.grasp_v_px)
+    assert after.cable_index == 1 and moved > 5  # the other cable's grasp point
+    set_through_service(executor, camera, "dlo_detector_node", camera_distance_m=0.9)
+    assert detect()[0].grasp_pose_camera.pose.position.z == pytest.approx(0.9)
+    result = set_through_service(executor, camera, "dlo_detector_node", threshold=0.02)
+    assert result[0].successful, result[0].reason
+    assert detector.segmenter.threshold == 0.02
+    assert detect()[1] > area  # more pixels are likely enough to be cable
+    set_through_service(executor, camera, "dlo_detector_node", threshold=0.5, min_blob_px=1_000_000)
+    assert detect()[1] == 0  # every piece is now speckle
+    set_through_service(executor, camera, "dlo_detector_node", min_blob_px=300, publish_debug_image=False)
+    detect()
+    shown = len(camera.debug)
+    detect()
+    assert len(camera.debug) == shown  # no debug image any more
+    refused = set_through_service(executor, camera, "dlo_detector_node", weights="/elsewhere.pt")
+    assert not refused[0].successful and "read-only" in refused[0].reason
+    assert detector.config.weights == ""

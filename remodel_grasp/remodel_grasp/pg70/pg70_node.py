@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass
 
 from rclpy.node import Node
 from remodel_common.errors import SerialLinkError
-from remodel_common.ros_cli import ParamSpec, declare_parameters, run_node
+from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_common.serial_transport import open_serial_port
 
 from remodel_grasp.errors import GraspError, GripperError, GripperLinkError, GripperTimeoutError
@@ -27,25 +28,29 @@ from remodel_msgs.srv import GripperMove, GripperTrigger
 from . import smp
 from .driver import STATE_ALL, PG70Driver
 
-PARAMS = [
-    ParamSpec("port", "/dev/ttyUSB1", "Serial port of the PG70 (sim: the pg70_device's port)", read_only=True),
-    ParamSpec("baudrate", 9600, "Serial baud rate (the PG70 default is 9600)", 1200, 1_000_000, read_only=True),
-    ParamSpec("module_id", smp.DEFAULT_MODULE_ID, "SMP module id of the gripper", 0, 255, read_only=True),
-    ParamSpec("state_rate_hz", 10.0, "Rate of GET_STATE polls and of gripper/state, Hz", 0.5, 100.0, read_only=True),
-    ParamSpec("reference_on_start", True, "Reference the module at connection if it is not referenced"),
-    ParamSpec("default_speed_mm_s", 40.0, "Finger speed when a move gives 0, mm/s", 0.1, smp.VELOCITY_MAX_MM_S),
-    ParamSpec(
-        "default_acceleration_mm_s2",
-        200.0,
-        "Finger acceleration when a move gives 0, mm/s^2",
-        0.1,
-        smp.ACCELERATION_MAX_MM_S2,
-    ),
-    ParamSpec("reply_timeout_s", 0.2, "Time to wait for each reply, s", 0.005, 5.0, read_only=True),
-    ParamSpec("retries", 3, "Resends of a command whose reply was lost or corrupt", 0, 10, read_only=True),
-    ParamSpec("reconnect_period_s", 1.0, "Retry period while the port is closed, s", 0.05, 60.0),
-    ParamSpec("frame_id", "pg70", "frame_id of the state messages", read_only=True),
-]
+
+@dataclass(frozen=True)
+class PG70NodeConfig:
+    """pg70_node's parameters, typed (``pg70_node --help`` lists them)."""
+
+    port: str = param("/dev/ttyUSB1", "Serial port of the PG70 (sim: the pg70_device's port)")
+    baudrate: int = param(9600, "Serial baud rate (the PG70 default is 9600)", 1200, 1_000_000)
+    module_id: int = param(smp.DEFAULT_MODULE_ID, "SMP module id of the gripper", 0, 255)
+    state_rate_hz: float = param(10.0, "Rate of GET_STATE polls and of gripper/state, Hz", 0.5, 100.0)
+    reference_on_start: bool = param(True, "Reference the module at connection if it is not referenced", writable=True)
+    default_speed_mm_s: float = param(
+        40.0, "Finger speed when a move gives 0, mm/s", 0.1, smp.VELOCITY_MAX_MM_S, writable=True
+    )
+    default_acceleration_mm_s2: float = param(
+        200.0, "Finger acceleration when a move gives 0, mm/s^2", 0.1, smp.ACCELERATION_MAX_MM_S2, writable=True
+    )
+    reply_timeout_s: float = param(0.2, "Time to wait for each reply, s", 0.005, 5.0)
+    retries: int = param(3, "Resends of a command whose reply was lost or corrupt", 0, 10)
+    reconnect_period_s: float = param(1.0, "Retry period while the port is closed, s", 0.05, 60.0, writable=True)
+    frame_id: str = param("pg70", "frame_id of the state messages")
+
+
+PARAMS = param_specs(PG70NodeConfig)
 
 
 class PG70Node(Node):
@@ -53,10 +58,10 @@ class PG70Node(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("pg70_node", **kwargs)  # type: ignore[arg-type]
-        self.params = declare_parameters(self, PARAMS)
+        self.config = declare_config(self, PG70NodeConfig, self._on_config)
         self.driver: PG70Driver | None = None
-        self.state = GripperState(module_id=int(self.params["module_id"]), connected=False)
-        self.state.header.frame_id = str(self.params["frame_id"])
+        self.state = GripperState(module_id=self.config.module_id, connected=False)
+        self.state.header.frame_id = self.config.frame_id
         self.reconnects = 0
         self._next_connect_s = 0.0
         self._timeouts_in_a_row = 0
@@ -64,45 +69,50 @@ class PG70Node(Node):
         self.create_service(GripperMove, "gripper/move", self._on_move)
         for name, action in (("reference", "reference"), ("stop", "stop"), ("acknowledge", "acknowledge")):
             self.create_service(GripperTrigger, f"gripper/{name}", self._trigger_handler(action))
-        self.create_timer(1.0 / float(self.params["state_rate_hz"]), self._on_timer)
+        self.create_timer(1.0 / self.config.state_rate_hz, self._on_timer)
         self._on_timer()
         self.get_logger().info(
-            f"PG70 module {self.params['module_id']} on {self.params['port']} at {self.params['baudrate']} baud"
+            f"PG70 module {self.config.module_id} on {self.config.port} at {self.config.baudrate} baud"
         )
 
     # -- connection ----------------------------------------------------------------
+
+    def _on_config(self, config: PG70NodeConfig) -> None:
+        """A writable parameter was set: each request and each (re)connect reads the config."""
+        self.config = config
+
     def _connect(self) -> None:
         now = time.monotonic()
         if now < self._next_connect_s:
             return
-        self._next_connect_s = now + float(self.params["reconnect_period_s"])
+        self._next_connect_s = now + self.config.reconnect_period_s
         try:
-            transport = open_serial_port(str(self.params["port"]), int(self.params["baudrate"]))
+            transport = open_serial_port(self.config.port, self.config.baudrate)
         except SerialLinkError as exc:
             self.get_logger().warning(
-                f"{exc}; retrying every {self.params['reconnect_period_s']} s", throttle_duration_sec=10.0
+                f"{exc}; retrying every {self.config.reconnect_period_s} s", throttle_duration_sec=10.0
             )
             return
         driver = PG70Driver(
             transport,
             time.monotonic,
-            module_id=int(self.params["module_id"]),
-            reply_timeout_s=float(self.params["reply_timeout_s"]),
-            retries=int(self.params["retries"]),
+            module_id=self.config.module_id,
+            reply_timeout_s=self.config.reply_timeout_s,
+            retries=self.config.retries,
         )
         try:
             reply = driver.read_state(STATE_ALL)
         except GripperError as exc:
             driver.close()
             self.get_logger().warning(
-                f"{self.params['port']}: no PG70 module {self.params['module_id']} answers ({exc})",
+                f"{self.config.port}: no PG70 module {self.config.module_id} answers ({exc})",
                 throttle_duration_sec=10.0,
             )
             return
         self.driver = driver
         self.reconnects += 1
-        self.get_logger().info(f"{self.params['port']}: PG70 connected, opening {reply.position_mm:.2f} mm")
-        if not reply.status & smp.Status.REFERENCED and self.get_parameter("reference_on_start").value:
+        self.get_logger().info(f"{self.config.port}: PG70 connected, opening {reply.position_mm:.2f} mm")
+        if not reply.status & smp.Status.REFERENCED and self.config.reference_on_start:
             self.get_logger().info("PG70 not referenced: referencing (the fingers open fully)")
             try:
                 driver.reference()
@@ -114,9 +124,7 @@ class PG70Node(Node):
             self.driver.close()
         self.driver = None
         self.state.connected = False
-        self.get_logger().error(
-            f"{self.params['port']}: {reason}; reconnecting every {self.params['reconnect_period_s']} s"
-        )
+        self.get_logger().error(f"{self.config.port}: {reason}; reconnecting every {self.config.reconnect_period_s} s")
 
     # -- state -------------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -165,7 +173,7 @@ class PG70Node(Node):
     def _command(self, call: object, response: GripperMove.Response | GripperTrigger.Response) -> None:
         """Run one driver call and fill ``success``, ``message`` and ``state`` of the response."""
         if self.driver is None:
-            response.success, response.message = False, f"PG70 not connected on {self.params['port']}"
+            response.success, response.message = False, f"PG70 not connected on {self.config.port}"
             response.state = self.state
             return
         try:
@@ -185,8 +193,8 @@ class PG70Node(Node):
             self.get_logger().warning(response.message)
 
     def _on_move(self, request: GripperMove.Request, response: GripperMove.Response) -> GripperMove.Response:
-        speed = request.speed_mm_s or self.get_parameter("default_speed_mm_s").value
-        acceleration = request.acceleration_mm_s2 or self.get_parameter("default_acceleration_mm_s2").value
+        speed = request.speed_mm_s or self.config.default_speed_mm_s
+        acceleration = request.acceleration_mm_s2 or self.config.default_acceleration_mm_s2
         driver = self.driver
         self._command(
             lambda: driver.move_position(request.position_mm, speed, acceleration) if driver else 0.0, response
@@ -208,9 +216,7 @@ class PG70Node(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(
-        PG70Node, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "pg70_node", argv
-    )
+    return run_node(PG70Node, PARAMS, __doc__.split("\n\n")[0] if __doc__ else "pg70_node", argv)
 
 
 if __name__ == "__main__":
