@@ -92,10 +92,29 @@ def test_read_only_parameters_are_refused_and_writable_ones_reach_the_config(
     node = getattr(module, class_name)(
         context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides(tmp_path).items()]
     )
+    check_every_parameter(module.PARAMS, node, executor, client)
+
+
+def test_read_sensor_nodes_parameters_are_all_read_at_start_up(ros_context, executor, client, tmp_path):
+    """It needs a finger to start: a virtual one on a pty."""
+    from remodel_tactile.read_sensor_node import PARAMS, ReadSensorNode
+    from sim_serial.virtual_finger import VirtualTactileDevice
+
+    port = str(tmp_path / "ttyUSB0")
+    with VirtualTactileDevice(port, ["F001"]):
+        overrides = {"ports": [port], "port_patterns": [""], "interactive": False}
+        node = ReadSensorNode(
+            context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()]
+        )
+        assert all(spec.read_only for spec in PARAMS)
+        check_every_parameter(PARAMS, node, executor, client)
+
+
+def check_every_parameter(specs: list[ParamSpec], node: Node, executor, client: Node) -> None:  # type: ignore[no-untyped-def]
     executor.add_node(node)
     try:
         assert dataclasses.is_dataclass(node.config) and type(node.config).__dataclass_params__.frozen
-        for spec in module.PARAMS:
+        for spec in specs:
             before = getattr(node.config, spec.name)
             value = another_value(spec)
             result = set_through_service(executor, client, node.get_name(), spec.name, value)

@@ -23,6 +23,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from remodel_bringup.cell import start_cell
 from remodel_bringup.grasp_demo import FINGER_ID, build_parser, cell_config
 from remodel_bringup.launcher import ProcessGroup
@@ -92,6 +93,20 @@ class Cell:
         future = self.world_params.call_async(request)
         assert self.spin_until(future.done, 10) and future.result().results[0].successful
 
+    def set_parameters(self, node_name: str, **values: object) -> list:  # type: ignore[type-arg]
+        """A SetParameters call to another process's node, as `ros2 param set` makes it."""
+        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        try:
+            assert self.spin_until(client.service_is_ready, 10)
+            request = SetParameters.Request(
+                parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+            )
+            future = client.call_async(request)
+            assert self.spin_until(future.done, 10)
+            return list(future.result().results)
+        finally:
+            self.node.destroy_client(client)
+
     def gripper_open(self) -> bool:
         self.spin_until(lambda: False, 0.3)  # a fresh state
         state = self.gripper[-1]
@@ -128,6 +143,19 @@ def test_grasps_are_corrected_from_touch(cell):
     assert truth.in_contact
     position, angle = grasp_errors(truth.offset_mm, truth.angle_rad)
     assert position < 0.5 and angle < 0.02
+
+
+def test_the_coordinators_parameters_set_while_it_runs_change_the_next_goal(cell):
+    loose = cell.set_parameters("grasp_coordinator_node", position_tolerance_mm=20.0, angle_tolerance_rad=1.0)
+    try:
+        assert all(r.successful for r in loose)
+        result = cell.grasp(max_regrasps=5)
+        assert result.outcome == R.SUCCESS and result.regrasps == 0, result.message  # the first grasp will do
+        assert result.first_pos_err_mm > 0.5 or result.first_ang_err_rad > 0.02  # which the default would not take
+    finally:
+        cell.set_parameters("grasp_coordinator_node", position_tolerance_mm=0.5, angle_tolerance_rad=0.02)
+    refused = cell.set_parameters("grasp_coordinator_node", planner="PRM")
+    assert not refused[0].successful and "read-only" in refused[0].reason
 
 
 def test_gripper_error_ends_with_its_code_and_the_fingers_open(cell):
