@@ -75,3 +75,19 @@ def test_each_package_has_a_readme_saying_what_it_may_import(package):
     text = readme.read_text()
     for allowed in MAY_IMPORT[package]:
         assert allowed in text, f"{package}/README.md does not say that it may import {allowed}"
+
+
+BUILTIN_ERRORS = {"Exception", "ValueError", "RuntimeError", "TypeError", "KeyError", "OSError", "IOError"}
+
+
+@pytest.mark.parametrize("package", sorted(MAY_IMPORT))
+def test_library_code_raises_the_packages_own_errors(package):
+    """Each errors.py promises that every error of its package derives from its base: no bare builtins."""
+    bare = []
+    for path in sorted((REPO / package).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call):
+                name = getattr(node.exc.func, "id", None)
+                if name in BUILTIN_ERRORS:
+                    bare.append(f"{path.relative_to(REPO)}:{node.lineno} raises {name}")
+    assert not bare, bare

@@ -15,12 +15,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from remodel_common.ros_cli import ParamSpec
 
-from tests.conftest import spin_until
+from tests.conftest import set_parameters_through_service
 
 NODES: dict[str, tuple[str, str, Callable[[Path], dict[str, Any]]]] = {
     "wire_params_node": ("remodel_tactile.wire_params_node", "WireParamsNode", lambda tmp: {}),
@@ -72,17 +71,6 @@ def client(ros_context, executor) -> Iterator[Node]:
     node.destroy_node()
 
 
-def set_through_service(executor, client: Node, node_name: str, name: str, value: Any):  # type: ignore[no-untyped-def]
-    service = client.create_client(SetParameters, f"/{node_name}/set_parameters")
-    try:
-        assert spin_until(executor, service.service_is_ready, 10), f"/{node_name}/set_parameters never appeared"
-        future = service.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
-        assert spin_until(executor, future.done, 10)
-        return future.result().results[0]
-    finally:
-        client.destroy_client(service)
-
-
 @pytest.mark.parametrize("node_name", sorted(NODES))
 def test_read_only_parameters_are_refused_and_writable_ones_reach_the_config(
     node_name, ros_context, executor, client, tmp_path
@@ -117,7 +105,7 @@ def check_every_parameter(specs: list[ParamSpec], node: Node, executor, client: 
         for spec in specs:
             before = getattr(node.config, spec.name)
             value = another_value(spec)
-            result = set_through_service(executor, client, node.get_name(), spec.name, value)
+            result = set_parameters_through_service(executor, client, node.get_name(), **{spec.name: value})[0]
             if spec.read_only:
                 assert not result.successful and "read-only" in result.reason, spec.name
                 assert getattr(node.config, spec.name) == before, spec.name
@@ -152,7 +140,7 @@ def test_an_out_of_range_set_is_refused_and_changes_nothing(ros_context, executo
     node = DloDetectorNode(context=ros_context)
     executor.add_node(node)
     try:
-        result = set_through_service(executor, client, node.get_name(), "threshold", 1.5)
+        result = set_parameters_through_service(executor, client, node.get_name(), threshold=1.5)[0]
         assert not result.successful and node.config.threshold == 0.5 and node.segmenter.threshold == 0.5
     finally:
         executor.remove_node(node)

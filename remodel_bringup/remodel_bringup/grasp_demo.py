@@ -36,7 +36,8 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import RemodelError
 from remodel_common.topics import first_order_topic, tactile_topic, wire_estimate_topic
-from remodel_grasp.grasp_client import GraspClient, GraspClientError
+from remodel_grasp.errors import GraspClientError
+from remodel_grasp.grasp_client import GraspClient
 from remodel_grasp.grasp_geometry import grasp_errors
 from remodel_tactile.refined_fit import save_calibration_file
 from remodel_vision.image_conversion import to_rgb8

@@ -13,7 +13,6 @@ class GraspError(RemodelError):
     """Base class of every error raised by remodel_grasp."""
 
 
-
 class GripperError(GraspError):
     """The PG70 could not carry out a command."""
 
@@ -86,3 +85,30 @@ class PlanningTimeoutError(PlanningError):
 
 class TrajectoryError(GraspError):
     """A trajectory breaks a limit, or cannot be followed (bad joints, times, or start)."""
+
+
+class InvalidValueError(GraspError, ValueError):
+    """A function was given a value it cannot work with; the message says which and why.
+
+    Also a ValueError, as Python code expects of a bad argument.
+    """
+
+
+class SmpError(GraspError):
+    """A frame could not be built or decoded."""
+
+
+class GraspClientError(GraspError):
+    """The grasp_cable server is missing, refused the goal, or a call came out of order."""
+
+
+class GraspAbortedError(GraspError):
+    """Ends a goal with an outcome code and a message."""
+
+    def __init__(self, outcome: int, message: str) -> None:
+        super().__init__(message)
+        self.outcome = outcome
+
+
+class RegraspPolicyError(GraspError):
+    """The policy was told of a result that its last step cannot have (a bug in the caller)."""

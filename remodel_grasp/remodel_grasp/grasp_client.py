@@ -29,12 +29,8 @@ from remodel_common.ros_cli import spin_until
 
 from remodel_msgs.action import GraspCable
 
-from .errors import GraspError
+from .errors import GraspClientError
 from .regrasp_policy import Outcome
-
-
-class GraspClientError(GraspError):
-    """The grasp_cable server is missing, refused the goal, or a call came out of order."""
 
 
 @dataclass(frozen=True)
@@ -164,4 +160,3 @@ class GraspClient:
 
     def destroy(self) -> None:
         self.action.destroy()
-

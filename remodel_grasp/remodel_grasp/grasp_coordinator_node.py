@@ -59,7 +59,7 @@ from remodel_msgs.action import ExecuteTrajectory, GraspCable
 from remodel_msgs.msg import CableDetection, FirstOrderParams, GripperState, WireEstimate
 from remodel_msgs.srv import CollectMarkerView, GripperMove, GripperTrigger
 
-from .errors import GraspError, PlanningError, UnreachablePoseError
+from .errors import GraspAbortedError, GraspError, PlanningError, UnreachablePoseError
 from .grasp_geometry import marker_in_world, offset_along, tcp_for_grasp
 from .grasp_sequence import (
     GraspTolerance,
@@ -168,14 +168,6 @@ PARAMS = param_specs(CoordinatorConfig)
 
 def stamp_ns(header: Any) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
-
-class GraspAbortedError(GraspError):
-    """Ends a goal with an outcome code and a message."""
-
-    def __init__(self, outcome: int, message: str) -> None:
-        super().__init__(message)
-        self.outcome = outcome
 
 
 class GraspCoordinatorNode(Node):

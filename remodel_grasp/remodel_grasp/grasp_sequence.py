@@ -18,6 +18,7 @@ import numpy.typing as npt
 import pinocchio as pin
 from remodel_common.frames import rotation_about, transform
 
+from .errors import InvalidValueError
 from .grasp_geometry import grasp_errors, offset_along
 from .planning.ik import IKSolution, solve_grasp_ik, solve_ik
 from .planning.panda_model import PandaModel
@@ -96,7 +97,7 @@ class CorrectionPolicy:
 def mean_wire(offsets_mm: Sequence[float], angles_rad: Sequence[float]) -> WireReading:
     """Mean of several line estimates; angles are averaged on the doubled angle (a line has no direction)."""
     if not offsets_mm or len(offsets_mm) != len(angles_rad):
-        raise ValueError("mean_wire needs as many offsets as angles, at least one")
+        raise InvalidValueError("mean_wire needs as many offsets as angles, at least one")
     doubled = np.asarray(angles_rad, dtype=float) * 2.0
     angle = 0.5 * math.atan2(float(np.sin(doubled).sum()), float(np.cos(doubled).sum()))
     # Offsets flip sign with the direction: bring each to the mean angle's direction first.

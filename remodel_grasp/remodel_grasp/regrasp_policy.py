@@ -41,7 +41,7 @@ from enum import IntEnum
 import numpy as np
 import numpy.typing as npt
 
-from .errors import GraspError
+from .errors import RegraspPolicyError
 from .grasp_geometry import corrected_tcp, offset_along
 from .grasp_sequence import CorrectionPolicy, GraspTolerance, WireReading
 
@@ -62,10 +62,6 @@ class Outcome(IntEnum):
     TOLERANCE_NOT_MET = 8
     CANCELED = 9
     INTERNAL_ERROR = 10
-
-
-class RegraspPolicyError(GraspError):
-    """The policy was told of a result that its last step cannot have (a bug in the caller)."""
 
 
 @dataclass(frozen=True)
@@ -318,4 +314,3 @@ class RegraspPolicy:
 
     def _unexpected(self, result: StepResult) -> RegraspPolicyError:
         return RegraspPolicyError(f"{type(result).__name__} cannot be the result of {type(self._step).__name__}")
-

@@ -13,7 +13,6 @@ class TactileError(RemodelError):
     """Base class of every error raised by remodel_tactile."""
 
 
-
 class FrameDecodeError(TactileError):
     """Bytes received from a finger do not form a valid frame (documented decode error)."""
 
@@ -32,3 +31,10 @@ class FingerSelectionError(TactileError):
     def __init__(self, message: str, candidates: list[str]) -> None:
         super().__init__(message)
         self.candidates = candidates
+
+
+class InvalidValueError(TactileError, ValueError):
+    """A function was given a value it cannot work with; the message says which and why.
+
+    Also a ValueError, as Python code expects of a bad argument.
+    """

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from .errors import InvalidValueError
+
 FloatArray = npt.NDArray[np.float64]
 
 PITCH_MM = 3.55
@@ -35,7 +37,7 @@ class PadLayout:
 
     def __post_init__(self) -> None:
         if self.rows < 2 or self.cols < 2:
-            raise ValueError(f"a pad needs at least 2x2 cells, got {self.rows}x{self.cols}")
+            raise InvalidValueError(f"a pad needs at least 2x2 cells, got {self.rows}x{self.cols}")
         col_x = (np.arange(self.cols) - (self.cols - 1) / 2.0) * self.pitch_mm
         row_y = ((self.rows - 1) / 2.0 - np.arange(self.rows)) * self.pitch_mm
         col_x.setflags(write=False)

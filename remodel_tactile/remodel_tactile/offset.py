@@ -5,13 +5,15 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from .errors import InvalidValueError
+
 
 class OffsetEstimator:
     """Accumulates the first ``sample_count`` frames, then holds their per-cell mean until :meth:`reset`."""
 
     def __init__(self, sample_count: int = 50, cells: int = 25) -> None:
         if sample_count < 1:
-            raise ValueError("sample_count must be at least 1")
+            raise InvalidValueError("sample_count must be at least 1")
         self.sample_count = sample_count
         self._sum = np.zeros(cells, dtype=np.float64)
         self._seen = 0

@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 from remodel_common.pad_line import MainDirection
 
+from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, PAD_SIDE_MM, PadLayout
 
 MAP, LINE, PARABOLA = "map", "line", "parabola"
@@ -68,7 +69,7 @@ def draw_tactile_map(
 ) -> None:
     """Draw one tactile frame on a matplotlib Axes."""
     if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        raise InvalidValueError(f"mode must be one of {MODES}, got {mode!r}")
     values = np.asarray(volts, dtype=np.float64)
     x, y = layout.cell_xy_mm()
     half = PAD_SIDE_MM / 2

@@ -27,7 +27,7 @@ from enum import IntEnum
 import numpy as np
 import numpy.typing as npt
 
-from .errors import FrameDecodeError
+from .errors import FrameDecodeError, InvalidValueError
 
 SYNC = b"\xa5\x5a"
 HEADER_SIZE = 6  # sync(2) type addr seq len
@@ -119,9 +119,9 @@ def crc16(data: bytes | bytearray | memoryview) -> int:
 def encode_frame(frame_type: int, addr: int, seq: int, payload: bytes = b"") -> bytes:
     """Serialise one frame. Raises ValueError on out-of-range fields."""
     if not (0 <= frame_type <= 0xFF and 0 <= addr <= 0xFF and 0 <= seq <= 0xFF):
-        raise ValueError(f"type, addr and seq must be bytes: {frame_type}, {addr}, {seq}")
+        raise InvalidValueError(f"type, addr and seq must be bytes: {frame_type}, {addr}, {seq}")
     if len(payload) > MAX_PAYLOAD:
-        raise ValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
+        raise InvalidValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
     body = bytes((frame_type, addr, seq, len(payload))) + payload
     return SYNC + body + crc16(body).to_bytes(2, "big")
 
@@ -222,7 +222,7 @@ def encode_counts(counts: npt.ArrayLike) -> bytes:
     """12-bit counts to bytes, low byte first, as the legacy finger sends them."""
     values = np.asarray(counts)
     if values.size and (values.min() < 0 or values.max() > ADC_MAX_COUNT):
-        raise ValueError(f"counts must lie in 0..{ADC_MAX_COUNT}")
+        raise InvalidValueError(f"counts must lie in 0..{ADC_MAX_COUNT}")
     return values.astype("<u2").tobytes()
 
 
@@ -267,11 +267,11 @@ def encode_identify_reply(fingers: list[FingerInfo]) -> bytes:
     for finger in fingers:
         raw_id = finger.finger_id.encode("ascii")
         if len(raw_id) != FINGER_ID_SIZE:
-            raise ValueError(f"finger id must be {FINGER_ID_SIZE} ASCII characters: {finger.finger_id!r}")
+            raise InvalidValueError(f"finger id must be {FINGER_ID_SIZE} ASCII characters: {finger.finger_id!r}")
         parts.append(raw_id + bytes((finger.rows, finger.cols)))
     payload = b"".join(parts)
     if len(payload) > MAX_PAYLOAD:
-        raise ValueError(f"too many fingers for one IDENTIFY reply: {len(fingers)}")
+        raise InvalidValueError(f"too many fingers for one IDENTIFY reply: {len(fingers)}")
     return payload
 
 

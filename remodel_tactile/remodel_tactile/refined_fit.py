@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 from remodel_common.errors import ConfigurationError
 
+from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 from .wire_fit import SeedWireEstimator, WireFit
 
@@ -316,9 +317,11 @@ def calibrate(
     """
     frames = np.asarray(frames_v, dtype=np.float64)
     if frames.ndim != 2 or frames.shape[1] != layout.cell_count or len(poses) != frames.shape[0]:
-        raise ValueError(f"need N frames of {layout.cell_count} cells and N poses, got {frames.shape} and {len(poses)}")
+        raise InvalidValueError(
+            f"need N frames of {layout.cell_count} cells and N poses, got {frames.shape} and {len(poses)}"
+        )
     if frames.shape[0] < 20:
-        raise ValueError("calibration needs at least 20 frames")
+        raise InvalidValueError("calibration needs at least 20 frames")
     x, y = layout.cell_xy_mm()
     gains = np.ones(layout.cell_count)
 

@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 from remodel_common.pad_line import MainDirection, line_offset_angle
 
+from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 
 
@@ -122,7 +123,7 @@ class SeedWireEstimator:
         min_sum_v: float = 1e-6,
     ) -> None:
         if contact_threshold_v <= 0:
-            raise ValueError("contact_threshold_v must be positive")
+            raise InvalidValueError("contact_threshold_v must be positive")
         self.layout = layout
         self.contact_threshold_v = float(contact_threshold_v)
         self.min_sum_v = float(min_sum_v)
@@ -138,7 +139,7 @@ class SeedWireEstimator:
             else np.asarray(delta_v, dtype=np.float64)
         )
         if dv.shape != (layout.cell_count,):
-            raise ValueError(f"expected {layout.cell_count} cell values, got shape {dv.shape}")
+            raise InvalidValueError(f"expected {layout.cell_count} cell values, got shape {dv.shape}")
         grid = dv.reshape(layout.rows, layout.cols)
         peak = float(np.abs(dv).max())  # NaN propagates: one pass checks both
         if not math.isfinite(peak):

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import interpolate
 
-from .errors import NoCableError
+from .errors import InvalidValueError, NoCableError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -58,7 +58,7 @@ def fit_cable_spline(points_px: npt.ArrayLike, smoothing_px: float = 1.0, degree
     """
     pts = np.asarray(points_px, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2:
-        raise ValueError(f"points must be (N, 2), got {pts.shape}")
+        raise InvalidValueError(f"points must be (N, 2), got {pts.shape}")
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.any(np.diff(pts, axis=0) != 0, axis=1)  # splprep fails on repeated points
     pts = pts[keep]
@@ -167,7 +167,7 @@ def grasp_pose_in_camera(
     camera is present.
     """
     if depth_m <= 0:
-        raise ValueError(f"depth must be positive, got {depth_m}")
+        raise InvalidValueError(f"depth must be positive, got {depth_m}")
     return grasp_pose_from_points(
         camera.back_project(frame.origin_px, depth_m), camera.back_project(frame.axis_point_px, depth_m)
     )

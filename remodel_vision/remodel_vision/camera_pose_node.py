@@ -41,10 +41,9 @@ from std_srvs.srv import Trigger
 from remodel_msgs.srv import CollectMarkerView
 
 from .cable_model import PinholeCamera
-from .errors import VisionError
+from .errors import MarkerNotFoundError, VisionError
 from .image_conversion import to_rgb8
 from .marker_pose import (
-    MarkerNotFoundError,
     camera_from_world_points,
     camera_in_world,
     detect_marker,

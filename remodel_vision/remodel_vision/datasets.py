@@ -16,16 +16,12 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from .errors import VisionError
+from .errors import DatasetError, InvalidValueError
 
 CABLES_DATASET = "cables_dataset"
 SEGMENTATION_REAL = "cables_segmentation_real"
 SPLITS = ("train", "val", "all")
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
-
-
-class DatasetError(VisionError):
-    """A dataset folder is missing or not laid out as expected."""
 
 
 @dataclass
@@ -73,7 +69,7 @@ class Sample:
 
 def _split(samples: list[Sample], split: str) -> list[Sample]:
     if split not in SPLITS:
-        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+        raise InvalidValueError(f"split must be one of {SPLITS}, got {split!r}")
     ordered = sorted(samples, key=lambda s: s.name)
     if split == "all":
         return ordered

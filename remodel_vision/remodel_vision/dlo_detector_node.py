@@ -44,10 +44,10 @@ from remodel_msgs.msg import CableDetection
 from .ariadne import DetectedCable, detect_cables
 from .cable_model import GraspFrameImage, PinholeCamera, grasp_frame_in_image, grasp_pose_in_camera
 from .drawing import draw_detection
-from .errors import NoCableError, VisionError
+from .errors import NoCableError, StereoError, VisionError
 from .image_conversion import array_to_image, to_rgb8
 from .segmentation import DEFAULT_WEIGHTS, MIN_BLOB_PX, PRECISIONS, CableSegmenter
-from .stereo import StereoError, StereoRig, grasp_pose_stereo
+from .stereo import StereoRig, grasp_pose_stereo
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .cable_model import PinholeCamera
-from .errors import VisionError
+from .errors import InvalidValueError, MarkerNotFoundError, VisionError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -33,10 +33,6 @@ def marker_object_points(size_m: float) -> FloatArray:
     """The marker's corners in its own frame, ArUco order (top-left, top-right, bottom-right, bottom-left)."""
     h = size_m / 2
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
-
-
-class MarkerNotFoundError(VisionError):
-    """The marker is not in the image (or not with the expected id)."""
 
 
 @dataclass(frozen=True)
@@ -122,7 +118,7 @@ def camera_in_world(transform_marker_to_world: FloatArray, transform_marker_to_c
 def average_transforms(transforms: Sequence[FloatArray]) -> FloatArray:
     """Mean of rigid transforms: mean translation, chordal mean rotation (SVD projection of the mean matrix)."""
     if not transforms:
-        raise ValueError("nothing to average")
+        raise InvalidValueError("nothing to average")
     stack = np.asarray(transforms, dtype=np.float64)
     u, _, vt = np.linalg.svd(stack[:, :3, :3].mean(axis=0))
     rotation = u @ vt

@@ -26,7 +26,7 @@ from torch import nn
 from torch.nn import functional
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from .errors import VisionError
+from .errors import VisionError, WeightsError
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_WEIGHTS = DATA_DIR / "cable_seg.pt"
@@ -34,10 +34,6 @@ NETWORK_SIZE = (320, 240)  # (width, height) a half-size network sees
 MAX_INPUT_PIXELS = 640 * 480  # larger images are scaled down to this many pixels for a full-resolution network
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 STD = np.array([0.229, 0.224, 0.225], np.float32)
-
-
-class WeightsError(VisionError):
-    """The segmentation weights are missing or do not fit the network."""
 
 
 def _block(cin: int, cout: int) -> nn.Sequential:

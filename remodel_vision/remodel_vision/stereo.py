@@ -21,13 +21,9 @@ import numpy as np
 import numpy.typing as npt
 
 from .cable_model import AXIS_S, GRASP_S, CableSpline, GraspFrameImage, PinholeCamera, grasp_pose_from_points
-from .errors import VisionError
+from .errors import InvalidValueError, StereoError
 
 FloatArray = npt.NDArray[np.float64]
-
-
-class StereoError(VisionError):
-    """The second camera cannot give this point's depth (no or an ill-conditioned match)."""
 
 
 def _skew(v: FloatArray) -> FloatArray:
@@ -45,9 +41,9 @@ class StereoRig:
     def __post_init__(self) -> None:
         t = np.asarray(self.transform_right_to_left, dtype=np.float64)
         if t.shape != (4, 4) or not np.allclose(t[:3, :3] @ t[:3, :3].T, np.eye(3), atol=1e-6):
-            raise ValueError("transform_right_to_left must be a 4x4 rigid transform")
+            raise InvalidValueError("transform_right_to_left must be a 4x4 rigid transform")
         if float(np.linalg.norm(t[:3, 3])) < 1e-6:
-            raise ValueError("the two cameras are at the same place: a stereo rig needs a baseline")
+            raise InvalidValueError("the two cameras are at the same place: a stereo rig needs a baseline")
 
     @property
     def baseline_m(self) -> float:
@@ -77,7 +73,7 @@ def stereo_camera_above(baseline_m: float, distance_m: float) -> FloatArray:
     dlo_detector_node's ``right_camera_rpy_rad``).
     """
     if baseline_m <= 0 or distance_m <= 0:
-        raise ValueError("baseline and distance must be positive")
+        raise InvalidValueError("baseline and distance must be positive")
     tilt = -math.atan2(baseline_m, distance_m)
     transform = np.eye(4)
     c, s = math.cos(tilt), math.sin(tilt)

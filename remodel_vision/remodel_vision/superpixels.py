@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from .errors import NoCableError
+from .errors import InvalidValueError, NoCableError
 
 
 @njit(cache=True, nogil=True)
@@ -210,14 +210,14 @@ def masked_slic(
     are compact pieces of the mask.
     """
     if mask.ndim != 2:
-        raise ValueError(f"mask must be 2-D, got shape {mask.shape}")
+        raise InvalidValueError(f"mask must be 2-D, got shape {mask.shape}")
     if region_size_px < 1 or iterations < 1:
-        raise ValueError("region_size_px must be at least 1 and iterations at least 1")
+        raise InvalidValueError("region_size_px must be at least 1 and iterations at least 1")
     if not mask.any():
         raise NoCableError("the mask is empty")
     if image_rgb is not None:
         if image_rgb.shape[:2] != mask.shape:
-            raise ValueError(f"image {image_rgb.shape[:2]} and mask {mask.shape} differ in size")
+            raise InvalidValueError(f"image {image_rgb.shape[:2]} and mask {mask.shape} differ in size")
         features = cv2.cvtColor(image_rgb.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab).astype(np.float64)
     else:
         features = np.zeros((*mask.shape, 0))

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from remodel_grasp.planning.trajectory import JointTrajectory, check_limits
 
-from .errors import SimSerialError
+from .errors import TrajectoryRejectedError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -28,14 +28,6 @@ INVALID_JOINTS = -2
 LIMITS_VIOLATED = -6
 START_STATE_MISMATCH = -7
 CANCELED = -8
-
-
-class TrajectoryRejectedError(SimSerialError):
-    """A trajectory the arm will not follow; ``error_code`` is the ExecuteTrajectory result code."""
-
-    def __init__(self, error_code: int, message: str) -> None:
-        super().__init__(message)
-        self.error_code = error_code
 
 
 @dataclass(frozen=True)

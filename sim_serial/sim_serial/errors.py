@@ -19,3 +19,18 @@ class DeviceConfigError(SimSerialError):
     def __init__(self, option: str, message: str) -> None:
         super().__init__(f"option '{option}': {message}")
         self.option = option
+
+
+class InvalidValueError(SimSerialError, ValueError):
+    """A function was given a value it cannot work with; the message says which and why.
+
+    Also a ValueError, as Python code expects of a bad argument.
+    """
+
+
+class TrajectoryRejectedError(SimSerialError):
+    """A trajectory the arm will not follow; ``error_code`` is the ExecuteTrajectory result code."""
+
+    def __init__(self, error_code: int, message: str) -> None:
+        super().__init__(message)
+        self.error_code = error_code

@@ -32,12 +32,11 @@ from .arm_sim import (
     SUCCESSFUL,
     ArmLimits,
     TrajectoryFollower,
-    TrajectoryRejectedError,
     finger_positions_m,
     parse_configuration,
     validate_trajectory,
 )
-from .errors import DeviceConfigError
+from .errors import DeviceConfigError, TrajectoryRejectedError
 
 
 @dataclass(frozen=True)

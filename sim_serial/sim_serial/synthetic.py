@@ -22,6 +22,8 @@ import numpy.typing as npt
 from remodel_vision.cable_model import GraspFrameImage, PinholeCamera, fit_cable_spline, grasp_frame_in_image
 from remodel_vision.marker_pose import ARUCO_DICTIONARY, marker_object_points
 
+from .errors import InvalidValueError
+
 FloatArray = npt.NDArray[np.float64]
 ImageRGB = npt.NDArray[np.uint8]
 
@@ -51,9 +53,9 @@ class SceneSpec:
 
     def __post_init__(self) -> None:
         if self.background not in BACKGROUNDS:
-            raise ValueError(f"background must be one of {BACKGROUNDS}, got {self.background!r}")
+            raise InvalidValueError(f"background must be one of {BACKGROUNDS}, got {self.background!r}")
         if self.cables < 1:
-            raise ValueError("a scene needs at least one cable")
+            raise InvalidValueError("a scene needs at least one cable")
 
 
 @dataclass
@@ -217,7 +219,7 @@ def _longest_visible_run(polyline: FloatArray, camera: PinholeCamera) -> slice:
                 best = slice(start, k)
             start = None
     if best.stop - best.start < 4:
-        raise ValueError("the cable is not visible in the image: move the supports or the camera")
+        raise InvalidValueError("the cable is not visible in the image: move the supports or the camera")
     return best
 
 

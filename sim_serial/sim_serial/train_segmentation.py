@@ -28,14 +28,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-from remodel_vision.datasets import DatasetError, cables_dataset, segmentation_real
+from remodel_vision.datasets import cables_dataset, segmentation_real
+from remodel_vision.errors import DatasetError, WeightsError
 from remodel_vision.segmentation import (
     DEFAULT_WEIGHTS,
     MEAN,
     PRECISIONS,
     STD,
     CableNet,
-    WeightsError,
     input_size,
     load_cable_net,
     network_dtype,
@@ -43,6 +43,7 @@ from remodel_vision.segmentation import (
 )
 from torch.nn import functional
 
+from .errors import InvalidValueError
 from .synthetic import SceneSpec, render_scene
 
 WIDTHS = (16, 24, 48, 64, 96)
@@ -177,7 +178,7 @@ def loss_fn(logits: torch.Tensor, target: torch.Tensor, kind: str = "bce+dice") 
     if kind == "bce+lovasz":
         return bce + lovasz_hinge(logits, target)
     if kind != "bce+dice":
-        raise ValueError(f"loss must be one of {LOSSES}, got {kind!r}")
+        raise InvalidValueError(f"loss must be one of {LOSSES}, got {kind!r}")
     prob = torch.sigmoid(logits)
     inter = (prob * target).sum(dim=(1, 2, 3))
     soft_dice = 1 - (2 * inter + 1) / (prob.sum(dim=(1, 2, 3)) + target.sum(dim=(1, 2, 3)) + 1)

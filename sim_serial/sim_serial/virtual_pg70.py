@@ -13,6 +13,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
+from remodel_grasp.errors import SmpError
 from remodel_grasp.pg70 import smp
 
 from .errors import DeviceConfigError
@@ -142,6 +143,6 @@ class VirtualPG70(PtyDevice):
             if cmd in simple:
                 code = simple[C(cmd)](now_s)
                 return self._error(code) if code else self._reply(cmd, smp.OK_REPLY)
-        except (smp.SmpError, struct.error, ValueError):
+        except (SmpError, struct.error, ValueError):
             return self._error(smp.ERROR_VALUE_OUT_OF_RANGE)
         return self._error(smp.ERROR_UNKNOWN_COMMAND)

@@ -23,7 +23,6 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from remodel_bringup.cell import start_cell
 from remodel_bringup.grasp_demo import FINGER_ID, build_parser, cell_config
 from remodel_bringup.launcher import ProcessGroup
@@ -37,7 +36,7 @@ from std_msgs.msg import UInt8
 
 from remodel_msgs.action import GraspCable
 from remodel_msgs.msg import GripperState, WireContact
-from tests.conftest import spin_until
+from tests.conftest import set_parameters_through_service, spin_until
 
 R = GraspCable.Result
 LID_SCENE = """
@@ -94,18 +93,7 @@ class Cell:
         assert self.spin_until(future.done, 10) and future.result().results[0].successful
 
     def set_parameters(self, node_name: str, **values: object) -> list:  # type: ignore[type-arg]
-        """A SetParameters call to another process's node, as `ros2 param set` makes it."""
-        client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
-        try:
-            assert self.spin_until(client.service_is_ready, 10)
-            request = SetParameters.Request(
-                parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
-            )
-            future = client.call_async(request)
-            assert self.spin_until(future.done, 10)
-            return list(future.result().results)
-        finally:
-            self.node.destroy_client(client)
+        return set_parameters_through_service(self.executor, self.node, node_name, **values)
 
     def gripper_open(self) -> bool:
         self.spin_until(lambda: False, 0.3)  # a fresh state
@@ -156,6 +144,20 @@ def test_the_coordinators_parameters_set_while_it_runs_change_the_next_goal(cell
         cell.set_parameters("grasp_coordinator_node", position_tolerance_mm=0.5, angle_tolerance_rad=0.02)
     refused = cell.set_parameters("grasp_coordinator_node", planner="PRM")
     assert not refused[0].successful and "read-only" in refused[0].reason
+
+
+def test_the_openings_set_while_the_coordinator_runs_are_the_ones_the_gripper_goes_to(cell):
+    assert all(r.successful for r in cell.set_parameters("grasp_coordinator_node", open_mm=40.0, regrasp_open_mm=8.0))
+    try:
+        start = len(cell.gripper)
+        result = cell.grasp(max_regrasps=5)
+        assert result.outcome == R.SUCCESS, result.message
+        parked = [round(s.position_mm, 1) for s in cell.gripper[start:] if s.position_reached and not s.moving]
+        assert max(parked) == pytest.approx(40.0, abs=0.2)  # the approach opening (it was 30 mm)
+        if result.regrasps:
+            assert 8.0 in parked  # each re-grasp opens this far, the cable still between the fingers
+    finally:
+        cell.set_parameters("grasp_coordinator_node", open_mm=30.0, regrasp_open_mm=12.0)
 
 
 def test_gripper_error_ends_with_its_code_and_the_fingers_open(cell):

@@ -21,7 +21,7 @@ from sim_serial.virtual_pg70 import VirtualPG70
 
 from remodel_msgs.msg import GripperState
 from remodel_msgs.srv import GripperMove, GripperTrigger
-from tests.conftest import spin_until
+from tests.conftest import set_parameters_through_service, spin_until
 
 WORKED_FRAMES = {  # devices.md, module id 12
     "REFERENCE": "05 0C 01 92 40 F2",
@@ -297,6 +297,11 @@ def test_pg70_node_references_serves_moves_and_reconnects(ros_context, executor,
         response = call(move, GripperMove.Request(position_mm=25.0, speed_mm_s=60.0))
         assert response.success and response.estimated_time_s > 0.3 and response.state.moving
         assert spin_until(executor, lambda: states[-1].position_reached and states[-1].position_mm == 25.0, 5)
+        # A move that names no speed uses default_speed_mm_s, which can be set while the node runs.
+        assert set_parameters_through_service(executor, client_node, "pg70_node", default_speed_mm_s=5.0)[0].successful
+        slow = call(move, GripperMove.Request(position_mm=30.0))
+        assert slow.success and slow.estimated_time_s > 0.9  # 5 mm at 5 mm/s
+        assert spin_until(executor, lambda: states[-1].position_reached and states[-1].position_mm == 30.0, 5)
         refused = call(move, GripperMove.Request(position_mm=80.0))
         assert not refused.success and "position_mm" in refused.message
         device.inject_error(smp.ERROR_EMERGENCY_STOP, time.monotonic())
@@ -311,7 +316,7 @@ def test_pg70_node_references_serves_moves_and_reconnects(ros_context, executor,
         assert not call(move, GripperMove.Request(position_mm=30.0)).success
         device.replug()
         assert spin_until(executor, lambda: states[-1].connected, 10)
-        assert node.reconnects == 2 and states[-1].position_mm == pytest.approx(25.0)
+        assert node.reconnects == 2 and states[-1].position_mm == pytest.approx(30.0)
     finally:
         node.destroy_node()
         client_node.destroy_node()

@@ -19,7 +19,7 @@ from sim_serial.sim_arm_node import SimArmNode
 from remodel_msgs.action import ExecuteTrajectory
 from remodel_msgs.msg import GripperState
 from sim_serial import arm_sim
-from tests.conftest import spin_until
+from tests.conftest import set_parameters_through_service, spin_until
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +133,14 @@ def test_sim_arm_node_follows_a_trajectory_and_publishes_joint_states(ros_contex
         assert spin_until(executor, result.done, 5)
         assert result.result().result.error_code == ExecuteTrajectory.Result.START_STATE_MISMATCH
         np.testing.assert_allclose(states[-1][1].position[:7], trajectory.positions[-1], atol=1e-9)
+
+        # With the start tolerance set wider than that gap (through the parameter service), it is taken.
+        assert set_parameters_through_service(executor, client, "sim_arm", start_tolerance_rad=0.5)[0].successful
+        sent = action.send_goal_async(ExecuteTrajectory.Goal(trajectory=to_msg(trajectory)))
+        assert spin_until(executor, sent.done, 5) and sent.result().accepted
+        result = sent.result().get_result_async()
+        assert spin_until(executor, result.done, 10)
+        assert result.result().result.error_code == ExecuteTrajectory.Result.SUCCESSFUL
     finally:
         action.destroy()
         node.destroy_node()

@@ -16,7 +16,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from sim_serial.sim_camera_node import SimCameraNode
 
 from remodel_msgs.msg import CableDetection
-from tests.conftest import spin_until
+from tests.conftest import set_parameters_through_service, spin_until
 
 
 class Viewer(Node):
@@ -96,4 +96,21 @@ def test_a_second_camera_gives_the_depth(ros_context, executor):
         assert error_m < 0.5 * mono_error_m  # better than the known distance could do
     finally:
         detector.destroy_node()
+        camera.destroy_node()
+
+
+def test_noise_set_at_run_time_reaches_the_next_frames(ros_context, executor):
+    camera = plain_camera(ros_context, rate_hz=20.0)
+    viewer = Viewer(ros_context)
+    for node in (camera, viewer):
+        executor.add_node(node)
+    try:
+        result = set_parameters_through_service(executor, viewer, "sim_camera_node", noise_std=0.0)[0]
+        assert result.successful, result.reason
+        viewer.images.clear()
+        assert spin_until(executor, lambda: len(viewer.images) >= 2, 10)
+        first, second = (image_to_array(m).astype(int) for m in viewer.images[-2:])
+        assert np.array_equal(first, second)  # no noise: the still scene, twice alike
+        np.testing.assert_array_equal(first, camera.scene.image)
+    finally:
         camera.destroy_node()

@@ -14,7 +14,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from sim_serial.synthetic import SceneSpec, render_scene
 
 from remodel_msgs.msg import CableDetection
-from tests.conftest import spin_until
+from tests.conftest import set_parameters_through_service, spin_until
 
 
 class Camera(Node):
@@ -97,20 +97,6 @@ def test_no_cable_is_reported_not_raised(rig, executor, kind):
         assert "corrupt" in det.message
 
 
-def set_through_service(executor, client_node, node_name: str, **values):
-    """Set parameters the way `ros2 param set` does: a SetParameters request to the node's service."""
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-
-    client = client_node.create_client(SetParameters, f"/{node_name}/set_parameters")
-    assert spin_until(executor, client.service_is_ready, 10)
-    request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-    future = client.call_async(request)
-    assert spin_until(executor, future.done, 10)
-    client_node.destroy_client(client)
-    return future.result().results
-
-
 def test_a_parameter_set_at_run_time_changes_what_the_detector_does(rig, executor):
     detector, camera = rig
     scene = render_scene(SceneSpec(cables=2, background="plain", diameter_m=(0.006, 0.008)), np.random.default_rng(7))
@@ -138,23 +124,25 @@ def test_a_parameter_set_at_run_time_changes_what_the_detector_does(rig, executo
 
     before, area = detect()
     assert before.cable_found and before.cable_count == 2 and before.cable_index == 0, before.message
-    assert all(r.successful for r in set_through_service(executor, camera, "dlo_detector_node", cable_index=1))
+    assert all(
+        r.successful for r in set_parameters_through_service(executor, camera, "dlo_detector_node", cable_index=1)
+    )
     after, _ = detect()
     moved = np.hypot(after.grasp_u_px - before.grasp_u_px, after.grasp_v_px - before.grasp_v_px)
     assert after.cable_index == 1 and moved > 5  # the other cable's grasp point
-    set_through_service(executor, camera, "dlo_detector_node", camera_distance_m=0.9)
+    set_parameters_through_service(executor, camera, "dlo_detector_node", camera_distance_m=0.9)
     assert detect()[0].grasp_pose_camera.pose.position.z == pytest.approx(0.9)
-    result = set_through_service(executor, camera, "dlo_detector_node", threshold=0.02)
+    result = set_parameters_through_service(executor, camera, "dlo_detector_node", threshold=0.02)
     assert result[0].successful, result[0].reason
     assert detector.segmenter.threshold == 0.02
     assert detect()[1] > area  # more pixels are likely enough to be cable
-    set_through_service(executor, camera, "dlo_detector_node", threshold=0.5, min_blob_px=1_000_000)
+    set_parameters_through_service(executor, camera, "dlo_detector_node", threshold=0.5, min_blob_px=1_000_000)
     assert detect()[1] == 0  # every piece is now speckle
-    set_through_service(executor, camera, "dlo_detector_node", min_blob_px=300, publish_debug_image=False)
+    set_parameters_through_service(executor, camera, "dlo_detector_node", min_blob_px=300, publish_debug_image=False)
     detect()
     shown = len(camera.debug)
     detect()
     assert len(camera.debug) == shown  # no debug image any more
-    refused = set_through_service(executor, camera, "dlo_detector_node", weights="/elsewhere.pt")
+    refused = set_parameters_through_service(executor, camera, "dlo_detector_node", weights="/elsewhere.pt")
     assert not refused[0].successful and "read-only" in refused[0].reason
     assert detector.config.weights == ""

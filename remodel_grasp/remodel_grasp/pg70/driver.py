@@ -18,7 +18,13 @@ from dataclasses import dataclass
 from remodel_common.errors import SerialLinkError
 from remodel_common.serial_transport import Transport
 
-from remodel_grasp.errors import GripperLinkError, GripperRejectedError, GripperRequestError, GripperTimeoutError
+from remodel_grasp.errors import (
+    GripperLinkError,
+    GripperRejectedError,
+    GripperRequestError,
+    GripperTimeoutError,
+    SmpError,
+)
 
 from . import smp
 
@@ -116,7 +122,7 @@ class PG70Driver:
         reply = self.request(smp.Command.GET_STATE, smp.encode_floats(0.0) + bytes((int(mode),)))
         try:
             return smp.decode_state_data(reply.data, mode)
-        except smp.SmpError as exc:
+        except SmpError as exc:
             raise GripperTimeoutError(f"malformed GET_STATE reply: {exc}") from exc
 
     # -- the exchange ----------------------------------------------------------------

@@ -18,7 +18,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from remodel_grasp.errors import GraspError
+from ..errors import SmpError
 
 HEADER_MASTER = 0x05
 HEADER_REPLY = 0x07
@@ -33,10 +33,6 @@ OK_REPLY = b"OK"
 POSITION_MAX_MM = 69.0
 VELOCITY_MAX_MM_S = 83.0
 ACCELERATION_MAX_MM_S2 = 320.0
-
-
-class SmpError(GraspError):
-    """A frame could not be built or decoded."""
 
 
 class Command(enum.IntEnum):

@@ -33,7 +33,7 @@ import pinocchio as pin
 import yaml
 from remodel_common.errors import ConfigurationError
 
-from remodel_grasp.errors import RobotModelError
+from remodel_grasp.errors import InvalidValueError, RobotModelError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -101,10 +101,10 @@ def load_scene(path: str | os.PathLike[str] = DEFAULT_SCENE) -> list[SceneObject
         try:
             shape = entry["shape"]
             if shape not in ("box", "cylinder"):
-                raise ValueError(f"shape '{shape}' is neither box nor cylinder")
+                raise InvalidValueError(f"shape '{shape}' is neither box nor cylinder")
             size = tuple(float(v) for v in entry["size"])
             if len(size) != (3 if shape == "box" else 2) or min(size) <= 0.0:
-                raise ValueError(f"size {size} does not fit a {shape}")
+                raise InvalidValueError(f"size {size} does not fit a {shape}")
             objects.append(
                 SceneObject(
                     name=str(entry["name"]),
