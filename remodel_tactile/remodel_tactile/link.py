@@ -98,19 +98,28 @@ class TactileLink:
         self._last_index: dict[int, int] = {}
 
     # -- discovery --------------------------------------------------------
-    def identify(self, timeout_s: float = 0.1) -> list[FoundFinger]:
-        """Ask who is on the link: the framed IDENTIFY first, then a legacy 'a' poll.
+    def identify(self, timeout_s: float = 0.1, attempts: int = 3) -> list[FoundFinger]:
+        """Ask who is on the link: the framed IDENTIFY (up to ``attempts`` times), then a legacy 'a' poll.
 
-        Raises NoFingerFoundError when neither gets a valid answer.
+        Each IDENTIFY has a fresh seq, so that a late reply to an earlier one is told apart. Once any
+        framed frame was seen, the port is framed and the legacy exchange is never tried: a framed
+        board also answers a bare legacy poll, and taking it for a legacy finger loses its fingers
+        and its checksums (issue 19). Raises NoFingerFoundError when nothing valid answers.
         """
-        self.transport.discard_input()
-        self.decoder.reset()
-        seq, frame = self._next_request(proto.FrameType.IDENTIFY, proto.BROADCAST)
-        self.transport.write(frame)
-        deadline = self.clock() + timeout_s
-        while (left := deadline - self.clock()) > 0:
-            for item in self.decoder.feed(self.transport.read(left)):
-                if isinstance(item, proto.Frame) and item.type == proto.FrameType.IDENTIFY_REPLY and item.seq == seq:
+        framed_seen = False
+        for _ in range(max(1, attempts)):
+            self.transport.discard_input()
+            self.decoder.reset()
+            seq, frame = self._next_request(proto.FrameType.IDENTIFY, proto.BROADCAST)
+            self.transport.write(frame)
+            deadline = self.clock() + timeout_s
+            while (left := deadline - self.clock()) > 0:
+                for item in self.decoder.feed(self.transport.read(left)):
+                    if not isinstance(item, proto.Frame):
+                        continue
+                    framed_seen = True
+                    if item.type != proto.FrameType.IDENTIFY_REPLY or item.seq != seq:
+                        continue  # a late answer to an earlier request
                     try:
                         infos = proto.decode_identify_reply(item.payload)
                     except FrameDecodeError:
@@ -119,6 +128,10 @@ class TactileLink:
                     self.mode = FRAMED
                     self.fingers = [FoundFinger(self.port_name, k, info, FRAMED) for k, info in enumerate(infos)]
                     return list(self.fingers)
+        if framed_seen:
+            raise NoFingerFoundError(
+                f"{self.port_name}: a framed board answered, but no valid IDENTIFY reply in {attempts} tries"
+            )
         # No framed answer: try the legacy exchange.
         self.transport.discard_input()
         counts = self._legacy_exchange(timeout_s)

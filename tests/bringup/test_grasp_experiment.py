@@ -80,10 +80,18 @@ class Cell:
             self.group.check_alive()
             pytest.fail("grasp_cable never appeared")
         try:
-            return self.client.grasp_and_wait(timeout_s, **goal)
+            report = self.client.grasp_and_wait(timeout_s, **goal)
         except GraspClientError as exc:
             self.group.check_alive()
+            self.print_log_tails()
             pytest.fail(str(exc))
+        if report.outcome == R.NO_CONTACT:
+            self.print_log_tails()  # shown when the test fails: what the tactile chain said
+        return report
+
+    def print_log_tails(self, lines: int = 15) -> None:
+        for node in self.group.nodes:
+            print(f"--- {node.name} ---\n{node.tail(lines)}")
 
     def set_camera_error(self, shift_m: list[float]) -> None:
         value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=shift_m)

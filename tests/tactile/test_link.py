@@ -179,3 +179,45 @@ def test_repeatable_noise_repeats_per_contact_and_fresh_noise_does_not():
         dev.set_contact(WireContact(offset_mm=1.5, angle_rad=0.1, force_n=3.0))
         runs.append((first, counts(dev)))
     assert runs[0] == runs[1] and runs[0][0] != runs[0][1]  # a run repeats; another contact differs
+
+
+class LateFirstReply:
+    """A transport straight into a virtual device (no pty) whose first reply is held back past the
+    identify timeout, as a starved device process or a damaged reply makes it on a real link."""
+
+    def __init__(self, device: VirtualTactileDevice, clock: list[float]) -> None:
+        self.device, self.clock = device, clock
+        self.held: list[bytes] = []
+        self.ready: list[bytes] = []
+        self.writes = 0
+
+    def write(self, data: bytes) -> None:
+        replies = self.device.handle_bytes(data, self.clock[0])
+        self.writes += 1
+        if self.writes == 1:
+            self.held += replies  # it comes, but only while the next request is out
+        else:
+            self.ready += self.held + replies
+            self.held = []
+
+    def read(self, timeout_s: float) -> bytes:
+        if not self.ready:
+            self.clock[0] += timeout_s
+            return b""
+        return self.ready.pop(0)
+
+    def discard_input(self) -> None:
+        self.ready.clear()
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_late_identify_reply_does_not_turn_a_framed_board_into_a_legacy_finger(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+    transport = LateFirstReply(device, clock)
+    link = TactileLink(transport, "/dev/ttyUSB0", lambda: clock[0], reply_timeout_s=0.05)
+    found = link.identify(0.1)
+    assert [f.finger_id for f in found] == ["F001", "F002"] and all(f.mode == "framed" for f in found)
+    assert transport.writes == 2  # a second IDENTIFY, not the legacy poll
