@@ -26,6 +26,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from remodel_common.ros_cli import parse_bool
+
 from .errors import BringupError
 from .launcher import ProcessGroup
 
@@ -174,18 +176,9 @@ def config_fields() -> list[dataclasses.Field[Any]]:
     return [f for f in dataclasses.fields(CellConfig) if f.metadata.get("cli", True)]
 
 
-def _parse_bool(text: str) -> bool:
-    lowered = str(text).lower()
-    if lowered in ("1", "true", "yes", "on"):
-        return True
-    if lowered in ("0", "false", "no", "off"):
-        return False
-    raise argparse.ArgumentTypeError(f"'{text}' is not true or false")
-
-
 def _field_type(f: dataclasses.Field[Any]) -> Any:
     kind = type(f.default)
-    return _parse_bool if kind is bool else kind
+    return parse_bool if kind is bool else kind
 
 
 def add_config_options(parser: argparse.ArgumentParser, skip: Sequence[str] = ()) -> None:

@@ -163,7 +163,8 @@ def declare_config(
 
 
 def _clean(value: Any) -> Any:
-    """A set value as declare_parameters gives it: empty strings dropped from string arrays."""
+    """Empty strings dropped from a string array: rclpy re-types an empty-list override as a byte
+    array, so [''] stands for []."""
     if isinstance(value, list) and all(isinstance(v, str) for v in value):
         return [v for v in value if v]
     return value
@@ -204,10 +205,7 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
             param = node.declare_parameter(spec.name, default, spec.descriptor())
         except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException) as exc:
             raise ConfigurationError(spec.name, str(exc)) from exc
-        value = [] if param.value is None and spec.default == [] else param.value
-        if isinstance(value, list) and all(isinstance(v, str) for v in value):
-            # rclpy re-types an empty-list override as a byte array, so [''] stands for [].
-            value = [v for v in value if v]
+        value = _clean([] if param.value is None and spec.default == [] else param.value)
         problem = spec.check(value)
         if problem:
             raise ConfigurationError(spec.name, problem)
@@ -240,7 +238,7 @@ def parse_command_line(argv: Sequence[str], specs: Sequence[ParamSpec], prog: st
         flag = "--" + spec.name.replace("_", "-")
         kwargs: dict[str, Any] = {"dest": spec.name, "default": None, "help": argparse.SUPPRESS}
         if isinstance(spec.default, bool):
-            kwargs["type"] = _parse_bool
+            kwargs["type"] = parse_bool
         elif isinstance(spec.default, list):
             kwargs["nargs"] = "*"
             kwargs["type"] = type(spec.default[0]) if spec.default else str
@@ -270,8 +268,9 @@ def parse_command_line(argv: Sequence[str], specs: Sequence[ParamSpec], prog: st
     return overrides
 
 
-def _parse_bool(text: str) -> bool:
-    lowered = text.lower()
+def parse_bool(text: str) -> bool:
+    """A command-line or launch-argument boolean: true/false, yes/no, on/off, 1/0."""
+    lowered = str(text).lower()
     if lowered in ("1", "true", "yes", "on"):
         return True
     if lowered in ("0", "false", "no", "off"):
