@@ -1,9 +1,14 @@
 """Every node's parameters, set through its parameter service as `ros2 param set` does.
 
 A read-only parameter is refused, saying so, and the node keeps its value; a writable one is
-accepted and reaches the node's typed config (which every use reads). What a writable parameter
-then changes in the node's behaviour is tested beside the node (tests/vision/test_dlo_detector_node.py,
-tests/tactile/test_tactile_nodes.py, tests/bringup/test_grasp_experiment.py, ...).
+accepted and reaches the node's typed config (which every use reads). What each writable parameter
+then changes in the node's behaviour is tested beside the node, set through the same service:
+grasp_coordinator_node in tests/grasp/test_coordinator_parameters.py (and the cell's tolerances and
+openings in tests/bringup/test_grasp_experiment.py), pg70_node in tests/grasp/test_pg70.py,
+dlo_detector_node in tests/vision/test_dlo_detector_node.py and tests/sim_serial/test_sim_camera_node.py,
+camera_pose_node in tests/vision/test_camera_pose_node.py, tactile_device in
+tests/tactile/test_tactile_nodes.py, pg70_device and sim_world in
+tests/sim_serial/test_device_node_parameters.py, sim_arm in tests/sim_serial/test_sim_arm.py.
 """
 
 from __future__ import annotations

@@ -327,3 +327,62 @@ def test_pg70_node_rejects_an_invalid_parameter(ros_context):
 
     with pytest.raises(Exception, match="state_rate_hz"):
         PG70Node(context=ros_context, parameter_overrides=[Parameter("state_rate_hz", value=1000.0)])
+
+
+def test_pg70_node_parameters_set_at_run_time_act_on_the_next_move_and_connection(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB1")
+    device = VirtualPG70(port, physics=PG70Physics(position_mm=30.0, target_mm=30.0, referenced=False))
+    node = PG70Node(  # started before its module is plugged in
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("port", value=port),
+            Parameter("state_rate_hz", value=50.0),
+            Parameter("reconnect_period_s", value=0.1),
+        ],
+    )
+    client_node = Node("pg70_client", context=ros_context)
+    states: list[GripperState] = []
+    client_node.create_subscription(GripperState, "gripper/state", states.append, 100)
+    move = client_node.create_client(GripperMove, "gripper/move")
+    for n in (node, client_node):
+        executor.add_node(n)
+
+    def call(client, request):
+        future = client.call_async(request)
+        assert spin_until(executor, future.done, 5.0)
+        return future.result()
+
+    def set_parameters(**values):
+        results = set_parameters_through_service(executor, client_node, "pg70_node", **values)
+        assert all(r.successful for r in results), [r.reason for r in results]
+
+    try:
+        assert spin_until(executor, lambda: states and not states[-1].connected, 5)
+        set_parameters(reference_on_start=False)
+        device.start()
+        assert spin_until(executor, lambda: states[-1].connected, 5)
+        spin_until(executor, lambda: False, 0.5)
+        assert not states[-1].referenced and states[-1].position_mm == pytest.approx(30.0)  # left as it was
+
+        # A reconnect waits reconnect_period_s after the failed attempt; and references now that it may.
+        set_parameters(reconnect_period_s=2.0, reference_on_start=True)
+        device.unplug()
+        assert spin_until(executor, lambda: not states[-1].connected, 5)
+        lost = time.monotonic()
+        spin_until(executor, lambda: False, 0.3)  # the first attempt fails on the missing port
+        device.replug()
+        assert spin_until(executor, lambda: states[-1].connected, 5)
+        assert time.monotonic() - lost >= 1.6
+        assert spin_until(executor, lambda: states[-1].referenced and states[-1].position_reached, 10)
+
+        # A move that names no acceleration uses default_acceleration_mm_s2.
+        brisk = call(move, GripperMove.Request(position_mm=60.0, speed_mm_s=40.0))
+        assert brisk.success and spin_until(executor, lambda: states[-1].position_mm == pytest.approx(60.0), 5)
+        set_parameters(default_acceleration_mm_s2=10.0)
+        gentle = call(move, GripperMove.Request(position_mm=50.0, speed_mm_s=40.0))
+        # 10 mm: 2 sqrt(10 / 10) = 2 s at 10 mm/s^2, 0.45 s at the default 200 mm/s^2.
+        assert brisk.estimated_time_s < 0.6 and gentle.estimated_time_s > 1.8, (brisk, gentle)
+    finally:
+        node.destroy_node()
+        client_node.destroy_node()
+        device.stop()

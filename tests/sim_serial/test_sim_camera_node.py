@@ -8,9 +8,10 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.time import Time
 from remodel_common.qos import LATCHED
 from remodel_vision.dlo_detector_node import DloDetectorNode
-from remodel_vision.image_conversion import image_to_array
+from remodel_vision.image_conversion import array_to_image, image_to_array
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
 from sim_serial.sim_camera_node import SimCameraNode
@@ -113,4 +114,70 @@ def test_noise_set_at_run_time_reaches_the_next_frames(ros_context, executor):
         assert np.array_equal(first, second)  # no noise: the still scene, twice alike
         np.testing.assert_array_equal(first, camera.scene.image)
     finally:
+        camera.destroy_node()
+
+
+def test_stereo_age_and_crossing_limits_set_at_run_time_decide_whether_depth_is_triangulated(ros_context, executor):
+    """The two cameras' images sent by hand, the second one ``lag_s`` older than the first."""
+    camera = plain_camera(ros_context, seed=2, depth_spread_m=0.08, stereo_baseline_m=0.12)  # its scenes only
+    assert camera.right_scene is not None
+    xyz = [float(v) for v in camera.transform_right_to_left[:3, 3]]
+    rpy = [float(v) for v in Rotation.from_matrix(camera.transform_right_to_left[:3, :3]).as_euler("xyz")]
+    detector = DloDetectorNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("stereo", value=True),
+            Parameter("right_camera_xyz_m", value=xyz),
+            Parameter("right_camera_rpy_rad", value=rpy),
+        ],
+    )
+    viewer = Viewer(ros_context)
+    publishers = {
+        name: viewer.create_publisher(kind, name, qos_profile_sensor_data)
+        for name, kind in (
+            ("image", Image),
+            ("camera_info", CameraInfo),
+            ("right/image", Image),
+            ("right/camera_info", CameraInfo),
+        )
+    }
+    left = array_to_image(camera.scene.image, "rgb8", "camera")
+    right = array_to_image(camera.right_scene.image, "rgb8", "camera_right")
+    for node in (detector, viewer):
+        executor.add_node(node)
+
+    def detect(lag_s: float) -> CableDetection:
+        now_ns = viewer.get_clock().now().nanoseconds
+        right.header.stamp = Time(nanoseconds=now_ns - int(lag_s * 1e9)).to_msg()
+        left.header.stamp = Time(nanoseconds=now_ns).to_msg()
+        publishers["right/camera_info"].publish(camera.right_info)
+        publishers["camera_info"].publish(camera.info)
+        publishers["right/image"].publish(right)
+        # The right image is processed before the left one is sent: the detector pairs the latest of each.
+        assert spin_until(
+            executor,
+            lambda: (
+                detector.right_cables is not None
+                and detector.right_cables[0] == (right.header.stamp.sec + 1e-9 * right.header.stamp.nanosec)
+            ),
+            10,
+        )
+        publishers["image"].publish(left)
+        assert spin_until(executor, lambda: any(d.header.stamp == left.header.stamp for d in viewer.detections), 10)
+        return next(d for d in viewer.detections if d.header.stamp == left.header.stamp)
+
+    try:
+        assert spin_until(executor, lambda: publishers["image"].get_subscription_count() > 0, 10)
+        assert detect(lag_s=0.3).depth_source == "stereo"  # within the default 0.5 s
+        assert set_parameters_through_service(executor, viewer, "dlo_detector_node", stereo_max_age_s=0.1)[0].successful
+        late = detect(lag_s=0.3)
+        assert late.depth_source == "known_distance" and "close enough in time" in late.message, late.message
+        assert detect(lag_s=0.0).depth_source == "stereo"
+        assert set_parameters_through_service(executor, viewer, "dlo_detector_node", stereo_min_crossing_deg=89.0)[
+            0
+        ].successful
+        grazing = detect(lag_s=0.0)
+        assert grazing.depth_source == "known_distance" and "stereo depth not used" in grazing.message
+    finally:
+        detector.destroy_node()
         camera.destroy_node()

@@ -296,3 +296,43 @@ def test_tactile_device_node_serves_a_pty_and_takes_contacts(ros_context, execut
         assert node.device.fingers[0].contact != NO_CONTACT
     finally:
         node.destroy_node()
+
+
+def test_tactile_device_contact_parameters_set_through_the_service_change_the_counts(ros_context, executor, port_dir):
+    """Each of the contact's six parameters, as `ros2 param set` sends it, reaches both fingers' physics."""
+    from tests.conftest import set_parameters_through_service
+
+    node = TactileDeviceNode(
+        context=ros_context,
+        parameter_overrides=[Parameter("port", value=str(port_dir / "ttyUSB0")), Parameter("finger_count", value=2)],
+    )
+    client = Node("setter", context=ros_context)
+    for n in (node, client):
+        executor.add_node(n)
+
+    def noiseless_volts() -> np.ndarray:
+        finger = node.device.fingers[1]
+        return np.asarray(finger.physics.response_v(finger.contact))
+
+    try:
+        for name, value in (
+            ("offset_mm", 2.0),
+            ("angle_rad", 0.3),
+            ("curvature_per_mm", 0.02),
+            ("diameter_mm", 4.0),
+            ("force_n", 5.0),
+            ("in_contact", False),
+        ):
+            before = noiseless_volts()
+            result = set_parameters_through_service(executor, client, "tactile_device", **{name: value})[0]
+            assert result.successful, (name, result.reason)
+
+            # The device applies a new contact after its contact_delay_s, as a pad settles.
+            def applied(name: str = name, value: object = value) -> bool:
+                return all(getattr(f.contact, name) == pytest.approx(value) for f in node.device.fingers)
+
+            assert spin_until(executor, applied, 5), name
+            assert np.abs(noiseless_volts() - before).max() > 1e-3, f"{name}: the pad's voltages did not change"
+    finally:
+        client.destroy_node()
+        node.destroy_node()

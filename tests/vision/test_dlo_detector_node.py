@@ -124,6 +124,17 @@ def test_a_parameter_set_at_run_time_changes_what_the_detector_does(rig, executo
 
     before, area = detect()
     assert before.cable_found and before.cable_count == 2 and before.cable_index == 0, before.message
+
+    def spline_moved_px(detection: CableDetection) -> float:
+        du = np.abs(np.array(detection.samples_u_px) - before.samples_u_px)
+        dv = np.abs(np.array(detection.samples_v_px) - before.samples_v_px)
+        return float(max(du.max(), dv.max()))
+
+    # Coarse superpixels: a graph walk over a few big regions draws another spline; back at 10 px, the same.
+    set_parameters_through_service(executor, camera, "dlo_detector_node", region_size_px=80.0)
+    assert spline_moved_px(detect()[0]) > 5.0
+    set_parameters_through_service(executor, camera, "dlo_detector_node", region_size_px=10.0)
+    assert spline_moved_px(detect()[0]) < 0.5
     assert all(
         r.successful for r in set_parameters_through_service(executor, camera, "dlo_detector_node", cable_index=1)
     )
