@@ -77,6 +77,7 @@ bench: setup
 	$(PY) bench/pg70_protocol.py
 	$(PY) bench/planning.py
 	$(PY) bench/regrasp.py
+	$(PY) bench/tactile_soak.py
 
 lock: setup
 	(echo "# Every package of a working .venv, pinned (pip freeze --exclude-editable --all). Regenerate with 'make lock'."; \

@@ -165,6 +165,17 @@ class StreamDecoder:
         self.discarded_bytes += len(self._buffer)
         self._buffer.clear()
 
+    def drop_partial(self) -> list[Frame | LegacyPoll]:
+        """Give up the frame being waited for (the line went quiet inside it: a byte was lost, or its
+        sync was fake): count it as bad, skip its sync, and decode what follows (a real frame may lie
+        inside what it swallowed)."""
+        if not self._buffer:
+            return []
+        self.bad_frames += 1
+        del self._buffer[:1]
+        self.discarded_bytes += 1
+        return self.feed(b"")
+
     @property
     def pending(self) -> int:
         """Bytes held while waiting for the rest of a frame."""

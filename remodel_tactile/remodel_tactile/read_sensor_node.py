@@ -6,7 +6,9 @@ Publishes, for every chosen finger on port /dev/ttyUSBX with ID FXXX
 * ``TactileData_dev_ttyUSBX_FXXX_raw``: raw cell voltages (volts);
 * ``TactileData_dev_ttyUSBX_FXXX``: the same minus the per-cell offset, the
   mean of the first ``offset_samples`` samples (published once it is known);
-* ``/diagnostics``: achieved rate, bad frames, lost replies, reconnects.
+* ``/diagnostics``: per port (hardware_id the port) its link's counters: bad frames,
+  stale and error replies, reconnects; per finger (hardware_id port:ID) its rate, lost
+  replies and gaps in its sample index.
 
 Service ``~/zero_offset`` (std_srvs/Trigger) re-computes every offset.
 Each port is polled from its own thread, so the executor stays free for
@@ -28,6 +30,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from remodel_common.errors import ConfigurationError, SerialLinkError
 from remodel_common.ros_cli import (
     apply_realtime_priority,
@@ -45,7 +48,7 @@ from remodel_msgs.msg import TactileSensorData
 
 from . import protocol as proto
 from .errors import LinkError, NoFingerFoundError, TactileError
-from .link import FoundFinger, TactileLink, candidate_ports, scan_ports, select_fingers
+from .link import FRAMED, FoundFinger, TactileLink, candidate_ports, link_capacity_hz, scan_ports, select_fingers
 from .offset import OffsetEstimator
 
 GIL_SWITCH_INTERVAL_S = 0.0005
@@ -74,6 +77,22 @@ class ReadSensorConfig:
     )
     reconnect_period_s: float = param(0.5, "Retry period while a port is unplugged, s", 0.05, 60.0)
     legacy_finger_id: str = param("F000", "ID given to a legacy finger, which reports none (4 characters)")
+    protocol: str = param(
+        "auto",
+        "Link protocol: auto (framed if the board answers IDENTIFY, legacy only after 3 clean legacy replies "
+        "with no framed byte seen), framed, or legacy (trust a legacy finger at once)",
+        choices=("auto", "framed", "legacy"),
+    )
+    legacy_max_step_counts: int = param(
+        200,
+        "Legacy mode: a frame in which a cell jumps more than this from the last one is held one poll and "
+        "dropped unless the next frame confirms it (a flipped high bit), counts",
+        16,
+        4095,
+    )
+    startup_scans: int = param(
+        3, "Scans of the ports at start-up before giving up on a wanted finger (reconnect_period_s apart)", 1, 100
+    )
     frame_id_prefix: str = param("finger_", "header.frame_id is this prefix plus the finger ID")
     diagnostics_period_s: float = param(1.0, "Period of the /diagnostics report, s", 0.05, 60.0)
     interactive: bool = param(
@@ -154,7 +173,12 @@ class _PortWorker:
     """Polls the chosen fingers of one port from a thread; reopens the port when it comes back."""
 
     def __init__(
-        self, node: ReadSensorNode, port: str, channels: list[_FingerChannel], config: ReadSensorConfig
+        self,
+        node: ReadSensorNode,
+        port: str,
+        channels: list[_FingerChannel],
+        config: ReadSensorConfig,
+        first_seq: int = 0,
     ) -> None:
         self.node = node
         self.port = port
@@ -164,6 +188,9 @@ class _PortWorker:
         self.connected = False
         self.reconnects = 0
         self.last_error = ""
+        # What discovery found stays: a framed port is never re-identified as legacy after a replug.
+        self.protocol = channels[0].finger.mode
+        self.next_seq = first_seq
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"tactile {port}", daemon=True)
 
@@ -185,10 +212,15 @@ class _PortWorker:
             time.monotonic,
             reply_timeout_s=config.reply_timeout_ms / 1000.0,
             legacy_finger_id=config.legacy_finger_id,
+            first_seq=self.next_seq,
+            legacy_max_step_counts=config.legacy_max_step_counts,
         )
         try:
-            present = {f.finger_id: f for f in link.identify(config.identify_timeout_ms / 1000.0)}
+            present = {
+                f.finger_id: f for f in link.identify(config.identify_timeout_ms / 1000.0, protocol=self.protocol)
+            }
         except (TactileError, SerialLinkError):
+            self.next_seq = link.next_seq
             link.close()
             raise
         for channel in self.channels:
@@ -233,6 +265,7 @@ class _PortWorker:
                     f"{self.port}: {exc}; device unplugged? reconnecting every {self.config.reconnect_period_s} s"
                 )
                 assert self.link is not None
+                self.next_seq = self.link.next_seq
                 self.link.close()
 
     def _poll_forever(self, period: float) -> None:
@@ -252,8 +285,10 @@ class _PortWorker:
             if time.monotonic() - next_poll > MAX_BACKLOG * period:
                 next_poll = time.monotonic()
             samples = link.poll(fingers)
-            stamp = clock.now().to_msg()
+            now_ns, read_s = clock.now().nanoseconds, time.monotonic()
             for sample in samples:
+                # A legacy frame held back one poll keeps the time it was read.
+                stamp = Time(nanoseconds=now_ns - max(0, int((read_s - sample.read_s) * 1e9))).to_msg()
                 channel = by_index[sample.finger.index]
                 volts = proto.counts_to_volts(sample.counts)
                 if channel.zero_requested:
@@ -286,20 +321,9 @@ class ReadSensorNode(Node):
                 "plug a finger in, or set 'ports' (e.g. to a simulator's port)"
             )
         self.get_logger().info(f"scanning {len(ports)} port(s): {', '.join(ports)}")
-        report = scan_ports(
-            ports,
-            lambda path: open_serial_port(path, self.config.baudrate),
-            time.monotonic,
-            identify_timeout_s=self.config.identify_timeout_ms / 1000.0,
-            legacy_finger_id=legacy_id,
-        )
-        for port, why in report.failures.items():
-            self.get_logger().debug(f"{port}: {why}")
-        if not report.found:
-            details = "; ".join(f"{p}: {w}" for p, w in report.failures.items())
-            raise NoFingerFoundError(f"no tactile finger answered on {len(ports)} scanned port(s) ({details})")
+        found, next_seqs = self._scan(ports)
         ask = ask_on_terminal if self.config.interactive and sys.stdin.isatty() else None
-        chosen = select_fingers(report.found, list(self.config.fingers), ask)
+        chosen = select_fingers(found, list(self.config.fingers), ask)
         prefix = self.config.frame_id_prefix
         self.workers: list[_PortWorker] = []
         for port in dict.fromkeys(f.port for f in chosen):
@@ -308,12 +332,19 @@ class ReadSensorNode(Node):
                 for f in chosen
                 if f.port == port
             ]
-            self.workers.append(_PortWorker(self, port, channels, self.config))
+            self.workers.append(_PortWorker(self, port, channels, self.config, next_seqs.get(port, 0)))
         for worker in self.workers:
             for channel in worker.channels:
                 self.get_logger().info(
                     f"polling {channel.finger.label} ({channel.finger.mode}) at {self.config.rate_hz} Hz on "
                     f"{channel.raw_pub.topic_name} and {channel.pub.topic_name}"
+                )
+            capacity = link_capacity_hz(self.config.baudrate, [c.finger.info.cell_count for c in worker.channels])
+            if worker.protocol == FRAMED and self.config.rate_hz > capacity:
+                self.get_logger().warning(
+                    f"{worker.port}: rate_hz {self.config.rate_hz:g} is more than {self.config.baudrate} baud "
+                    f"carries for {len(worker.channels)} finger(s) ({capacity:.0f} Hz): expect lost replies; "
+                    "lower rate_hz or put the fingers on separate ports"
                 )
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.zero_srv = self.create_service(Trigger, "~/zero_offset", self._on_zero)
@@ -323,6 +354,51 @@ class ReadSensorNode(Node):
         for worker in self.workers:
             worker.start()
         apply_realtime_priority(self, self.config.realtime_priority)  # after the threads exist
+
+    def _scan(self, ports: list[str]) -> tuple[list[FoundFinger], dict[str, int]]:
+        """Scan, and scan again the ports that failed while a wanted finger is missing (a damaged reply
+        or a stalled board at start-up is not a reason to exit); the fingers found and each port's seq."""
+        config = self.config
+        found: list[FoundFinger] = []
+        failures: dict[str, str] = {}
+        next_seqs: dict[str, int] = {}
+        todo = list(ports)
+        for scan in range(config.startup_scans):
+            report = scan_ports(
+                todo,
+                lambda path: open_serial_port(path, config.baudrate),
+                time.monotonic,
+                identify_timeout_s=config.identify_timeout_ms / 1000.0,
+                legacy_finger_id=config.legacy_finger_id,
+                protocol=config.protocol,
+                first_seqs=next_seqs,
+                legacy_max_step_counts=config.legacy_max_step_counts,
+            )
+            found += report.found
+            next_seqs.update(report.next_seqs)
+            failures = report.failures
+            for port, why in failures.items():
+                self.get_logger().debug(f"{port}: {why}")
+            # Scan again: every failed port while nothing or not every wanted finger was found; else the
+            # ports named in 'ports' (the pattern matches may be other devices, which never answer).
+            ids = {f.finger_id for f in found} | {f.label for f in found}
+            missing = not found or any(w not in ids for w in config.fingers if w != "all")
+            todo = [p for p in failures if missing or p in config.ports]
+            if not todo or scan + 1 == config.startup_scans:
+                break
+            self.get_logger().info(
+                f"scan {scan + 1} of {config.startup_scans}: no answer yet from {', '.join(todo)}; "
+                f"again in {config.reconnect_period_s} s"
+            )
+            time.sleep(config.reconnect_period_s)
+        if not found:
+            details = "; ".join(f"{p}: {w}" for p, w in failures.items())
+            raise NoFingerFoundError(
+                f"no tactile finger answered on {len(ports)} scanned port(s) in {config.startup_scans} scans "
+                f"({details})"
+            )
+        found.sort(key=lambda f: (ports.index(f.port), f.index))
+        return found, next_seqs
 
     def _stop_workers(self) -> None:
         for worker in self.workers:
@@ -343,6 +419,8 @@ class ReadSensorNode(Node):
         return response
 
     def _publish_diagnostics(self) -> None:
+        """One status per port (its link's counters: a damaged frame names no finger) and one per finger
+        (its rate and its own lost replies and index gaps); summing a key over all statuses counts once."""
         now = time.monotonic()
         then, counts = self._last_diag
         elapsed = max(now - then, 1e-6)
@@ -351,6 +429,28 @@ class ReadSensorNode(Node):
         new_counts = {}
         for worker in self.workers:
             stats = worker.link.stats if worker.link is not None else None
+            port_status = DiagnosticStatus(name=f"read_sensor_node: port {worker.port}", hardware_id=worker.port)
+            if worker.connected:
+                port_status.level, port_status.message = DiagnosticStatus.OK, f"connected ({worker.protocol})"
+            else:
+                port_status.level, port_status.message = DiagnosticStatus.ERROR, f"disconnected: {worker.last_error}"
+            port_values = {
+                "connected": str(worker.connected),
+                "protocol": worker.protocol,
+                "reconnects": str(worker.reconnects),
+                "fingers": " ".join(c.finger.finger_id for c in worker.channels),
+            }
+            if stats is not None:
+                port_values.update(
+                    polls=str(stats.polls),
+                    bad_frames=str(stats.bad_frames),
+                    stale_replies=str(stats.stale_replies),
+                    error_replies=str(stats.error_replies),
+                    legacy_held_back=str(stats.legacy_held_back),
+                    legacy_rejected=str(stats.legacy_rejected),
+                )
+            port_status.values = [KeyValue(key=k, value=v) for k, v in port_values.items()]
+            msg.status.append(port_status)
             for channel in worker.channels:
                 published = channel.published
                 new_counts[id(channel)] = published
@@ -369,15 +469,12 @@ class ReadSensorNode(Node):
                     "samples_published": str(published),
                     "offset_ready": str(channel.offset.ready),
                     "connected": str(worker.connected),
-                    "reconnects": str(worker.reconnects),
                 }
                 if stats is not None:
+                    finger_stats = stats.finger(channel.finger.index)
                     values.update(
-                        bad_frames=str(stats.bad_frames),
-                        lost_replies=str(stats.timeouts),
-                        stale_replies=str(stats.stale_replies),
-                        error_replies=str(stats.error_replies),
-                        device_index_gaps=str(stats.index_gaps),
+                        lost_replies=str(finger_stats.lost_replies),
+                        device_index_gaps=str(finger_stats.index_gaps),
                     )
                 status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
                 msg.status.append(status)

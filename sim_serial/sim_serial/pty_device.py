@@ -31,10 +31,12 @@ class FaultConfig:
     flip_bit_prob: float = 0.0
     garbage_prob: float = 0.0
     corrupt_byte_prob: float = 0.0  # per byte: flip one bit of each byte with this probability
+    fake_sync_prob: float = 0.0  # a burst that starts like a frame (the sync and a header) before the message
+    fake_sync: bytes = b""  # the sync bytes of that burst (the device's protocol)
     stalled: bool = False  # the device answers nothing
 
     def validate(self) -> FaultConfig:
-        for name in ("drop_byte_prob", "flip_bit_prob", "garbage_prob", "corrupt_byte_prob"):
+        for name in ("drop_byte_prob", "flip_bit_prob", "garbage_prob", "corrupt_byte_prob", "fake_sync_prob"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise DeviceConfigError(name, f"{value} is not a probability")
@@ -72,6 +74,10 @@ class PtyDevice:
         out = bytearray(message)
         if faults.garbage_prob and rng.random() < faults.garbage_prob:
             out[0:0] = rng.integers(0, 256, int(rng.integers(1, 9)), dtype=np.uint8).tobytes()
+            self.faults_injected += 1
+        if faults.fake_sync_prob and rng.random() < faults.fake_sync_prob:
+            # A sync and a random header, then the message: a decoder must not lose the real frame to it.
+            out[0:0] = faults.fake_sync + rng.integers(0, 256, int(rng.integers(1, 7)), dtype=np.uint8).tobytes()
             self.faults_injected += 1
         if faults.drop_byte_prob and out and rng.random() < faults.drop_byte_prob:
             del out[int(rng.integers(len(out)))]

@@ -12,6 +12,7 @@ import collections
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from remodel_tactile.layout import DEFAULT_LAYOUT, PadLayout
 
 from remodel_tactile import protocol as proto
@@ -29,6 +30,21 @@ class DeviceStats:
     requests: int = 0
     legacy_polls: int = 0
     samples_sent: int = 0
+    bad_requests: int = 0  # request frames with a bad CRC (answered with ERROR 02)
+
+
+def checkable_last_count(first_counts: npt.ArrayLike) -> int:
+    """The last cell of a checkable sample: a mix of the others that any one changed bit alters."""
+    values = np.asarray(first_counts, dtype=np.int64)
+    weights = np.arange(1, len(values) + 1, dtype=np.int64) * 2 + 1  # odd: a flip of bit b moves it
+    return int((values @ weights) % (proto.ADC_MAX_COUNT + 1))
+
+
+def checkable_pattern_holds(counts: npt.ArrayLike) -> bool:
+    """Whether a sample of a ``checkable`` device arrived as it was sent (a frame damaged anywhere fails,
+    but for damage that happens to keep the mix: about one in 4096)."""
+    values = np.asarray(counts, dtype=np.int64)
+    return bool(values[-1] == checkable_last_count(values[:-1]))
 
 
 class VirtualFinger:
@@ -87,6 +103,10 @@ class VirtualTactileDevice(PtyDevice):
         for k, finger in enumerate(self.fingers):
             finger.noise_key = [seed + 7, k, int(finger.contact.in_contact), 0, 0, 0]
         self._decoder = proto.StreamDecoder(accept_legacy_poll=True)
+        self.faults.fake_sync = proto.SYNC
+        # True: every sample carries a checkable pattern (see checkable_pattern_holds), so that a receiver
+        # can tell any published frame that is not what was sent, without a record (bench/tactile_soak.py).
+        self.checkable = False
         # (finger_id, sample_index) -> counts as sent, before any injected fault.
         self.sent: collections.OrderedDict[tuple[str, int], np.ndarray] = collections.OrderedDict()
         self._record_sent = record_sent
@@ -122,7 +142,18 @@ class VirtualTactileDevice(PtyDevice):
                 self.stats.legacy_polls += polls
                 return [self._legacy_reply() for _ in range(polls)]
             replies: list[bytes] = []
-            for item in self._decoder.feed(data):
+            bad_before = self._decoder.bad_frames
+            items = self._decoder.feed(data)
+            # A request with a bad CRC: its addr and seq cannot be trusted, so the ERROR says FF for both
+            # (docs/tactile_protocol.md); the host counts it and waits out its reply timeout.
+            for _ in range(self._decoder.bad_frames - bad_before):
+                self.stats.bad_requests += 1
+                replies.append(
+                    proto.encode_frame(
+                        proto.FrameType.ERROR, proto.BROADCAST, 0xFF, bytes((proto.DeviceError.BAD_CRC,))
+                    )
+                )
+            for item in items:
                 if isinstance(item, proto.LegacyPoll):
                     self.stats.legacy_polls += 1
                     replies.append(self._legacy_reply())
@@ -133,6 +164,8 @@ class VirtualTactileDevice(PtyDevice):
 
     def _answer(self, frame: proto.Frame) -> list[bytes]:
         t = proto.FrameType
+        if frame.payload and frame.type in (t.IDENTIFY, t.POLL, t.POLL_ALL):
+            return [self._error(frame, proto.DeviceError.BAD_LENGTH)]  # these requests carry no payload
         if frame.type == t.IDENTIFY:
             payload = proto.encode_identify_reply([f.info for f in self.fingers])
             return [proto.encode_frame(t.IDENTIFY_REPLY, frame.addr, frame.seq, payload)]
@@ -152,6 +185,8 @@ class VirtualTactileDevice(PtyDevice):
         self.stats.samples_sent += 1
         rng = np.random.default_rng(finger.noise_key) if self.repeatable_noise else self._noise_rng
         counts = finger.physics.sample_counts(finger.contact, rng)
+        if self.checkable:
+            counts[-1] = checkable_last_count(counts[:-1])
         if self._record_sent:
             self.sent[(finger.finger_id, finger.sample_index)] = counts
             while len(self.sent) > self._record_sent:

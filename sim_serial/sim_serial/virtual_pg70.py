@@ -45,6 +45,7 @@ class VirtualPG70(PtyDevice):
         self.physics = physics or PG70Physics()
         self.stats = PG70DeviceStats()
         self._decoder = smp.StreamDecoder(accept_headers=(smp.HEADER_MASTER,))
+        self.faults.fake_sync = bytes((smp.HEADER_REPLY, module_id))  # a reply's start, for fake_sync_prob
         self._state_period_s = 0.0
         self._state_mode = smp.StateMode.POSITION
         self._next_state_s = 0.0

@@ -386,3 +386,50 @@ def test_pg70_node_parameters_set_at_run_time_act_on_the_next_move_and_connectio
         node.destroy_node()
         client_node.destroy_node()
         device.stop()
+
+
+class DeafToReferenceAtFirst(VirtualPG70):
+    """A module that never hears REFERENCE for its first ``deaf_s`` (the request damaged on the way in,
+    every time), and hears everything after."""
+
+    def __init__(self, port: str, deaf_s: float) -> None:
+        super().__init__(port, physics=PG70Physics(position_mm=30.0, target_mm=30.0, referenced=False))
+        self.deaf_until = time.monotonic() + deaf_s
+        self.references_missed = 0
+
+    def handle_bytes(self, data: bytes, now_s: float) -> list[bytes]:
+        reference = smp.encode_request(self.module_id, smp.Command.REFERENCE)
+        if reference in data and time.monotonic() < self.deaf_until:
+            self.references_missed += 1
+            data = data.replace(reference, b"")
+        return super().handle_bytes(data, now_s)
+
+
+def test_pg70_node_references_again_when_the_first_reference_was_lost(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB1")
+    device = DeafToReferenceAtFirst(port, deaf_s=1.5)
+    device.start()
+    node = PG70Node(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("port", value=port),
+            Parameter("state_rate_hz", value=20.0),
+            Parameter("reply_timeout_s", value=0.1),
+            Parameter("retries", value=1),
+            Parameter("reconnect_period_s", value=0.5),
+        ],
+    )
+    client_node = Node("pg70_client", context=ros_context)
+    states: list[GripperState] = []
+    client_node.create_subscription(GripperState, "gripper/state", states.append, 100)
+    for n in (node, client_node):
+        executor.add_node(n)
+    try:
+        assert spin_until(executor, lambda: states and states[-1].connected, 5)
+        assert device.references_missed >= 2  # both tries of the first REFERENCE went unheard
+        assert spin_until(executor, lambda: states[-1].referenced and states[-1].position_reached, 10)
+        assert states[-1].position_mm == pytest.approx(69.0)  # referencing opens fully
+    finally:
+        node.destroy_node()
+        client_node.destroy_node()
+        device.stop()

@@ -11,8 +11,10 @@ from remodel_common.serial_transport import open_serial_port
 from remodel_tactile.errors import FingerSelectionError, NoFingerFoundError
 from remodel_tactile.link import (
     FoundFinger,
+    LegacyPlausibilityCheck,
     TactileLink,
     candidate_ports,
+    link_capacity_hz,
     scan_ports,
     select_fingers,
 )
@@ -221,3 +223,341 @@ def test_a_late_identify_reply_does_not_turn_a_framed_board_into_a_legacy_finger
     found = link.identify(0.1)
     assert [f.finger_id for f in found] == ["F001", "F002"] and all(f.mode == "framed" for f in found)
     assert transport.writes == 2  # a second IDENTIFY, not the legacy poll
+
+
+# -- issue 19: discovery that a bad byte cannot mislead, seqs, per-finger counters, the document's answers --
+
+
+class Line:
+    """A transport straight into a virtual device (no pty), on a clock of the test's own: ``damage``
+    may change each reply on its way (its number counts from 0) or drop it (return b"")."""
+
+    def __init__(
+        self,
+        device: VirtualTactileDevice,
+        clock: list[float],
+        damage=lambda number, reply: reply,  # type: ignore[no-untyped-def]
+        seconds_per_reply: float = 0.0,
+    ) -> None:
+        self.device, self.clock, self.damage = device, clock, damage
+        self.seconds_per_reply = seconds_per_reply
+        self.ready: list[bytes] = []
+        self.replies = 0
+        self.written: list[bytes] = []
+        self._arriving_s: float | None = None
+
+    def write(self, data: bytes) -> None:
+        self.written.append(data)
+        for reply in self.device.handle_bytes(data, self.clock[0]):
+            self.ready.append(self.damage(self.replies, reply))
+            self.replies += 1
+
+    def read(self, timeout_s: float) -> bytes:
+        """The next reply once its ``seconds_per_reply`` have passed; nothing if the timeout comes first."""
+        while self.ready and not self.ready[0]:
+            self.ready.pop(0)
+        if not self.ready:
+            self.clock[0] += timeout_s
+            return b""
+        if self._arriving_s is None:
+            self._arriving_s = self.seconds_per_reply
+        if self._arriving_s > timeout_s:
+            self.clock[0] += timeout_s
+            self._arriving_s -= timeout_s
+            return b""
+        self.clock[0] += self._arriving_s
+        self._arriving_s = None
+        return self.ready.pop(0)
+
+    def discard_input(self) -> None:
+        self.ready.clear()
+
+    def close(self) -> None:
+        pass
+
+
+def flip(reply: bytes, rng: np.random.Generator) -> bytes:
+    damaged = bytearray(reply)
+    damaged[int(rng.integers(len(damaged)))] ^= 1 << int(rng.integers(8))
+    return bytes(damaged)
+
+
+def test_damaged_first_identify_replies_never_turn_a_framed_board_into_a_legacy_finger(tmp_path):
+    """100 start-ups, each with its first one or two IDENTIFY replies damaged (a flipped bit, a dropped
+    byte, or garbage with fake syncs in front): every one finds both framed fingers."""
+    rng = np.random.default_rng(19)
+    for startup in range(100):
+        clock = [0.0]
+        device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"], seed=startup)
+        damaged = int(rng.integers(1, 3))
+        kind = startup % 3
+
+        def damage(number: int, reply: bytes, damaged: int = damaged, kind: int = kind) -> bytes:
+            if number >= damaged:
+                return reply
+            if kind == 0:
+                return flip(reply, rng)
+            if kind == 1:
+                return reply[:5] + reply[6:]
+            return b"\xa5\x5a\x81\xff" + bytes(rng.integers(0, 256, 6, dtype=np.uint8)) + reply[:-1]
+
+        link = TactileLink(Line(device, clock, damage), "/dev/ttyUSB0", lambda clock=clock: clock[0])
+        found = link.identify(0.1)
+        assert [(f.finger_id, f.mode) for f in found] == [("F001", "framed"), ("F002", "framed")], startup
+
+
+def test_a_framed_board_whose_identify_replies_are_all_damaged_is_refused_not_taken_for_legacy(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+    rng = np.random.default_rng(3)
+    line = Line(device, clock, lambda number, reply: flip(reply, rng))
+    link = TactileLink(line, "/dev/ttyUSB0", lambda: clock[0])
+    with pytest.raises(NoFingerFoundError, match="a framed board answered"):
+        link.identify(0.1)
+    assert b"a" not in b"".join(line.written)  # the legacy poll was never sent
+
+
+def test_legacy_needs_three_clean_consistent_replies_unless_the_protocol_says_legacy(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F009"], mode="legacy")
+    line = Line(device, clock)
+    link = TactileLink(line, "/dev/ttyUSB3", lambda: clock[0])
+    assert [f.mode for f in link.identify(0.05)] == ["legacy"]
+    assert device.stats.legacy_polls == 3
+    # A reply with a byte too many (not what a legacy finger sends) is refused.
+    noisy = Line(device, clock, lambda number, reply: reply + b"\x00" if number == 1 else reply)
+    with pytest.raises(NoFingerFoundError, match="1 of 3 clean replies"):
+        TactileLink(noisy, "/dev/ttyUSB3", lambda: clock[0]).identify(0.05)
+    # A framed-only port never tries the legacy exchange; a legacy-only one trusts one reply.
+    polls = device.stats.legacy_polls
+    with pytest.raises(NoFingerFoundError, match="no framed board"):
+        TactileLink(Line(device, clock), "/dev/ttyUSB3", lambda: clock[0]).identify(0.05, protocol="framed")
+    assert device.stats.legacy_polls == polls
+    trusting = TactileLink(Line(device, clock), "/dev/ttyUSB3", lambda: clock[0])
+    assert [f.mode for f in trusting.identify(0.05, protocol="legacy")] == ["legacy"]
+    assert device.stats.legacy_polls == polls + 1
+
+
+def test_seqs_never_repeat_within_the_window_across_identify_and_reconnects(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+    seqs: list[int] = []
+    written: list[bytes] = []
+    next_seq = 0
+    for _connection in range(3):
+        line = Line(device, clock)
+        link = TactileLink(line, "/dev/ttyUSB0", lambda: clock[0], first_seq=next_seq)
+        link.identify(0.1)
+        for _ in range(60):
+            link.poll(link.fingers)
+        next_seq = link.next_seq
+        seqs += [frame[4] for frame in line.written]
+        written += line.written
+    window = 200
+    for k in range(len(seqs) - window):
+        assert len(set(seqs[k : k + window])) == window, k
+    assert all(proto.LEGACY_POLL not in frame for frame in written)  # no request a legacy finger would answer
+
+
+def test_counters_are_per_finger_where_they_belong_to_one(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+
+    def lose_second_fingers_samples(number: int, reply: bytes) -> bytes:
+        frame = proto.decode_frame(reply)
+        return b"" if frame.type == proto.FrameType.SAMPLE and frame.addr == 1 and number % 3 == 0 else reply
+
+    link = TactileLink(Line(device, clock, lose_second_fingers_samples), "/dev/ttyUSB0", lambda: clock[0])
+    link.identify(0.1)
+    for _ in range(90):
+        link.poll(link.fingers)
+    first, second = link.stats.finger(0), link.stats.finger(1)
+    assert first.lost_replies == 0 and first.samples == 90 and first.index_gaps == 0
+    assert second.lost_replies > 10 and second.samples == 90 - second.lost_replies
+    assert link.stats.timeouts == second.lost_replies  # the port's total is the fingers' sum
+
+
+def test_legacy_frames_with_a_flipped_high_bit_are_held_and_dropped(tmp_path):
+    """Without a checksum, a flipped bit among a count's high bits (256 counts and more) is caught by
+    the plausibility check; every published frame is one the finger sent."""
+    clock = [0.0]
+    device = VirtualTactileDevice(
+        str(tmp_path / "unused"), ["F009"], mode="legacy", contact=WireContact(offset_mm=1.0), record_sent=5000
+    )
+    rng = np.random.default_rng(5)
+
+    def flip_high_bit(number: int, reply: bytes) -> bytes:
+        if number < 3 or rng.random() > 0.1:
+            return reply
+        damaged = bytearray(reply)
+        cell = int(rng.integers(25))
+        damaged[2 * cell + 1] ^= 1 << int(rng.integers(4))  # bit 8..11 of the count
+        return bytes(damaged)
+
+    link = TactileLink(Line(device, clock, flip_high_bit), "/dev/ttyUSB3", lambda: clock[0])
+    link.identify(0.05)
+    published = [s for _ in range(1000) for s in link.poll(link.fingers)]
+    sent = {tuple(c) for c in device.sent.values()}
+    assert all(tuple(s.counts) in sent for s in published)
+    assert link.stats.legacy_rejected > 50 and len(published) > 850
+
+
+def test_the_plausibility_check_passes_real_changes_late_and_drops_spikes():
+    check = LegacyPlausibilityCheck(max_step_counts=100)
+    base = np.full(25, 1000, dtype=np.uint16)
+    assert [t for _, t in check.feed(base, 0.0)] == [0.0]
+    spike = base.copy()
+    spike[7] += 512
+    assert check.feed(spike, 1.0) == []  # held
+    assert [t for _, t in check.feed(base, 2.0)] == [2.0] and check.rejected == 1  # the spike is gone
+    ramp = [base + 150 * k for k in range(1, 5)]
+    out = [t for k, frame in enumerate(ramp) for _, t in check.feed(frame.astype(np.uint16), 3.0 + k)]
+    assert out == [3.0, 4.0, 5.0]  # every step of a fast press comes, each one poll late
+    assert check.held_back == 3 and check.rejected == 1
+
+
+def test_document_answers_top_nibble_applies_to_framed_samples_too(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001"])
+
+    def set_top_nibble(number: int, reply: bytes) -> bytes:
+        frame = proto.decode_frame(reply)
+        if frame.type != proto.FrameType.SAMPLE:
+            return reply
+        payload = bytearray(frame.payload)
+        payload[3] |= 0x80  # the first count's high byte; the CRC is made good again
+        return proto.encode_frame(frame.type, frame.addr, frame.seq, bytes(payload))
+
+    link = TactileLink(Line(device, clock, set_top_nibble), "/dev/ttyUSB0", lambda: clock[0])
+    link.identify(0.1)
+    assert link.poll(link.fingers) == [] and link.stats.bad_frames == 1
+
+
+def test_document_answers_which_addr_and_seq_an_error_carries():
+    device = VirtualTactileDevice("/nonexistent/ttyUSB0", ["F001"])
+    damaged = bytearray(proto.encode_frame(proto.FrameType.POLL, 0, 9))
+    damaged[-1] ^= 0x01
+    (error,) = [proto.decode_frame(r) for r in device.handle_bytes(bytes(damaged))]
+    assert (error.type, error.addr, error.seq, error.payload) == (0xEE, 0xFF, 0xFF, b"\x02")
+    (error,) = [
+        proto.decode_frame(r) for r in device.handle_bytes(proto.encode_frame(proto.FrameType.POLL, 0, 9, b"x"))
+    ]
+    assert (error.addr, error.seq, error.payload) == (0, 9, b"\x04")  # a trusted request: its own addr and seq
+
+
+def test_document_answers_reply_timeout_is_for_the_whole_poll(tmp_path):
+    """Each SAMPLE takes 0.6 of the timeout to arrive: in a POLL_ALL of two fingers the second is late."""
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+    line = Line(device, clock)
+    link = TactileLink(line, "/dev/ttyUSB0", lambda: clock[0], reply_timeout_s=0.01)
+    link.identify(0.1)
+    line.seconds_per_reply = 0.006
+    samples = link.poll(link.fingers)
+    assert [s.finger.finger_id for s in samples] == ["F001"]
+    assert link.stats.finger(1).lost_replies == 1
+
+
+def test_document_answers_decoding_after_a_bad_length_restarts_after_its_sync():
+    good = proto.encode_frame(proto.FrameType.SAMPLE, 0, 3, proto.encode_sample(1, np.zeros(25)))
+    too_long = bytearray(good)
+    too_long[5] += 20  # the length byte: its frame now swallows the next one
+    decoder = proto.StreamDecoder()
+    frames = decoder.feed(bytes(too_long) + good + bytes(20))
+    assert frames == [proto.decode_frame(good)] and decoder.bad_frames == 1
+    too_short = bytearray(good)
+    too_short[5] -= 20
+    decoder = proto.StreamDecoder()
+    assert decoder.feed(bytes(too_short) + good) == [proto.decode_frame(good)] and decoder.bad_frames == 1
+
+
+def test_document_answers_the_sample_index_starts_at_one_and_a_restart_counts_no_gap(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001"])
+    link = TactileLink(Line(device, clock), "/dev/ttyUSB0", lambda: clock[0])
+    link.identify(0.1)
+    assert [s.sample_index for _ in range(3) for s in link.poll(link.fingers)] == [1, 2, 3]
+    device.fingers[0].sample_index += 99  # 99 samples this host never got
+    assert [s.sample_index for s in link.poll(link.fingers)] == [103]
+    assert link.stats.index_gaps == 99
+    device.fingers[0].sample_index = 40000  # beyond half the range: a jump back, not counted as a gap
+    link.poll(link.fingers)
+    # Power-up (a replug that powered the board down): the index starts again; the link, identifying
+    # the board again as at every (re)connect, starts counting afresh instead of seeing 25,535 lost.
+    link.transport = Line(VirtualTactileDevice(str(tmp_path / "unused"), ["F001"]), clock)
+    link.identify(0.1)
+    assert [s.sample_index for s in link.poll(link.fingers)] == [1]
+    assert link.stats.index_gaps == 99 and link.stats.finger(0).index_gaps == 99
+
+
+def test_document_answers_what_one_link_carries():
+    assert link_capacity_hz(1_000_000, [25]) == pytest.approx(1666.7, abs=0.1)
+    assert link_capacity_hz(1_000_000, [25, 25]) == pytest.approx(833.3, abs=0.1)
+    assert link_capacity_hz(1_000_000, [25] * 4) < 500.0
+
+
+def test_a_lost_earlier_reply_is_known_lost_when_a_later_finger_answers(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+
+    def lose_first_fingers_samples(number: int, reply: bytes) -> bytes:
+        frame = proto.decode_frame(reply)
+        return b"" if frame.type == proto.FrameType.SAMPLE and frame.addr == 0 else reply
+
+    link = TactileLink(Line(device, clock, lose_first_fingers_samples), "/dev/ttyUSB0", lambda: clock[0], 0.02)
+    link.identify(0.1)
+    started = clock[0]
+    assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F002"]
+    assert clock[0] - started < 0.02  # not the reply timeout: F002's answer says F001's will not come
+    assert link.stats.finger(0).lost_replies == 1
+
+
+def test_a_last_reply_missing_a_byte_ends_the_poll_without_waiting_out_the_timeout(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+
+    def drop_a_byte_of_the_second(number: int, reply: bytes) -> bytes:
+        frame = proto.decode_frame(reply)
+        return reply[:20] + reply[21:] if frame.type == proto.FrameType.SAMPLE and frame.addr == 1 else reply
+
+    link = TactileLink(Line(device, clock, drop_a_byte_of_the_second), "/dev/ttyUSB0", lambda: clock[0], 0.02)
+    link.identify(0.1)
+    started = clock[0]
+    assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001"]
+    assert clock[0] - started < 0.01 and link.stats.bad_frames == 1 and link.stats.finger(1).lost_replies == 1
+    assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001"]  # not thrown off by the last one
+
+
+def test_a_last_reply_with_a_bad_crc_ends_the_poll_without_waiting_out_the_timeout(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+
+    def flip_a_bit_of_the_second(number: int, reply: bytes) -> bytes:
+        frame = proto.decode_frame(reply)
+        if frame.type == proto.FrameType.SAMPLE and frame.addr == 1:
+            return reply[:30] + bytes((reply[30] ^ 0x10,)) + reply[31:]
+        return reply
+
+    link = TactileLink(Line(device, clock, flip_a_bit_of_the_second), "/dev/ttyUSB0", lambda: clock[0], 0.02)
+    link.identify(0.1)
+    started = clock[0]
+    assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001"]
+    assert clock[0] - started < 0.01 and link.stats.bad_frames == 1 and link.stats.finger(1).lost_replies == 1
+
+
+def test_a_fake_sync_in_front_of_the_replies_loses_none_of_them(tmp_path):
+    """A garbage burst that starts like a frame, whose length swallows both real replies."""
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
+
+    def fake_sync_before_the_first(number: int, reply: bytes) -> bytes:
+        frame = proto.decode_frame(reply)
+        if frame.type == proto.FrameType.SAMPLE and frame.addr == 0:
+            return b"\xa5\x5a\x82\x00\x07\xf0" + reply  # a header whose length (240) swallows both
+        return reply
+
+    link = TactileLink(Line(device, clock, fake_sync_before_the_first), "/dev/ttyUSB0", lambda: clock[0], 0.02)
+    link.identify(0.1)
+    started = clock[0]
+    assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001", "F002"]
+    assert clock[0] - started < 0.01 and link.stats.bad_frames == 1

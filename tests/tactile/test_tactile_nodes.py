@@ -120,9 +120,10 @@ def test_corrupt_frames_are_counted_never_published(ros_context, executor, port_
             assert spin_until(executor, lambda: len(rec.got[raw_topic]) > count + 400, 20)
 
             def diag_bad() -> int:
+                # Bad frames are the port's: a damaged frame names no finger for sure.
                 for array_msg in reversed(rec.got["/diagnostics"]):
                     for st in array_msg.status:
-                        if st.hardware_id.endswith("F002"):
+                        if st.hardware_id == port:
                             return int({kv.key: kv.value for kv in st.values}["bad_frames"])
                 return 0
 
@@ -336,3 +337,58 @@ def test_tactile_device_contact_parameters_set_through_the_service_change_the_co
     finally:
         client.destroy_node()
         node.destroy_node()
+
+
+def test_a_board_damaged_at_start_up_is_scanned_again_and_found_with_all_its_fingers(ros_context, port_dir):
+    """Every byte it sends is damaged for the first 0.4 s: the first scan fails, a later one finds both."""
+    import threading
+
+    port = str(port_dir / "ttyUSB0")
+    with VirtualTactileDevice(port, ["F001", "F002"]) as dev:
+        dev.faults.corrupt_byte_prob = 0.5
+        threading.Timer(0.4, lambda: setattr(dev.faults, "corrupt_byte_prob", 0.0)).start()
+        node = read_node(ros_context, port, fingers=["all"], reconnect_period_s=0.2, identify_timeout_ms=50.0)
+        try:
+            assert [c.finger.finger_id for c in node.channels] == ["F001", "F002"]
+            assert node.workers[0].protocol == "framed"
+        finally:
+            node.destroy_node()
+
+
+def test_a_framed_port_stays_framed_across_a_replug_with_damaged_replies(ros_context, executor, port_dir):
+    port = str(port_dir / "ttyUSB0")
+    dev = VirtualTactileDevice(port, ["F001", "F002"], record_sent=50000)
+    dev.start()
+    node = read_node(ros_context, port, fingers=["all"], reconnect_period_s=0.1, diagnostics_period_s=0.2)
+    topics = {f: "/" + tactile_topic(port, f, True) for f in ("F001", "F002")}
+    rec = Recorder(ros_context, {t: TactileSensorData for t in topics.values()} | {"/diagnostics": DiagnosticArray})
+    for n in (node, rec):
+        executor.add_node(n)
+    try:
+        assert spin_until(executor, lambda: all(len(rec.got[t]) > 20 for t in topics.values()), 15)
+        dev.unplug()
+        assert spin_until(executor, lambda: not node.workers[0].connected, 5)
+        dev.faults.flip_bit_prob = 1.0  # every reply after the replug has a flipped bit, for a while
+        dev.replug()
+        spin_until(executor, lambda: False, 1.0)
+        assert not node.workers[0].connected and node.workers[0].protocol == "framed"
+        frozen = {t: len(rec.got[t]) for t in topics.values()}
+        dev.faults.flip_bit_prob = 0.0
+        assert spin_until(executor, lambda: all(len(rec.got[t]) > frozen[t] + 50 for t in topics.values()), 15)
+        assert node.workers[0].link is not None and node.workers[0].link.mode == "framed"
+        sent = {tuple(c) for c in dev.sent_snapshot().values()}
+        for topic in topics.values():
+            for m in rec.got[topic]:
+                assert tuple(np.rint(np.asarray(m.voltages) / VOLTS_PER_COUNT).astype(int)) in sent
+
+        # Diagnostics: the port's counters once, under the port; each finger's own under the finger.
+        last = rec.got["/diagnostics"][-1]
+        by_id = {s.hardware_id: {kv.key: kv.value for kv in s.values} for s in last.status}
+        assert set(by_id) == {port, f"{port}:F001", f"{port}:F002"}
+        assert by_id[port]["protocol"] == "framed" and int(by_id[port]["reconnects"]) == 1
+        assert "bad_frames" in by_id[port] and all("bad_frames" not in by_id[f"{port}:{f}"] for f in ("F001", "F002"))
+        assert all("lost_replies" in by_id[f"{port}:{f}"] for f in ("F001", "F002"))
+        assert "lost_replies" not in by_id[port]
+    finally:
+        node.destroy_node()
+        dev.stop()

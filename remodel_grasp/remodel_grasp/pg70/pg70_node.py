@@ -37,7 +37,12 @@ class PG70NodeConfig:
     baudrate: int = param(9600, "Serial baud rate (the PG70 default is 9600)", 1200, 1_000_000)
     module_id: int = param(smp.DEFAULT_MODULE_ID, "SMP module id of the gripper", 0, 255)
     state_rate_hz: float = param(10.0, "Rate of GET_STATE polls and of gripper/state, Hz", 0.5, 100.0)
-    reference_on_start: bool = param(True, "Reference the module at connection if it is not referenced", writable=True)
+    reference_on_start: bool = param(
+        True,
+        "Reference the module when it is not referenced: at connection, and again every reconnect_period_s "
+        "until it is",
+        writable=True,
+    )
     default_speed_mm_s: float = param(
         40.0, "Finger speed when a move gives 0, mm/s", 0.1, smp.VELOCITY_MAX_MM_S, writable=True
     )
@@ -64,6 +69,7 @@ class PG70Node(Node):
         self.state.header.frame_id = self.config.frame_id
         self.reconnects = 0
         self._next_connect_s = 0.0
+        self._next_reference_s = 0.0
         self._timeouts_in_a_row = 0
         self.state_pub = self.create_publisher(GripperState, "gripper/state", 10)
         self.create_service(GripperMove, "gripper/move", self._on_move)
@@ -111,13 +117,31 @@ class PG70Node(Node):
             return
         self.driver = driver
         self.reconnects += 1
+        self._next_reference_s = 0.0
         self.get_logger().info(f"{self.config.port}: PG70 connected, opening {reply.position_mm:.2f} mm")
-        if not reply.status & smp.Status.REFERENCED and self.config.reference_on_start:
-            self.get_logger().info("PG70 not referenced: referencing (the fingers open fully)")
-            try:
-                driver.reference()
-            except GripperError as exc:
-                self.get_logger().error(f"referencing failed: {exc}; call gripper/acknowledge, then gripper/reference")
+        self._fill_state(reply)
+        self._reference_if_needed()
+
+    def _reference_if_needed(self) -> None:
+        """With reference_on_start, reference a module that is not referenced, is not moving (referencing)
+        and has no latched error: at connection, and again every reconnect_period_s while a REFERENCE
+        went unanswered (its request or every reply damaged): a damaged byte at start-up must not leave
+        the module unreferenced for good."""
+        s = self.state
+        if not self.config.reference_on_start or self.driver is None or s.referenced or s.moving or s.error:
+            return
+        now = time.monotonic()
+        if now < self._next_reference_s:
+            return
+        self._next_reference_s = now + self.config.reconnect_period_s
+        self.get_logger().info("PG70 not referenced: referencing (the fingers open fully)")
+        try:
+            self.driver.reference()
+        except GripperError as exc:
+            self.get_logger().error(
+                f"referencing failed: {exc}; trying again in {self.config.reconnect_period_s} s "
+                "(a latched error needs gripper/acknowledge first)"
+            )
 
     def _disconnect(self, reason: str) -> None:
         if self.driver is not None:
@@ -150,6 +174,7 @@ class PG70Node(Node):
             return
         self._timeouts_in_a_row = 0
         self._fill_state(reply)
+        self._reference_if_needed()
 
     def _fill_state(self, reply: smp.StateReply) -> None:
         s, status = self.state, reply.status
