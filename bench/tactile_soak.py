@@ -4,12 +4,12 @@ The virtual devices run in this process, where their faults are switched: a
 two-finger framed tactile board (every sample carries a checkable pattern:
 sim_serial.virtual_finger.checkable_pattern_holds) and a PG70. The nodes run in
 their own processes: read_sensor_node, wire_params_node, pg70_node. This process
-subscribes to both fingers' raw voltages and checks every frame, and drives the
+subscribes to the fingers' raw voltages and checks every frame, and drives the
 PG70 with a move every few seconds.
 
 1. Start-ups: --startups times, read_sensor_node starts while the board's replies
    are damaged (every byte flipped with probability 0.5 for a random 0.1 to
-   0.6 s); a start-up is good when both fingers are published, framed.
+   0.6 s); a start-up is good when every finger is published.
 2. Soak, after a 20 s warm-up without faults: 0.2 % of bytes with a flipped bit,
    one byte dropped in 6 % of messages (0.1 % of bytes), 1 % of messages after a
    garbage burst and 1 % after a fake sync, on both devices; two 2 s stalls of
@@ -55,7 +55,6 @@ from remodel_msgs.msg import GripperState, TactileSensorData
 from remodel_msgs.srv import GripperMove
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
-FINGERS = ("F001", "F002")
 
 
 def cpu_seconds(pid: int) -> float:
@@ -73,15 +72,15 @@ def rss_mb(pid: int) -> float:
 class Probe(Node):
     """Checks every raw frame of both fingers; keeps the PG70's states and the diagnostics."""
 
-    def __init__(self, context: Context, port: str) -> None:
+    def __init__(self, context: Context, port: str, fingers: tuple[str, ...]) -> None:
         super().__init__("tactile_soak_probe", context=context)
-        self.valid = dict.fromkeys(FINGERS, 0)
-        self.invalid = dict.fromkeys(FINGERS, 0)
-        self.last_valid_s = dict.fromkeys(FINGERS, 0.0)
+        self.valid = dict.fromkeys(fingers, 0)
+        self.invalid = dict.fromkeys(fingers, 0)
+        self.last_valid_s = dict.fromkeys(fingers, 0.0)
         self.lock = threading.Lock()
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.lane = FastLane(self)
-        for finger in FINGERS:
+        for finger in fingers:
             topic = tactile_topic(port, finger, True)
             self.lane.add(TactileSensorData, topic, qos, lambda m, f=finger: self._on_frame(f, m))
         self.states: list[GripperState] = []
@@ -109,15 +108,22 @@ class Soak:
         self.args = args
         self.tactile_port = str(workdir / "ttyUSB0")
         self.pg70_port = str(workdir / "ttyUSB1")
-        self.board = VirtualTactileDevice(
-            self.tactile_port, list(FINGERS), seed=3, contact=WireContact(offset_mm=1.0, angle_rad=0.1)
-        )
+        contact = WireContact(offset_mm=1.0, angle_rad=0.1)
+        if args.protocol == "legacy":  # one finger, which names itself nothing: the host calls it F000
+            self.board = VirtualTactileDevice(self.tactile_port, ["F009"], mode="legacy", seed=3, contact=contact)
+            self.fingers: tuple[str, ...] = ("F000",)
+        else:
+            self.board = VirtualTactileDevice(self.tactile_port, ["F001", "F002"], seed=3, contact=contact)
+            self.fingers = ("F001", "F002")
         self.board.checkable = True
+        # The pattern's last cell jumps with the others' noise, which the legacy plausibility check would
+        # (rightly) hold back: a legacy board sends the same sample for the same contact instead.
+        self.board.repeatable_noise = args.protocol == "legacy"
         self.pg70 = VirtualPG70(self.pg70_port, physics=PG70Physics(position_mm=30.0, target_mm=30.0))
         self.group = ProcessGroup(workdir / "logs")
         self.context = Context()
         rclpy.init(context=self.context)
-        self.probe = Probe(self.context, self.tactile_port)
+        self.probe = Probe(self.context, self.tactile_port, self.fingers)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.probe)
 
@@ -140,7 +146,7 @@ class Soak:
 
     def both_fingers_since(self, since: float) -> bool:
         with self.probe.lock:
-            return all(self.probe.last_valid_s[f] > since for f in FINGERS)
+            return all(self.probe.last_valid_s[f] > since for f in self.fingers)
 
     # -- 1. start-ups ------------------------------------------------------------------------------------
     def startups(self, rng: np.random.Generator) -> tuple[int, list[float]]:
@@ -155,7 +161,7 @@ class Soak:
                 good += 1
                 times.append(time.monotonic() - started)
             self.group.stop_node(f"read_sensor_startup_{k}")
-            print(f"  start-up {k + 1}/{self.args.startups}: {'both fingers' if found else 'FAILED'}")
+            print(f"  start-up {k + 1}/{self.args.startups}: {'every finger' if found else 'FAILED'}")
         return good, times
 
     def _clean_board(self) -> None:
@@ -265,7 +271,8 @@ class Soak:
             "bad_frames": int(port_diag.get("bad_frames", 0)),
             "stale_replies": int(port_diag.get("stale_replies", 0)),
             "lost_replies": sum(
-                int(self.probe.diagnostics.get(f"{self.tactile_port}:{f}", {}).get("lost_replies", 0)) for f in FINGERS
+                int(self.probe.diagnostics.get(f"{self.tactile_port}:{f}", {}).get("lost_replies", 0))
+                for f in self.fingers
             ),
             "board_messages_damaged": self.board.messages_corrupted,
             "pg70_moves": moves,
@@ -294,6 +301,12 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=10.0, help="length of the soak with faults")
     parser.add_argument("--replugs", type=int, default=20, help="unplug / replug cycles of the tactile board")
     parser.add_argument("--startups", type=int, default=10, help="read_sensor_node start-ups with damaged replies")
+    parser.add_argument(
+        "--protocol",
+        choices=("framed", "legacy"),
+        default="framed",
+        help="the board: two framed fingers, or one legacy finger (no checksum: see docs/tactile_protocol.md)",
+    )
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(130 + os.getpid() % 30))
@@ -311,14 +324,15 @@ def main() -> None:
         finally:
             soak.close()
     result = {
+        "protocol": args.protocol,
         "startups": args.startups,
-        "startups_found_both_fingers": good,
+        "startups_found_every_finger": good,
         "startup_s_max": round(max(startup_s), 2) if startup_s else None,
         **result,
         "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
     }
     print()
-    print(f"start-ups: {good} of {args.startups} found both fingers framed")
+    print(f"start-ups: {good} of {args.startups} found every finger ({args.protocol})")
     print(
         f"frames published: {result['frames_published']} ({result['frames_per_s']}/s), invalid: "
         f"{result['invalid_frames']}; bad frames dropped {result['bad_frames']}, lost replies {result['lost_replies']}"

@@ -1,12 +1,16 @@
 """Wire-fit accuracy and speed: Algorithm 1 of D5.2 against the refined estimator.
 
 Contacts: wires of 1, 2.5 and 3.5 mm, offsets up to +-8 mm, angles up to
-+-0.5 rad, forces 1 to 4 N, 1 % noise, on one simulated finger (per-cell
-baselines and gains, 12-bit ADC). The refined estimator is first calibrated on
-the simulated bench rig (its own poses, read through a real pty); the test
-contacts are new. Prints a summary, then one JSON line.
++-0.5 rad, forces 1 to 4 N, on one simulated finger of the model --finger:
+``profile`` (the response-profile model, 1 % noise), or a mechanical preset of
+sim_serial.finger_mechanics (an elastic layer on a board, photo-reflector optics;
+see docs/tactile_finger_models.md). The refined estimator is first calibrated on
+the simulated bench rig (--calibration-poses of its own poses, read through a
+real pty); the test contacts are new: --contacts over the whole range and
+--near-goal-contacts near the grasp goal (|offset| <= 1 mm, |angle| <= 0.05 rad),
+where the re-grasp decides. Prints a summary, then one JSON line.
 
-    python bench/wire_accuracy.py [--contacts 1000] [--seed 0]
+    python bench/wire_accuracy.py [--finger profile] [--contacts 1000] [--seed 0]
 """
 
 from __future__ import annotations
@@ -21,16 +25,19 @@ from remodel_tactile.protocol import counts_to_volts
 from remodel_tactile.refined_fit import RefinedWireEstimator
 from remodel_tactile.wire_fit import SeedWireEstimator
 from sim_serial.calibration_rig import calibrate_device_fingers
+from sim_serial.finger_mechanics import FINGER_MODELS, FingerModel, make_finger_model
 from sim_serial.tactile_physics import NO_CONTACT, FingerPhysics, SiliconeModel, WireContact
 
 DIAMETERS_MM = (1.0, 2.5, 3.5)
 
 
-def contacts(count: int, rng: np.random.Generator) -> list[WireContact]:
+def contacts(
+    count: int, rng: np.random.Generator, max_offset_mm: float = 8.0, max_angle_rad: float = 0.5
+) -> list[WireContact]:
     return [
         WireContact(
-            offset_mm=float(rng.uniform(-8, 8)),
-            angle_rad=float(rng.uniform(-0.5, 0.5)),
+            offset_mm=float(rng.uniform(-max_offset_mm, max_offset_mm)),
+            angle_rad=float(rng.uniform(-max_angle_rad, max_angle_rad)),
             diameter_mm=float(rng.choice(DIAMETERS_MM)),
             force_n=float(rng.uniform(1, 4)),
         )
@@ -52,18 +59,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--contacts", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0, help="the finger's seed (as tactile_device --seed)")
-    parser.add_argument("--calibration-poses", type=int, default=300)
+    parser.add_argument("--calibration-poses", type=int, default=400)
+    parser.add_argument("--near-goal-contacts", type=int, default=500)
+    parser.add_argument("--finger", default="profile", choices=FINGER_MODELS, help="the simulated finger's model")
     args = parser.parse_args()
 
     start = time.monotonic()
-    calibration = calibrate_device_fingers(["F001"], args.seed, args.calibration_poses, pose_seed=1)["F001"]
+    calibration = calibrate_device_fingers(
+        ["F001"], args.seed, args.calibration_poses, pose_seed=1, finger_model=args.finger
+    )["F001"]
     calibration_s = time.monotonic() - start
     # The same finger as the rig's device: finger index 0 of a device with this seed.
-    physics = FingerPhysics(seed=args.seed * 1009, silicone=SiliconeModel(noise_fraction=0.01))
+    physics: FingerModel = (
+        FingerPhysics(seed=args.seed * 1009, silicone=SiliconeModel(noise_fraction=0.01))
+        if args.finger == "profile"
+        else make_finger_model(args.finger, seed=args.seed * 1009)
+    )
     rng = np.random.default_rng(12345)
     offset = counts_to_volts(np.mean([physics.sample_counts(NO_CONTACT, rng) for _ in range(50)], axis=0))
+    near = contacts(args.near_goal_contacts, rng, max_offset_mm=1.0, max_angle_rad=0.05)
     truth = contacts(args.contacts, rng)
     frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in truth], dtype=np.float64)
+    near_frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in near], dtype=np.float64)
 
     seed_est = SeedWireEstimator()
     refined_est = RefinedWireEstimator(calibration)
@@ -79,6 +96,20 @@ def main() -> None:
             ]
         )
 
+    def near_errors(estimate):  # type: ignore[no-untyped-def]
+        fits = [estimate(f) for f in near_frames]
+        return tuple(
+            np.array(
+                [
+                    abs(getattr(f, attr) - getattr(c, attr)) if f.in_contact else np.nan
+                    for f, c in zip(fits, near, strict=True)
+                ]
+            )
+            for attr in ("offset_mm", "angle_rad")
+        )
+
+    near_seed_off, near_seed_ang = near_errors(seed_est.estimate)
+    near_ref_off, near_ref_ang = near_errors(refined_est.estimate)
     seed_off, seed_ang = errors(seed_fits, "offset_mm"), errors(seed_fits, "angle_rad")
     ref_off, ref_ang = errors(refined_fits, "offset_mm"), errors(refined_fits, "angle_rad")
     diam = np.array([abs(f.diameter_mm - c.diameter_mm) for f, c in zip(refined_fits, truth, strict=True)])
@@ -96,8 +127,9 @@ def main() -> None:
         )
 
     print(
-        f"wire accuracy: {args.contacts} contacts, diameters {DIAMETERS_MM} mm, offsets +-8 mm, angles +-0.5 rad, "
-        f"1 % noise; refined estimator calibrated on {args.calibration_poses} rig poses in {calibration_s:.1f} s"
+        f"wire accuracy, finger model '{args.finger}': {args.contacts} contacts, diameters {DIAMETERS_MM} mm, "
+        f"offsets +-8 mm, angles +-0.5 rad; refined estimator calibrated on {args.calibration_poses} rig poses "
+        f"in {calibration_s:.1f} s"
     )
     print(f"{'':>12} {'offset MAE':>11} {'offset p95':>11} {'angle MAE':>10} {'angle p95':>10} {'us/frame':>9}")
     for name, off, ang, us in (("Algorithm 1", seed_off, seed_ang, seed_us), ("refined", ref_off, ref_ang, refined_us)):
@@ -105,6 +137,11 @@ def main() -> None:
             f"{name:>12} {np.nanmean(off):9.3f}mm {np.nanpercentile(off, 95):9.3f}mm {np.nanmean(ang):8.4f}rad "
             f"{np.nanpercentile(ang, 95):8.4f}rad {us:9.1f}"
         )
+    print(
+        f"near the goal ({args.near_goal_contacts} contacts, |offset| <= 1 mm, |angle| <= 0.05 rad): offset MAE "
+        f"Algorithm 1 {np.nanmean(near_seed_off):.3f} mm, refined {np.nanmean(near_ref_off):.3f} mm; angle MAE "
+        f"{np.nanmean(near_seed_ang):.4f} rad, {np.nanmean(near_ref_ang):.4f} rad"
+    )
     for d, (so, ro, sa, ra) in per_diameter.items():
         print(f"  {d} mm wire: offset MAE {so:.3f} -> {ro:.3f} mm, angle MAE {sa:.4f} -> {ra:.4f} rad")
     print(
@@ -118,7 +155,14 @@ def main() -> None:
     print(
         json.dumps(
             {
+                "finger": args.finger,
+                "calibration_poses": args.calibration_poses,
                 "contacts": args.contacts,
+                "near_goal_contacts": args.near_goal_contacts,
+                "near_seed_offset_mae_mm": round(float(np.nanmean(near_seed_off)), 4),
+                "near_seed_angle_mae_rad": round(float(np.nanmean(near_seed_ang)), 5),
+                "near_refined_offset_mae_mm": round(float(np.nanmean(near_ref_off)), 4),
+                "near_refined_angle_mae_rad": round(float(np.nanmean(near_ref_ang)), 5),
                 "seed_offset_mae_mm": round(float(np.nanmean(seed_off)), 4),
                 "seed_angle_mae_rad": round(float(np.nanmean(seed_ang)), 5),
                 "seed_offset_p95_mm": round(float(np.nanpercentile(seed_off, 95)), 4),

@@ -379,6 +379,10 @@ class TactileLink:
         deadline = self.clock() + timeout_s
         while len(data) < size and (left := deadline - self.clock()) > 0:
             data.extend(self.transport.read(left))
+        if len(data) == size:
+            # Bytes already waiting behind a reply of the right length: it was not one clean reply
+            # (garbage before it, say), and leaving them would shift every later reply.
+            data.extend(self.transport.read(0.0))
         self._last_legacy_bytes = bytes(data)
         if len(data) != size:
             if data:

@@ -25,6 +25,7 @@ from remodel_tactile.refined_fit import KnownContact, RefinedCalibration, calibr
 
 from remodel_tactile import protocol as proto
 
+from .finger_mechanics import FINGER_MODELS
 from .tactile_physics import NO_CONTACT, WireContact
 from .virtual_finger import VirtualTactileDevice
 
@@ -81,13 +82,19 @@ def record_frames(
 
 
 def calibrate_device_fingers(
-    finger_ids: Sequence[str], seed: int, pose_count: int = 300, pose_seed: int = 1, port_dir: str | None = None
+    finger_ids: Sequence[str],
+    seed: int,
+    pose_count: int = 300,
+    pose_seed: int = 1,
+    port_dir: str | None = None,
+    finger_model: str = "profile",
 ) -> dict[str, RefinedCalibration]:
-    """Run the rig on a virtual device equal to the one ``tactile_device`` makes with the same seed and IDs."""
+    """Run the rig on a virtual device equal to the one ``tactile_device`` makes with the same seed, IDs
+    and ``finger_model``."""
     rng = np.random.default_rng(pose_seed)
     with tempfile.TemporaryDirectory(prefix="remodel_rig_", dir=port_dir) as tmp:
         port = str(Path(tmp) / "ttyUSB0")
-        with VirtualTactileDevice(port, list(finger_ids), seed=seed) as device:
+        with VirtualTactileDevice(port, list(finger_ids), seed=seed, finger_model=finger_model) as device:
             link = TactileLink(open_serial_port(port, 1_000_000), port, time.monotonic, reply_timeout_s=0.05)
             try:
                 link.identify()
@@ -108,12 +115,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--finger-ids", nargs="+", default=["F001"], help="finger IDs, as given to tactile_device")
     parser.add_argument("--seed", type=int, default=0, help="the tactile_device's seed (default 0)")
     parser.add_argument("--poses", type=int, default=300, help="poses recorded per finger (default 300)")
+    parser.add_argument(
+        "--finger-model", default="profile", choices=FINGER_MODELS, help="the tactile_device's finger_model"
+    )
     args = parser.parse_args(argv)
     if args.poses < 20:
         parser.error("--poses must be at least 20")
     try:
         start = time.monotonic()
-        calibrations = calibrate_device_fingers(args.finger_ids, args.seed, args.poses)
+        calibrations = calibrate_device_fingers(args.finger_ids, args.seed, args.poses, finger_model=args.finger_model)
         save_calibration_file(args.output, calibrations)
     except RemodelError as exc:
         print(f"[tactile_calibrate] error: {exc}", file=sys.stderr)

@@ -26,6 +26,7 @@ from remodel_common.ros_cli import (
 from remodel_msgs.msg import WireContact as WireContactMsg
 
 from .errors import DeviceConfigError, SimSerialError
+from .finger_mechanics import FINGER_MODELS
 from .tactile_physics import SiliconeModel, WireContact
 from .virtual_finger import FRAMED, LEGACY, VirtualTactileDevice
 
@@ -42,7 +43,14 @@ class TactileDeviceConfig:
     finger_ids: tuple[str, ...] = param((), "Finger IDs (4 characters each); empty: F001, F002, ...")
     protocol: str = param(FRAMED, "Link protocol", choices=(FRAMED, LEGACY))
     seed: int = param(0, "Seed of the cells' baselines and gains and of the noise", 0, 2**31 - 1)
-    noise_fraction: float = param(0.01, "Noise std as a fraction of the peak contact response", 0.0, 1.0)
+    noise_fraction: float = param(
+        0.01, "Noise std as a fraction of the peak contact response (profile model)", 0.0, 1.0
+    )
+    finger_model: str = param(
+        "profile",
+        "Finger physics: profile (the response-profile model) or a mechanical preset (docs/tactile_finger_models.md)",
+        choices=FINGER_MODELS,
+    )
     in_contact: bool = param(True, "Whether the wire touches the pads", writable=True)
     offset_mm: float = param(0.0, "Signed distance of the wire from the pad centre, mm", -50.0, 50.0, writable=True)
     angle_rad: float = param(0.0, "Angle of the wire from the pad's x-axis, rad", -3.2, 3.2, writable=True)
@@ -80,10 +88,13 @@ class TactileDeviceNode(Node):
             mode=self.config.protocol,
             seed=self.config.seed,
             silicone=silicone,
+            finger_model=self.config.finger_model,
         )
         self.device.start()
         self.get_logger().info(
-            f"{len(ids)} virtual finger(s) {', '.join(ids)} ({self.config.protocol}) on {self.device.port_path} "
+            f"{len(ids)} virtual finger(s) {', '.join(ids)} ({self.config.protocol}, "
+            f"{self.config.finger_model} model) on "
+            f"{self.device.port_path} "
             f"-> {self.device.port.slave_name}"
         )
         self._pressed = False

@@ -18,6 +18,7 @@ from remodel_tactile.layout import DEFAULT_LAYOUT, PadLayout
 from remodel_tactile import protocol as proto
 
 from .errors import DeviceConfigError
+from .finger_mechanics import FINGER_MODELS, PRESETS, FingerModel, MechanicalFinger
 from .pty_device import PtyDevice
 from .tactile_physics import NO_CONTACT, FingerPhysics, SiliconeModel, WireContact
 
@@ -50,7 +51,7 @@ def checkable_pattern_holds(counts: npt.ArrayLike) -> bool:
 class VirtualFinger:
     """One finger of the board: its physics, its current contact, its sample counter."""
 
-    def __init__(self, finger_id: str, physics: FingerPhysics, contact: WireContact = NO_CONTACT) -> None:
+    def __init__(self, finger_id: str, physics: FingerModel, contact: WireContact = NO_CONTACT) -> None:
         if len(finger_id) != proto.FINGER_ID_SIZE or not finger_id.isascii():
             raise DeviceConfigError("finger_ids", f"'{finger_id}' is not 4 ASCII characters such as F001")
         self.finger_id = finger_id
@@ -78,8 +79,11 @@ class VirtualTactileDevice(PtyDevice):
         silicone: SiliconeModel | None = None,
         contact: WireContact = NO_CONTACT,
         record_sent: int = 0,
+        finger_model: str = "profile",
     ) -> None:
-        """``record_sent`` > 0 keeps that many sent samples in :attr:`sent` (for tests and benchmarks)."""
+        """``record_sent`` > 0 keeps that many sent samples in :attr:`sent` (for tests and benchmarks).
+        ``finger_model``: ``profile`` (:class:`FingerPhysics`, with ``silicone``) or a mechanical preset
+        of :mod:`sim_serial.finger_mechanics`."""
         if mode not in (FRAMED, LEGACY):
             raise DeviceConfigError("protocol", f"'{mode}' is neither '{FRAMED}' nor '{LEGACY}'")
         if not finger_ids:
@@ -90,10 +94,16 @@ class VirtualTactileDevice(PtyDevice):
             raise DeviceConfigError("finger_ids", "a legacy device carries exactly one finger")
         super().__init__(port_path, fault_seed=seed + 13)
         self.mode = mode
-        self.fingers = [
-            VirtualFinger(fid, FingerPhysics(layout, silicone, seed=seed * 1009 + k), contact)
-            for k, fid in enumerate(finger_ids)
-        ]
+        if finger_model != "profile" and finger_model not in PRESETS:
+            raise DeviceConfigError("finger_model", f"'{finger_model}' is none of {', '.join(FINGER_MODELS)}")
+
+        def model(k: int) -> FingerModel:
+            if finger_model == "profile":
+                return FingerPhysics(layout, silicone, seed=seed * 1009 + k)
+            return MechanicalFinger(PRESETS[finger_model], layout, seed=seed * 1009 + k)
+
+        self.finger_model = finger_model
+        self.fingers = [VirtualFinger(fid, model(k), contact) for k, fid in enumerate(finger_ids)]
         self.stats = DeviceStats()
         self.seed = seed
         # True: each contact gets one noise draw, repeated in every sample (a fixed-pattern error fixed by

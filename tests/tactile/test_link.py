@@ -561,3 +561,28 @@ def test_a_fake_sync_in_front_of_the_replies_loses_none_of_them(tmp_path):
     started = clock[0]
     assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001", "F002"]
     assert clock[0] - started < 0.01 and link.stats.bad_frames == 1
+
+
+def test_a_legacy_reply_with_bytes_behind_it_is_dropped_and_later_replies_stay_aligned(tmp_path):
+    clock = [0.0]
+    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F009"], mode="legacy", record_sent=100)
+
+    def garbage_in_front_of_the_fifth(number: int, reply: bytes) -> bytes:
+        return b"\x01\x02" + reply if number == 4 else reply
+
+    class Split(Line):
+        """Delivers a reply with extra bytes in two reads: 50 bytes, then the rest."""
+
+        def read(self, timeout_s: float) -> bytes:
+            data = super().read(timeout_s)
+            if len(data) > 50:
+                self.ready.insert(0, data[50:])
+                return data[:50]
+            return data
+
+    link = TactileLink(Split(device, clock, garbage_in_front_of_the_fifth), "/dev/ttyUSB3", lambda: clock[0], 0.02)
+    link.identify(0.05)  # three replies
+    published = [s for _ in range(6) for s in link.poll(link.fingers)]
+    sent = {tuple(c) for c in device.sent.values()}
+    assert len(published) == 5 and all(tuple(s.counts) in sent for s in published)
+    assert link.stats.bad_frames == 1

@@ -39,8 +39,7 @@ class PG70NodeConfig:
     state_rate_hz: float = param(10.0, "Rate of GET_STATE polls and of gripper/state, Hz", 0.5, 100.0)
     reference_on_start: bool = param(
         True,
-        "Reference the module when it is not referenced: at connection, and again every reconnect_period_s "
-        "until it is",
+        "Reference the module when it is not referenced: at connection, and again every reconnect_period_s until it is",
         writable=True,
     )
     default_speed_mm_s: float = param(
