@@ -114,6 +114,15 @@ def main() -> None:
     ref_off, ref_ang = errors(refined_fits, "offset_mm"), errors(refined_fits, "angle_rad")
     diam = np.array([abs(f.diameter_mm - c.diameter_mm) for f, c in zip(refined_fits, truth, strict=True)])
     force = np.array([abs(f.force_n - c.force_n) / c.force_n for f, c in zip(refined_fits, truth, strict=True)])
+    # How often the refined estimate's reported uncertainty holds: |error| inside 2 sigma.
+    inside = []
+    for frame, fit, c in zip(frames, refined_fits, truth, strict=True):
+        if fit.in_contact:
+            offset_std, angle_std = refined_est.uncertainty(frame, fit)
+            inside.append(
+                (abs(fit.offset_mm - c.offset_mm) <= 2 * offset_std, abs(fit.angle_rad - c.angle_rad) <= 2 * angle_std)
+            )
+    inside_2sigma = np.mean(np.asarray(inside, dtype=float), axis=0) if inside else np.array([np.nan, np.nan])
     seed_us = time_per_frame_us(seed_est.estimate, frames)
     refined_us = time_per_frame_us(refined_est.estimate, frames)
     per_diameter = {}
@@ -141,6 +150,10 @@ def main() -> None:
         f"near the goal ({args.near_goal_contacts} contacts, |offset| <= 1 mm, |angle| <= 0.05 rad): offset MAE "
         f"Algorithm 1 {np.nanmean(near_seed_off):.3f} mm, refined {np.nanmean(near_ref_off):.3f} mm; angle MAE "
         f"{np.nanmean(near_seed_ang):.4f} rad, {np.nanmean(near_ref_ang):.4f} rad"
+    )
+    print(
+        f"refined errors inside the reported 2 sigma: offset {inside_2sigma[0] * 100:.1f} %, "
+        f"angle {inside_2sigma[1] * 100:.1f} % (target 90 to 98 %)"
     )
     for d, (so, ro, sa, ra) in per_diameter.items():
         print(f"  {d} mm wire: offset MAE {so:.3f} -> {ro:.3f} mm, angle MAE {sa:.4f} -> {ra:.4f} rad")
@@ -170,6 +183,8 @@ def main() -> None:
                 "refined_angle_mae_rad": round(float(np.nanmean(ref_ang)), 5),
                 "refined_offset_p95_mm": round(float(np.nanpercentile(ref_off, 95)), 4),
                 "refined_angle_p95_rad": round(float(np.nanpercentile(ref_ang, 95)), 5),
+                "refined_offset_inside_2sigma": round(float(inside_2sigma[0]), 3),
+                "refined_angle_inside_2sigma": round(float(inside_2sigma[1]), 3),
                 "refined_diameter_mae_mm": round(float(diam.mean()), 4),
                 "refined_force_rel_err": round(float(np.mean(force)), 4),
                 # The 50 us target is the refined estimator's, its own seed fit included.

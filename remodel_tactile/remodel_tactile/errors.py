@@ -38,3 +38,7 @@ class InvalidValueError(TactileError, ValueError):
 
     Also a ValueError, as Python code expects of a bad argument.
     """
+
+
+class RecordingError(TactileError):
+    """A calibration recording (CSV) cannot be used; the message names the file and the line or column."""

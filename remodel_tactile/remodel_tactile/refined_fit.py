@@ -160,6 +160,31 @@ class RefinedWireEstimator:
             force = ratio ** (1.0 / cal.force_exponent)
         return RefinedFit(True, offset, angle, diameter, force, amplitude, width, iterations, rms, seed)
 
+    def uncertainty(self, delta_v: npt.ArrayLike, fit: RefinedFit) -> tuple[float, float]:
+        """Standard deviations of the fit's offset (mm) and angle (rad), from the residual and the
+        Jacobian at the solution (Gauss-Newton); NaN without contact or where the pose is not determined.
+
+        They hold if the calibrated profile is the finger's: on a finger whose response differs, the
+        errors are larger than these say (bench/wire_accuracy.py measures how often they hold).
+        """
+        if not fit.in_contact or fit.width_mm <= 0.0:
+            return math.nan, math.nan
+        dv = np.asarray(delta_v, dtype=np.float64)
+        p = self.calibration.profile_exponent
+        c, s = math.cos(fit.angle_rad), math.sin(fit.angle_rad)
+        r = (self._y * c - self._x * s - fit.offset_mm) / fit.width_mm
+        one_r2 = 1.0 + r * r
+        f = self._gains * fit.amplitude_v * one_r2**-p
+        g = f * 2.0 * p * r / (one_r2 * fit.width_mm)
+        jacobian = np.column_stack([g, g * (self._y * s + self._x * c), f, f * 2.0 * p * r * r / one_r2])
+        dof = dv.size - jacobian.shape[1]
+        sigma2 = float(np.sum((dv - f) ** 2)) / dof
+        try:
+            covariance = sigma2 * np.linalg.inv(jacobian.T @ jacobian)
+        except np.linalg.LinAlgError:
+            return math.nan, math.nan
+        return math.sqrt(max(covariance[0, 0], 0.0)), math.sqrt(max(covariance[1, 1], 0.0))
+
 
 def _njit(func):  # type: ignore[no-untyped-def]
     """Compile with numba when it is installed; the plain function is correct, only slower."""

@@ -5,6 +5,9 @@ poses and forces; the frames are read through the real link (pseudo-terminal,
 protocol, offset removal) and :func:`remodel_tactile.refined_fit.calibrate`
 learns the finger's constants from them. The estimator never sees the
 simulator's hidden parameters: only frames and the poses the rig set.
+``--write-recording`` writes those frames and poses as a recording CSV
+(remodel_tactile.recording), and ``--recording`` calibrates from any such file,
+a real rig's included.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +25,7 @@ from remodel_common.errors import RemodelError
 from remodel_common.serial_transport import open_serial_port
 from remodel_tactile.link import TactileLink
 from remodel_tactile.offset import OffsetEstimator
+from remodel_tactile.recording import check_for_calibration, read_recording, write_recording
 from remodel_tactile.refined_fit import KnownContact, RefinedCalibration, calibrate, save_calibration_file
 
 from remodel_tactile import protocol as proto
@@ -81,6 +86,43 @@ def record_frames(
     return frames
 
 
+@dataclass(frozen=True)
+class RigOptions:
+    """How the simulated rig records: the device (as ``tactile_device`` makes it with this seed and
+    finger model), how many poses per finger and their seed, where its pty goes."""
+
+    seed: int = 0
+    pose_count: int = 300
+    pose_seed: int = 1
+    finger_model: str = "profile"
+    port_dir: str | None = None
+
+
+def record_device_fingers(
+    finger_ids: Sequence[str], options: RigOptions
+) -> dict[str, tuple[list[WireContact], np.ndarray]]:
+    """Run the rig on a virtual device: per finger, the poses and their offset-removed frames (volts)."""
+    rng = np.random.default_rng(options.pose_seed)
+    with tempfile.TemporaryDirectory(prefix="remodel_rig_", dir=options.port_dir) as tmp:
+        port = str(Path(tmp) / "ttyUSB0")
+        device = VirtualTactileDevice(port, list(finger_ids), seed=options.seed, finger_model=options.finger_model)
+        with device:
+            link = TactileLink(open_serial_port(port, 1_000_000), port, time.monotonic, reply_timeout_s=0.05)
+            try:
+                link.identify()
+                result = {}
+                for finger_id in finger_ids:
+                    poses = random_poses(options.pose_count, rng)
+                    result[finger_id] = (poses, record_frames(device, link, finger_id, poses))
+                return result
+            finally:
+                link.close()
+
+
+def known_contacts(poses: Sequence[WireContact]) -> list[KnownContact]:
+    return [KnownContact(p.offset_mm, p.angle_rad, p.diameter_mm, p.force_n) for p in poses]
+
+
 def calibrate_device_fingers(
     finger_ids: Sequence[str],
     seed: int,
@@ -89,42 +131,67 @@ def calibrate_device_fingers(
     port_dir: str | None = None,
     finger_model: str = "profile",
 ) -> dict[str, RefinedCalibration]:
-    """Run the rig on a virtual device equal to the one ``tactile_device`` makes with the same seed, IDs
-    and ``finger_model``."""
-    rng = np.random.default_rng(pose_seed)
-    with tempfile.TemporaryDirectory(prefix="remodel_rig_", dir=port_dir) as tmp:
-        port = str(Path(tmp) / "ttyUSB0")
-        with VirtualTactileDevice(port, list(finger_ids), seed=seed, finger_model=finger_model) as device:
-            link = TactileLink(open_serial_port(port, 1_000_000), port, time.monotonic, reply_timeout_s=0.05)
-            try:
-                link.identify()
-                result = {}
-                for finger_id in finger_ids:
-                    poses = random_poses(pose_count, rng)
-                    frames = record_frames(device, link, finger_id, poses)
-                    known = [KnownContact(p.offset_mm, p.angle_rad, p.diameter_mm, p.force_n) for p in poses]
-                    result[finger_id] = calibrate(frames, known)
-                return result
-            finally:
-                link.close()
+    """The rig's recordings (:func:`record_device_fingers`), each calibrated."""
+    recorded = record_device_fingers(finger_ids, RigOptions(seed, pose_count, pose_seed, finger_model, port_dir))
+    return {fid: calibrate(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
+
+
+def calibrate_recording(path: str) -> RefinedCalibration:
+    """Calibrate from a recording file (a real rig's, or --write-recording's); RecordingError if it cannot."""
+    recording = read_recording(path)
+    check_for_calibration(recording)
+    assert recording.poses is not None
+    known = [KnownContact(*(float(v) for v in pose)) for pose in recording.poses]
+    return calibrate(recording.frames_v, known)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tactile_calibrate", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--output", required=True, help="calibration JSON to write (for wire_params_node)")
+    parser.add_argument("--output", default="", help="calibration JSON to write (for wire_params_node)")
     parser.add_argument("--finger-ids", nargs="+", default=["F001"], help="finger IDs, as given to tactile_device")
     parser.add_argument("--seed", type=int, default=0, help="the tactile_device's seed (default 0)")
     parser.add_argument("--poses", type=int, default=300, help="poses recorded per finger (default 300)")
     parser.add_argument(
         "--finger-model", default="profile", choices=FINGER_MODELS, help="the tactile_device's finger_model"
     )
+    parser.add_argument(
+        "--write-recording",
+        default="",
+        metavar="FILE",
+        help="also write the rig's frames and poses as a recording CSV (one finger)",
+    )
+    parser.add_argument(
+        "--recording",
+        default="",
+        metavar="FILE",
+        help="calibrate from this recording CSV instead of the simulated rig (its finger: the first --finger-ids)",
+    )
     args = parser.parse_args(argv)
     if args.poses < 20:
         parser.error("--poses must be at least 20")
+    if not args.output and not args.write_recording:
+        parser.error("give --output, --write-recording, or both")
+    if args.write_recording and (args.recording or len(args.finger_ids) != 1):
+        parser.error("--write-recording records one finger of the simulated rig: one --finger-ids, no --recording")
     try:
         start = time.monotonic()
-        calibrations = calibrate_device_fingers(args.finger_ids, args.seed, args.poses, finger_model=args.finger_model)
-        save_calibration_file(args.output, calibrations)
+        if args.recording:
+            calibrations = {args.finger_ids[0]: calibrate_recording(args.recording)}
+        else:
+            options = RigOptions(seed=args.seed, pose_count=args.poses, finger_model=args.finger_model)
+            recorded = record_device_fingers(args.finger_ids, options)
+            if args.write_recording:
+                poses, frames = recorded[args.finger_ids[0]]
+                table = [[p.offset_mm, p.angle_rad, p.diameter_mm, p.force_n] for p in poses]
+                write_recording(args.write_recording, frames, table)
+                print(f"wrote {len(poses)} frames to {args.write_recording}")
+            calibrations = (
+                {fid: calibrate(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
+                if args.output
+                else {}
+            )
+        if args.output:
+            save_calibration_file(args.output, calibrations)
     except RemodelError as exc:
         print(f"[tactile_calibrate] error: {exc}", file=sys.stderr)
         return 1
@@ -133,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{finger_id}: profile exponent {cal.profile_exponent:.2f}, spread {cal.spread_mm:.2f} mm, "
             f"gains {min(cal.gains):.3f}..{max(cal.gains):.3f}, from {cal.frames_used} frames"
         )
-    print(f"wrote {args.output} in {time.monotonic() - start:.1f} s")
+    if args.output:
+        print(f"wrote {args.output} in {time.monotonic() - start:.1f} s")
     return 0
 
 
