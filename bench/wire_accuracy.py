@@ -21,10 +21,11 @@ import platform
 import time
 
 import numpy as np
+from remodel_tactile.learned_fit import LearnedWireEstimator, learn_response
 from remodel_tactile.protocol import counts_to_volts
-from remodel_tactile.refined_fit import RefinedWireEstimator
+from remodel_tactile.refined_fit import RefinedWireEstimator, calibrate
 from remodel_tactile.wire_fit import SeedWireEstimator
-from sim_serial.calibration_rig import calibrate_device_fingers
+from sim_serial.calibration_rig import RigOptions, known_contacts, record_device_fingers
 from sim_serial.finger_mechanics import FINGER_MODELS, FingerModel, make_finger_model
 from sim_serial.tactile_physics import NO_CONTACT, FingerPhysics, SiliconeModel, WireContact
 
@@ -65,9 +66,10 @@ def main() -> None:
     args = parser.parse_args()
 
     start = time.monotonic()
-    calibration = calibrate_device_fingers(
-        ["F001"], args.seed, args.calibration_poses, pose_seed=1, finger_model=args.finger
-    )["F001"]
+    options = RigOptions(seed=args.seed, pose_count=args.calibration_poses, pose_seed=1, finger_model=args.finger)
+    rig_contacts, rig_frames = record_device_fingers(["F001"], options)["F001"]
+    rig_poses = np.array([[c.offset_mm, c.angle_rad] for c in rig_contacts])
+    calibration = calibrate(rig_frames, known_contacts(rig_contacts))
     calibration_s = time.monotonic() - start
     # The same finger as the rig's device: finger index 0 of a device with this seed.
     physics: FingerModel = (
@@ -114,6 +116,22 @@ def main() -> None:
     ref_off, ref_ang = errors(refined_fits, "offset_mm"), errors(refined_fits, "angle_rad")
     diam = np.array([abs(f.diameter_mm - c.diameter_mm) for f, c in zip(refined_fits, truth, strict=True)])
     force = np.array([abs(f.force_n - c.force_n) / c.force_n for f, c in zip(refined_fits, truth, strict=True)])
+    # The experimental learned-response estimator, calibrated on the same rig frames.
+    learn_start = time.monotonic()
+    learned_est = LearnedWireEstimator(learn_response(rig_frames, rig_poses))
+    learn_s = time.monotonic() - learn_start
+
+    def learned_errors(frame_set, truth_set):  # type: ignore[no-untyped-def]
+        fits = [learned_est.estimate(f) for f in frame_set]
+        pairs = [(f, c) for f, c in zip(fits, truth_set, strict=True) if f.in_contact]
+        offset_err = np.array([abs(f.offset_mm - c.offset_mm) for f, c in pairs])
+        angle_err = np.array([abs(f.angle_rad - c.angle_rad) for f, c in pairs])
+        inside = np.mean([abs(f.offset_mm - c.offset_mm) <= 2 * f.offset_std_mm for f, c in pairs])
+        return offset_err, angle_err, float(inside)
+
+    learn_off, learn_ang, learn_inside = learned_errors(frames, truth)
+    near_learn_off, near_learn_ang, _ = learned_errors(near_frames, near)
+    learned_us = time_per_frame_us(learned_est.estimate, frames[:100], repeats=2)
     # How often the refined estimate's reported uncertainty holds: |error| inside 2 sigma.
     inside = []
     for frame, fit, c in zip(frames, refined_fits, truth, strict=True):
@@ -155,6 +173,12 @@ def main() -> None:
         f"refined errors inside the reported 2 sigma: offset {inside_2sigma[0] * 100:.1f} %, "
         f"angle {inside_2sigma[1] * 100:.1f} % (target 90 to 98 %)"
     )
+    print(
+        f"learned response (experimental, learned in {learn_s:.1f} s): offset MAE {np.mean(learn_off):.3f} mm "
+        f"(p95 {np.percentile(learn_off, 95):.3f}), angle MAE {np.mean(learn_ang):.4f} rad; near the goal "
+        f"{np.mean(near_learn_off):.3f} mm, {np.mean(near_learn_ang):.4f} rad; inside 2 sigma "
+        f"{learn_inside * 100:.1f} %; {learned_us:.0f} us a frame"
+    )
     for d, (so, ro, sa, ra) in per_diameter.items():
         print(f"  {d} mm wire: offset MAE {so:.3f} -> {ro:.3f} mm, angle MAE {sa:.4f} -> {ra:.4f} rad")
     print(
@@ -186,6 +210,14 @@ def main() -> None:
                 "refined_offset_inside_2sigma": round(float(inside_2sigma[0]), 3),
                 "refined_angle_inside_2sigma": round(float(inside_2sigma[1]), 3),
                 "refined_diameter_mae_mm": round(float(diam.mean()), 4),
+                "learned_offset_mae_mm": round(float(np.mean(learn_off)), 4),
+                "learned_offset_p95_mm": round(float(np.percentile(learn_off, 95)), 4),
+                "learned_angle_mae_rad": round(float(np.mean(learn_ang)), 5),
+                "learned_angle_p95_rad": round(float(np.percentile(learn_ang, 95)), 5),
+                "near_learned_offset_mae_mm": round(float(np.mean(near_learn_off)), 4),
+                "near_learned_angle_mae_rad": round(float(np.mean(near_learn_ang)), 5),
+                "learned_offset_inside_2sigma": round(learn_inside, 3),
+                "learned_us_per_frame": round(learned_us, 1),
                 "refined_force_rel_err": round(float(np.mean(force)), 4),
                 # The 50 us target is the refined estimator's, its own seed fit included.
                 "fit_us_per_frame": round(refined_us, 2),

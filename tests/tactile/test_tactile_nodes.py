@@ -382,10 +382,15 @@ def test_a_framed_port_stays_framed_across_a_replug_with_damaged_replies(ros_con
                 assert tuple(np.rint(np.asarray(m.voltages) / VOLTS_PER_COUNT).astype(int)) in sent
 
         # Diagnostics: the port's counters once, under the port; each finger's own under the finger.
-        last = rec.got["/diagnostics"][-1]
-        by_id = {s.hardware_id: {kv.key: kv.value for kv in s.values} for s in last.status}
+        def latest() -> dict[str, dict[str, str]]:
+            last = rec.got["/diagnostics"][-1]
+            return {s.hardware_id: {kv.key: kv.value for kv in s.values} for s in last.status}
+
+        # A report taken after the reconnect (one may have been on its way while the frames resumed).
+        assert spin_until(executor, lambda: latest()[port]["reconnects"] == "1", 5)
+        by_id = latest()
         assert set(by_id) == {port, f"{port}:F001", f"{port}:F002"}
-        assert by_id[port]["protocol"] == "framed" and int(by_id[port]["reconnects"]) == 1
+        assert by_id[port]["protocol"] == "framed"
         assert "bad_frames" in by_id[port] and all("bad_frames" not in by_id[f"{port}:{f}"] for f in ("F001", "F002"))
         assert all("lost_replies" in by_id[f"{port}:{f}"] for f in ("F001", "F002"))
         assert "lost_replies" not in by_id[port]

@@ -1,0 +1,54 @@
+"""The learned-response estimator: it learns a finger's response from rig frames and finds new wires."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from remodel_tactile.errors import InvalidValueError
+from remodel_tactile.learned_fit import LearnedWireEstimator, _bspline_basis, learn_response
+from remodel_tactile.protocol import counts_to_volts
+from sim_serial.calibration_rig import RigOptions, record_device_fingers
+from sim_serial.finger_mechanics import make_finger_model
+from sim_serial.tactile_physics import NO_CONTACT, WireContact
+
+
+def test_the_spline_basis_is_a_partition_of_unity_inside_its_span():
+    knots = np.arange(0.0, 15.0 + 1e-9, 0.75)
+    d = np.linspace(0.0, 15.0, 301)
+    basis = _bspline_basis(d, knots)
+    assert basis.shape == (301, len(knots) + 2)
+    assert np.allclose(basis.sum(axis=1), 1.0) and np.all(basis >= 0)
+    assert np.all(_bspline_basis(np.array([15.5, 40.0]), knots) == 0.0)
+
+
+@pytest.fixture(scope="module")
+def thick_layer_rig():
+    """400 rig frames of the thick-layer finger (a response unlike any profile family), and the finger."""
+    options = RigOptions(seed=0, pose_count=400, finger_model="thick_layer")
+    poses, frames = record_device_fingers(["F001"], options)["F001"]
+    table = np.array([[p.offset_mm, p.angle_rad] for p in poses])
+    return learn_response(frames, table), make_finger_model("thick_layer", seed=0)
+
+
+def test_new_contacts_near_the_goal_are_found_on_a_finger_it_learned(thick_layer_rig):
+    response, finger = thick_layer_rig
+    estimator = LearnedWireEstimator(response)
+    rng = np.random.default_rng(8)
+    rest = counts_to_volts(np.mean([finger.sample_counts(NO_CONTACT, rng) for _ in range(50)], axis=0))
+    errors = []
+    for _ in range(40):
+        truth = WireContact(offset_mm=rng.uniform(-1, 1), angle_rad=rng.uniform(-0.05, 0.05), force_n=rng.uniform(1, 4))
+        fit = estimator.estimate(counts_to_volts(finger.sample_counts(truth, rng)) - rest)
+        assert fit.in_contact and np.isfinite(fit.offset_std_mm)
+        errors.append((abs(fit.offset_mm - truth.offset_mm), abs(fit.angle_rad - truth.angle_rad)))
+    offset_mae, angle_mae = np.mean(errors, axis=0)
+    assert offset_mae < 0.08 and angle_mae < 0.015  # the refined fit: 0.47 mm here (docs/BENCHMARKS.md)
+
+
+def test_a_free_pad_is_no_contact_and_bad_input_is_refused(thick_layer_rig):
+    response, _ = thick_layer_rig
+    assert not LearnedWireEstimator(response).estimate(np.zeros(25)).in_contact
+    with pytest.raises(InvalidValueError, match="at least 20 frames"):
+        learn_response(np.zeros((5, 25)), np.zeros((5, 2)))
+    with pytest.raises(InvalidValueError, match="25 cells"):
+        learn_response(np.zeros((30, 24)), np.zeros((30, 2)))
