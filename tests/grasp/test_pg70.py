@@ -265,31 +265,50 @@ def test_silent_module_times_out_with_advice(pg70):
 
 
 # -- pg70_node in-process, against the virtual module ---------------------------------------
+class PG70NodeRig:
+    """pg70_node on ``port`` with the given parameters, and a client node that keeps gripper/state and
+    calls the node's services and parameter service, all spun by ``executor``."""
+
+    def __init__(self, ros_context, executor, port: str, **params: object) -> None:  # type: ignore[no-untyped-def]
+        self.executor = executor
+        overrides = [Parameter("port", value=port), *(Parameter(k, value=v) for k, v in params.items())]
+        self.node = PG70Node(context=ros_context, parameter_overrides=overrides)
+        self.client = Node("pg70_client", context=ros_context)
+        self.states: list[GripperState] = []
+        self.client.create_subscription(GripperState, "gripper/state", self.states.append, 100)
+        self.move = self.client.create_client(GripperMove, "gripper/move")
+        self.acknowledge = self.client.create_client(GripperTrigger, "gripper/acknowledge")
+        for n in (self.node, self.client):
+            executor.add_node(n)
+
+    def call(self, client, request):  # type: ignore[no-untyped-def]
+        future = client.call_async(request)
+        assert spin_until(self.executor, future.done, 5.0)
+        return future.result()
+
+    def set_parameters(self, **values: object) -> None:
+        results = set_parameters_through_service(self.executor, self.client, "pg70_node", **values)
+        assert all(r.successful for r in results), [r.reason for r in results]
+
+    def destroy(self) -> None:
+        self.node.destroy_node()
+        self.client.destroy_node()
+
+
 def test_pg70_node_references_serves_moves_and_reconnects(ros_context, executor, port_dir):
 
     port = str(port_dir / "ttyUSB1")
     device = VirtualPG70(port, physics=PG70Physics(position_mm=60.0, target_mm=60.0))
     device.start()
-    node = PG70Node(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("port", value=port),
-            Parameter("state_rate_hz", value=50.0),
-            Parameter("reconnect_period_s", value=0.1),
-        ],
+    rig = PG70NodeRig(ros_context, executor, port, state_rate_hz=50.0, reconnect_period_s=0.1)
+    node, states, move, acknowledge, call, client_node = (
+        rig.node,
+        rig.states,
+        rig.move,
+        rig.acknowledge,
+        rig.call,
+        rig.client,
     )
-    client_node = Node("pg70_client", context=ros_context)
-    states: list[GripperState] = []
-    client_node.create_subscription(GripperState, "gripper/state", states.append, 100)
-    move = client_node.create_client(GripperMove, "gripper/move")
-    acknowledge = client_node.create_client(GripperTrigger, "gripper/acknowledge")
-    for n in (node, client_node):
-        executor.add_node(n)
-
-    def call(client, request):
-        future = client.call_async(request)
-        assert spin_until(executor, future.done, 5.0)
-        return future.result()
 
     try:
         assert spin_until(executor, lambda: states and states[-1].referenced and states[-1].position_reached, 10)
@@ -318,8 +337,7 @@ def test_pg70_node_references_serves_moves_and_reconnects(ros_context, executor,
         assert spin_until(executor, lambda: states[-1].connected, 10)
         assert node.reconnects == 2 and states[-1].position_mm == pytest.approx(30.0)
     finally:
-        node.destroy_node()
-        client_node.destroy_node()
+        rig.destroy()
         device.stop()
 
 
@@ -332,29 +350,9 @@ def test_pg70_node_rejects_an_invalid_parameter(ros_context):
 def test_pg70_node_parameters_set_at_run_time_act_on_the_next_move_and_connection(ros_context, executor, port_dir):
     port = str(port_dir / "ttyUSB1")
     device = VirtualPG70(port, physics=PG70Physics(position_mm=30.0, target_mm=30.0, referenced=False))
-    node = PG70Node(  # started before its module is plugged in
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("port", value=port),
-            Parameter("state_rate_hz", value=50.0),
-            Parameter("reconnect_period_s", value=0.1),
-        ],
-    )
-    client_node = Node("pg70_client", context=ros_context)
-    states: list[GripperState] = []
-    client_node.create_subscription(GripperState, "gripper/state", states.append, 100)
-    move = client_node.create_client(GripperMove, "gripper/move")
-    for n in (node, client_node):
-        executor.add_node(n)
-
-    def call(client, request):
-        future = client.call_async(request)
-        assert spin_until(executor, future.done, 5.0)
-        return future.result()
-
-    def set_parameters(**values):
-        results = set_parameters_through_service(executor, client_node, "pg70_node", **values)
-        assert all(r.successful for r in results), [r.reason for r in results]
+    # Started before its module is plugged in.
+    rig = PG70NodeRig(ros_context, executor, port, state_rate_hz=50.0, reconnect_period_s=0.1)
+    states, move, call, set_parameters = rig.states, rig.move, rig.call, rig.set_parameters
 
     try:
         assert spin_until(executor, lambda: states and not states[-1].connected, 5)
@@ -383,8 +381,7 @@ def test_pg70_node_parameters_set_at_run_time_act_on_the_next_move_and_connectio
         # 10 mm: 2 sqrt(10 / 10) = 2 s at 10 mm/s^2, 0.45 s at the default 200 mm/s^2.
         assert brisk.estimated_time_s < 0.6 and gentle.estimated_time_s > 1.8, (brisk, gentle)
     finally:
-        node.destroy_node()
-        client_node.destroy_node()
+        rig.destroy()
         device.stop()
 
 
@@ -409,27 +406,15 @@ def test_pg70_node_references_again_when_the_first_reference_was_lost(ros_contex
     port = str(port_dir / "ttyUSB1")
     device = DeafToReferenceAtFirst(port, deaf_s=1.5)
     device.start()
-    node = PG70Node(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("port", value=port),
-            Parameter("state_rate_hz", value=20.0),
-            Parameter("reply_timeout_s", value=0.1),
-            Parameter("retries", value=1),
-            Parameter("reconnect_period_s", value=0.5),
-        ],
+    rig = PG70NodeRig(
+        ros_context, executor, port, state_rate_hz=20.0, reply_timeout_s=0.1, retries=1, reconnect_period_s=0.5
     )
-    client_node = Node("pg70_client", context=ros_context)
-    states: list[GripperState] = []
-    client_node.create_subscription(GripperState, "gripper/state", states.append, 100)
-    for n in (node, client_node):
-        executor.add_node(n)
+    states = rig.states
     try:
         assert spin_until(executor, lambda: states and states[-1].connected, 5)
         assert device.references_missed >= 2  # both tries of the first REFERENCE went unheard
         assert spin_until(executor, lambda: states[-1].referenced and states[-1].position_reached, 10)
         assert states[-1].position_mm == pytest.approx(69.0)  # referencing opens fully
     finally:
-        node.destroy_node()
-        client_node.destroy_node()
+        rig.destroy()
         device.stop()

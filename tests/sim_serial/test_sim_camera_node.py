@@ -65,19 +65,18 @@ def test_simulated_camera_feeds_the_detector(ros_context, executor):
         camera.destroy_node()
 
 
+def stereo_detector(context, camera: SimCameraNode) -> DloDetectorNode:  # type: ignore[no-untyped-def]
+    """A detector in stereo mode, told where ``camera``'s second camera is."""
+    xyz = [float(v) for v in camera.transform_right_to_left[:3, 3]]
+    rpy = [float(v) for v in Rotation.from_matrix(camera.transform_right_to_left[:3, :3]).as_euler("xyz")]
+    overrides = {"stereo": True, "right_camera_xyz_m": xyz, "right_camera_rpy_rad": rpy}
+    return DloDetectorNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+
+
 def test_a_second_camera_gives_the_depth(ros_context, executor):
     # Supports up to 8 cm off the known distance: one camera misses that depth, two see it.
     camera = plain_camera(ros_context, seed=2, depth_spread_m=0.08, stereo_baseline_m=0.12)
-    xyz = [float(v) for v in camera.transform_right_to_left[:3, 3]]
-    rpy = [float(v) for v in Rotation.from_matrix(camera.transform_right_to_left[:3, :3]).as_euler("xyz")]
-    detector = DloDetectorNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("stereo", value=True),
-            Parameter("right_camera_xyz_m", value=xyz),
-            Parameter("right_camera_rpy_rad", value=rpy),
-        ],
-    )
+    detector = stereo_detector(ros_context, camera)
     viewer = Viewer(ros_context)
     for node in (camera, detector, viewer):
         executor.add_node(node)
@@ -121,16 +120,7 @@ def test_stereo_age_and_crossing_limits_set_at_run_time_decide_whether_depth_is_
     """The two cameras' images sent by hand, the second one ``lag_s`` older than the first."""
     camera = plain_camera(ros_context, seed=2, depth_spread_m=0.08, stereo_baseline_m=0.12)  # its scenes only
     assert camera.right_scene is not None
-    xyz = [float(v) for v in camera.transform_right_to_left[:3, 3]]
-    rpy = [float(v) for v in Rotation.from_matrix(camera.transform_right_to_left[:3, :3]).as_euler("xyz")]
-    detector = DloDetectorNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("stereo", value=True),
-            Parameter("right_camera_xyz_m", value=xyz),
-            Parameter("right_camera_rpy_rad", value=rpy),
-        ],
-    )
+    detector = stereo_detector(ros_context, camera)
     viewer = Viewer(ros_context)
     publishers = {
         name: viewer.create_publisher(kind, name, qos_profile_sensor_data)

@@ -512,37 +512,30 @@ def test_a_lost_earlier_reply_is_known_lost_when_a_later_finger_answers(tmp_path
     assert link.stats.finger(0).lost_replies == 1
 
 
-def test_a_last_reply_missing_a_byte_ends_the_poll_without_waiting_out_the_timeout(tmp_path):
+def drop_a_byte(reply: bytes) -> bytes:
+    return reply[:20] + reply[21:]
+
+
+def flip_a_bit(reply: bytes) -> bytes:
+    return reply[:30] + bytes((reply[30] ^ 0x10,)) + reply[31:]
+
+
+@pytest.mark.parametrize("damage", [drop_a_byte, flip_a_bit])
+def test_a_damaged_last_reply_ends_the_poll_without_waiting_out_the_timeout(tmp_path, damage):
+    """The second finger's reply loses a byte (silence inside a frame) or gets a bad CRC (silence after)."""
     clock = [0.0]
     device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
 
-    def drop_a_byte_of_the_second(number: int, reply: bytes) -> bytes:
+    def damage_the_second(number: int, reply: bytes) -> bytes:
         frame = proto.decode_frame(reply)
-        return reply[:20] + reply[21:] if frame.type == proto.FrameType.SAMPLE and frame.addr == 1 else reply
+        return damage(reply) if frame.type == proto.FrameType.SAMPLE and frame.addr == 1 else reply
 
-    link = TactileLink(Line(device, clock, drop_a_byte_of_the_second), "/dev/ttyUSB0", lambda: clock[0], 0.02)
+    link = TactileLink(Line(device, clock, damage_the_second), "/dev/ttyUSB0", lambda: clock[0], 0.02)
     link.identify(0.1)
     started = clock[0]
     assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001"]
     assert clock[0] - started < 0.01 and link.stats.bad_frames == 1 and link.stats.finger(1).lost_replies == 1
     assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001"]  # not thrown off by the last one
-
-
-def test_a_last_reply_with_a_bad_crc_ends_the_poll_without_waiting_out_the_timeout(tmp_path):
-    clock = [0.0]
-    device = VirtualTactileDevice(str(tmp_path / "unused"), ["F001", "F002"])
-
-    def flip_a_bit_of_the_second(number: int, reply: bytes) -> bytes:
-        frame = proto.decode_frame(reply)
-        if frame.type == proto.FrameType.SAMPLE and frame.addr == 1:
-            return reply[:30] + bytes((reply[30] ^ 0x10,)) + reply[31:]
-        return reply
-
-    link = TactileLink(Line(device, clock, flip_a_bit_of_the_second), "/dev/ttyUSB0", lambda: clock[0], 0.02)
-    link.identify(0.1)
-    started = clock[0]
-    assert [s.finger.finger_id for s in link.poll(link.fingers)] == ["F001"]
-    assert clock[0] - started < 0.01 and link.stats.bad_frames == 1 and link.stats.finger(1).lost_replies == 1
 
 
 def test_a_fake_sync_in_front_of_the_replies_loses_none_of_them(tmp_path):
