@@ -44,7 +44,7 @@ from remodel_tactile.protocol import ADC_FULL_SCALE_V, volts_to_counts
 from scipy.special import j1
 
 from .errors import DeviceConfigError
-from .tactile_physics import FingerPhysics, WireContact
+from .tactile_physics import FingerPhysics, SiliconeModel, WireContact
 
 
 @dataclass(frozen=True)
@@ -288,10 +288,12 @@ def _bilinear(field: FloatArray, gx: FloatArray, gy: FloatArray) -> FloatArray:
 FingerModel = FingerPhysics | MechanicalFinger
 
 
-def make_finger_model(model: str, layout: PadLayout = DEFAULT_LAYOUT, seed: int = 0) -> FingerModel:
-    """A finger model by name: ``profile`` (FingerPhysics) or one of :data:`PRESETS`."""
+def make_finger_model(
+    model: str, layout: PadLayout = DEFAULT_LAYOUT, seed: int = 0, silicone: SiliconeModel | None = None
+) -> FingerModel:
+    """A finger model by name: ``profile`` (FingerPhysics, with ``silicone``) or one of :data:`PRESETS`."""
     if model == "profile":
-        return FingerPhysics(layout, seed=seed)
+        return FingerPhysics(layout, silicone, seed=seed)
     if model not in PRESETS:
         raise DeviceConfigError("finger_model", f"'{model}' is none of {', '.join(FINGER_MODELS)}")
     return MechanicalFinger(PRESETS[model], layout, seed=seed)

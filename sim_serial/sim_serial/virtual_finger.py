@@ -18,9 +18,9 @@ from remodel_tactile.layout import DEFAULT_LAYOUT, PadLayout
 from remodel_tactile import protocol as proto
 
 from .errors import DeviceConfigError
-from .finger_mechanics import FINGER_MODELS, PRESETS, FingerModel, MechanicalFinger
+from .finger_mechanics import FingerModel, make_finger_model
 from .pty_device import PtyDevice
-from .tactile_physics import NO_CONTACT, FingerPhysics, SiliconeModel, WireContact
+from .tactile_physics import NO_CONTACT, SiliconeModel, WireContact
 
 FRAMED = "framed"
 LEGACY = "legacy"
@@ -94,16 +94,11 @@ class VirtualTactileDevice(PtyDevice):
             raise DeviceConfigError("finger_ids", "a legacy device carries exactly one finger")
         super().__init__(port_path, fault_seed=seed + 13)
         self.mode = mode
-        if finger_model != "profile" and finger_model not in PRESETS:
-            raise DeviceConfigError("finger_model", f"'{finger_model}' is none of {', '.join(FINGER_MODELS)}")
-
-        def model(k: int) -> FingerModel:
-            if finger_model == "profile":
-                return FingerPhysics(layout, silicone, seed=seed * 1009 + k)
-            return MechanicalFinger(PRESETS[finger_model], layout, seed=seed * 1009 + k)
-
         self.finger_model = finger_model
-        self.fingers = [VirtualFinger(fid, model(k), contact) for k, fid in enumerate(finger_ids)]
+        self.fingers = [
+            VirtualFinger(fid, make_finger_model(finger_model, layout, seed * 1009 + k, silicone), contact)
+            for k, fid in enumerate(finger_ids)
+        ]
         self.stats = DeviceStats()
         self.seed = seed
         # True: each contact gets one noise draw, repeated in every sample (a fixed-pattern error fixed by
