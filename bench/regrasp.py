@@ -12,7 +12,12 @@ finger's own measurements of the same are given as ``measured_*``. A trial
 succeeds when the coordinator ends holding the cable within its tolerances
 (0.5 mm, 0.02 rad).
 
-Prints a summary, then one JSON line.   python bench/regrasp.py [--trials 100] [--ablation-trials 20]
+``--finger PRESET`` runs the cell with that finger physics (calibrated on 400 rig poses of it, as a lab
+calibrates its own finger); the mechanical presets make their own noise, so the tactile-noise ablation
+changes nothing there.
+
+Prints a summary, then one JSON line.
+    python bench/regrasp.py [--trials 100] [--ablation-trials 20] [--finger profile|thin_layer|...]
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import time
 from pathlib import Path
 
 from remodel_bringup.grasp_demo import DELIVERABLE, build_parser, run
+from sim_serial.finger_mechanics import FINGER_MODELS
 
 KEYS = {
     "first_pos_err_mean_mm": "true_first_pos_err_mean_mm",
@@ -49,6 +55,7 @@ def experiment(name: str, trials: int, seed: int, extra: list[str], output_dir: 
         trials=trials,
         success_rate=round(figures["success_rate"], 4),
         regrasps_mean=round(figures["regrasps_mean"], 3),
+        diameter_mean_mm=round(figures["diameter_mean_mm"], 4),
         wall_s=round(figures["wall_s"], 1),
     )
     return result
@@ -60,11 +67,14 @@ def main() -> None:
     parser.add_argument("--ablation-trials", type=int, default=20, help="trials per ablation (0: none)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--output-dir", default="out/bench_regrasp", help="where each run's CSV, plots and logs go")
+    parser.add_argument("--finger", default="profile", choices=FINGER_MODELS, help="the sensing finger's physics")
+    parser.add_argument("--calibration-poses", type=int, default=400, help="rig poses of the tactile calibration")
     args = parser.parse_args()
-    output_dir = Path(args.output_dir)
+    output_dir = Path(args.output_dir) / args.finger
+    finger = ["--finger-model", args.finger, "--calibration-poses", str(args.calibration_poses)]
 
     start = time.monotonic()
-    main_run = experiment("all_error_sources", args.trials, args.seed, [], output_dir)
+    main_run = experiment("all_error_sources", args.trials, args.seed, finger, output_dir)
     ablations = {}
     if args.ablation_trials > 0:
         for name, extra in (
@@ -72,10 +82,13 @@ def main() -> None:
             ("no_tactile_noise", ["--tactile-noise-fraction", "0"]),
             ("no_offsets", ["--first-grasp-offset-mm", "0", "--first-grasp-offset-rad", "0"]),
         ):
-            ablations[name] = experiment(name, args.ablation_trials, args.seed + 1, extra, output_dir)
+            ablations[name] = experiment(name, args.ablation_trials, args.seed + 1, [*finger, *extra], output_dir)
 
     print()
-    print(f"Grasp / re-grasp over {args.trials} trials (true errors, mean +- std; deliverable D5.2 beside)")
+    print(
+        f"Grasp / re-grasp over {args.trials} trials, finger model '{args.finger}' "
+        "(true errors, mean +- std; deliverable D5.2 beside)"
+    )
     row = "{:<24}{:>18}{:>18}{:>18}{:>18}{:>10}{:>10}"
     print(row.format("", "first |n| mm", "first |atan m|", "final |n| mm", "final |atan m|", "success", "regrasps"))
 
@@ -98,7 +111,8 @@ def main() -> None:
         print(line(name.replace("_", " "), r))
     d = DELIVERABLE
     print(row.format("deliverable D5.2", *(f"{m} +- {s}" for m, s in d.values()), "", ""))
-    figures = {**main_run, "ablations": ablations, "machine": f"{platform.machine()} {platform.python_version()}"}
+    machine = f"{platform.machine()} {platform.python_version()}"
+    figures = {"finger": args.finger, **main_run, "ablations": ablations, "machine": machine}
     figures["bench_wall_s"] = round(time.monotonic() - start, 1)
     print(json.dumps(figures))
 

@@ -1,10 +1,10 @@
-"""Wire-fit accuracy and speed: Algorithm 1 of D5.2 against the refined estimator.
+"""Wire-fit accuracy and speed: Algorithm 1 of D5.2 against the refined and the learned estimators.
 
 Contacts: wires of 1, 2.5 and 3.5 mm, offsets up to +-8 mm, angles up to
 +-0.5 rad, forces 1 to 4 N, on one simulated finger of the model --finger:
 ``profile`` (the response-profile model, 1 % noise), or a mechanical preset of
 sim_serial.finger_mechanics (an elastic layer on a board, photo-reflector optics;
-see docs/tactile_finger_models.md). The refined estimator is first calibrated on
+see docs/tactile_finger_models.md). The estimators are first calibrated on
 the simulated bench rig (--calibration-poses of its own poses, read through a
 real pty); the test contacts are new: --contacts over the whole range and
 --near-goal-contacts near the grasp goal (|offset| <= 1 mm, |angle| <= 0.05 rad),
@@ -21,9 +21,9 @@ import platform
 import time
 
 import numpy as np
-from remodel_tactile.learned_fit import LearnedWireEstimator, learn_response
+from remodel_tactile.learned_fit import LearnedWireEstimator
 from remodel_tactile.protocol import counts_to_volts
-from remodel_tactile.refined_fit import RefinedWireEstimator, calibrate
+from remodel_tactile.refined_fit import RefinedWireEstimator, calibrate_finger
 from remodel_tactile.wire_fit import SeedWireEstimator
 from sim_serial.calibration_rig import RigOptions, known_contacts, record_device_fingers
 from sim_serial.finger_mechanics import FINGER_MODELS, FingerModel, make_finger_model
@@ -68,8 +68,9 @@ def main() -> None:
     start = time.monotonic()
     options = RigOptions(seed=args.seed, pose_count=args.calibration_poses, pose_seed=1, finger_model=args.finger)
     rig_contacts, rig_frames = record_device_fingers(["F001"], options)["F001"]
-    rig_poses = np.array([[c.offset_mm, c.angle_rad] for c in rig_contacts])
-    calibration = calibrate(rig_frames, known_contacts(rig_contacts))
+    # As tactile_calibrate: the refined estimator's constants and the learned response, from the same frames.
+    calibration = calibrate_finger(rig_frames, known_contacts(rig_contacts))
+    assert calibration.learned is not None
     calibration_s = time.monotonic() - start
     # The same finger as the rig's device: finger index 0 of a device with this seed.
     physics: FingerModel = (
@@ -116,22 +117,25 @@ def main() -> None:
     ref_off, ref_ang = errors(refined_fits, "offset_mm"), errors(refined_fits, "angle_rad")
     diam = np.array([abs(f.diameter_mm - c.diameter_mm) for f, c in zip(refined_fits, truth, strict=True)])
     force = np.array([abs(f.force_n - c.force_n) / c.force_n for f, c in zip(refined_fits, truth, strict=True)])
-    # The experimental learned-response estimator, calibrated on the same rig frames.
-    learn_start = time.monotonic()
-    learned_est = LearnedWireEstimator(learn_response(rig_frames, rig_poses))
-    learn_s = time.monotonic() - learn_start
+    # The learned-response estimator (wire_params_node's default), from the same calibration.
+    learned_est = LearnedWireEstimator(calibration.learned)
 
     def learned_errors(frame_set, truth_set):  # type: ignore[no-untyped-def]
         fits = [learned_est.estimate(f) for f in frame_set]
         pairs = [(f, c) for f, c in zip(fits, truth_set, strict=True) if f.in_contact]
         offset_err = np.array([abs(f.offset_mm - c.offset_mm) for f, c in pairs])
         angle_err = np.array([abs(f.angle_rad - c.angle_rad) for f, c in pairs])
-        inside = np.mean([abs(f.offset_mm - c.offset_mm) <= 2 * f.offset_std_mm for f, c in pairs])
-        return offset_err, angle_err, float(inside)
+        inside = (
+            float(np.mean(offset_err <= 2 * np.array([f.offset_std_mm for f, _ in pairs]))),
+            float(np.mean(angle_err <= 2 * np.array([f.angle_std_rad for f, _ in pairs]))),
+        )
+        return offset_err, angle_err, inside
 
     learn_off, learn_ang, learn_inside = learned_errors(frames, truth)
-    near_learn_off, near_learn_ang, _ = learned_errors(near_frames, near)
-    learned_us = time_per_frame_us(learned_est.estimate, frames[:100], repeats=2)
+    near_learn_off, near_learn_ang, near_learn_inside = learned_errors(near_frames, near)
+    # wire_params_node has Algorithm 1's fit of each frame already: time the learned estimate given it.
+    seeds = {id(f): seed_est.estimate(f) for f in frames}
+    learned_us = time_per_frame_us(lambda f: learned_est.estimate(f, seed=seeds[id(f)]), frames)
     # How often the refined estimate's reported uncertainty holds: |error| inside 2 sigma.
     inside = []
     for frame, fit, c in zip(frames, refined_fits, truth, strict=True):
@@ -155,7 +159,7 @@ def main() -> None:
 
     print(
         f"wire accuracy, finger model '{args.finger}': {args.contacts} contacts, diameters {DIAMETERS_MM} mm, "
-        f"offsets +-8 mm, angles +-0.5 rad; refined estimator calibrated on {args.calibration_poses} rig poses "
+        f"offsets +-8 mm, angles +-0.5 rad; both estimators calibrated on {args.calibration_poses} rig poses "
         f"in {calibration_s:.1f} s"
     )
     print(f"{'':>12} {'offset MAE':>11} {'offset p95':>11} {'angle MAE':>10} {'angle p95':>10} {'us/frame':>9}")
@@ -174,10 +178,12 @@ def main() -> None:
         f"angle {inside_2sigma[1] * 100:.1f} % (target 90 to 98 %)"
     )
     print(
-        f"learned response (experimental, learned in {learn_s:.1f} s): offset MAE {np.mean(learn_off):.3f} mm "
-        f"(p95 {np.percentile(learn_off, 95):.3f}), angle MAE {np.mean(learn_ang):.4f} rad; near the goal "
-        f"{np.mean(near_learn_off):.3f} mm, {np.mean(near_learn_ang):.4f} rad; inside 2 sigma "
-        f"{learn_inside * 100:.1f} %; {learned_us:.0f} us a frame"
+        f"learned response (wire_params_node's default): offset MAE {np.mean(learn_off):.3f} mm "
+        f"(p95 {np.percentile(learn_off, 95):.3f}), angle MAE {np.mean(learn_ang):.4f} rad "
+        f"(p95 {np.percentile(learn_ang, 95):.4f}); near the goal {np.mean(near_learn_off):.3f} mm, "
+        f"{np.mean(near_learn_ang):.4f} rad; inside 2 sigma: offset {learn_inside[0] * 100:.1f} %, angle "
+        f"{learn_inside[1] * 100:.1f} % (near the goal {near_learn_inside[0] * 100:.1f} / "
+        f"{near_learn_inside[1] * 100:.1f} %); {learned_us:.1f} us a frame beside Algorithm 1's fit"
     )
     for d, (so, ro, sa, ra) in per_diameter.items():
         print(f"  {d} mm wire: offset MAE {so:.3f} -> {ro:.3f} mm, angle MAE {sa:.4f} -> {ra:.4f} rad")
@@ -216,7 +222,11 @@ def main() -> None:
                 "learned_angle_p95_rad": round(float(np.percentile(learn_ang, 95)), 5),
                 "near_learned_offset_mae_mm": round(float(np.mean(near_learn_off)), 4),
                 "near_learned_angle_mae_rad": round(float(np.mean(near_learn_ang)), 5),
-                "learned_offset_inside_2sigma": round(learn_inside, 3),
+                "learned_offset_inside_2sigma": round(learn_inside[0], 3),
+                "learned_angle_inside_2sigma": round(learn_inside[1], 3),
+                "near_learned_offset_inside_2sigma": round(near_learn_inside[0], 3),
+                "near_learned_angle_inside_2sigma": round(near_learn_inside[1], 3),
+                # Given Algorithm 1's fit of the frame, as in wire_params_node (seed_fit_us_per_frame more alone).
                 "learned_us_per_frame": round(learned_us, 1),
                 "refined_force_rel_err": round(float(np.mean(force)), 4),
                 # The 50 us target is the refined estimator's, its own seed fit included.

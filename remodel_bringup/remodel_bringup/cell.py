@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from remodel_common.ros_cli import parse_bool
+from sim_serial.finger_mechanics import FINGER_MODELS
 
 from .errors import BringupError
 from .launcher import ProcessGroup
@@ -47,6 +48,9 @@ class CellConfig:
     finger_id: str = _setting("F001", "the sensing finger's ID (sim_world, grasp_coordinator_node)")
     seed: int = _setting(0, "seed of the world, its noise and the first-grasp offsets (sim_world, coordinator)")
     calibration_file: str = _setting("", "refined estimator's calibration JSON (wire_params_node); empty: none")
+    finger_model: str = _setting(
+        "profile", "physics of the sensing finger (sim_world; docs/tactile_finger_models.md)", FINGER_MODELS
+    )
     tactile_noise_fraction: float = _setting(0.01, "tactile noise, fraction of the response (sim_world)")
     camera_noise_std: float = _setting(3.0, "camera noise, grey levels (sim_world)")
     background: str = _setting(
@@ -116,6 +120,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "pg70_port": config.pg70_port,
             "finger_id": config.finger_id,
             "seed": config.seed,
+            "finger_model": config.finger_model,
             "tactile_noise_fraction": float(config.tactile_noise_fraction),
             "camera_noise_std": float(config.camera_noise_std),
             "background": config.background,

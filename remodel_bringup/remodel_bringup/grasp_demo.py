@@ -75,6 +75,7 @@ class Trial:
     true_first_ang_err_rad: float = math.nan
     true_final_pos_err_mm: float = math.nan
     true_final_ang_err_rad: float = math.nan
+    diameter_mm: float = math.nan  # the wire's diameter from the gripper while it holds the cable at the end
     seconds: float = 0.0
 
 
@@ -165,6 +166,12 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
             spin(lambda: False, 0.1)  # the truth of the grasp now held
             with observer.lock:
                 final_truth = observer.truth
+                held = observer.estimate
+                diameter_mm = (
+                    float(held.diameter_mm)
+                    if held is not None and held.diameter_source == WireEstimate.DIAMETER_GRIPPER
+                    else math.nan
+                )
                 first_truth = observer.truth_at_first if result.regrasps else final_truth
                 if result.succeeded and observer.tactile is not None:
                     snapshot = Snapshot(
@@ -186,6 +193,7 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
                 result.final_ang_err_rad,
                 *_truth_errors(first_truth),
                 *(_truth_errors(final_truth) if success else (math.nan, math.nan)),
+                diameter_mm=diameter_mm if success else math.nan,
                 seconds=time.monotonic() - start,
             )
             trials.append(trial)
@@ -220,6 +228,7 @@ def summary(trials: list[Trial]) -> dict[str, float]:
                 figures[f"{prefix}{stage}_{kind}_err_mean_{unit}"] = mean
                 figures[f"{prefix}{stage}_{kind}_err_std_{unit}"] = std
     figures["regrasps_mean"] = float(np.mean([t.regrasps for t in trials])) if trials else math.nan
+    figures["diameter_mean_mm"], figures["diameter_std_mm"] = stats([t.diameter_mm for t in ok])
     return figures
 
 
@@ -239,6 +248,11 @@ def print_table(figures: dict[str, float]) -> None:
             name = f"{label}, {'position' if kind == 'pos' else 'angle'} ({unit})"
             print(f"{name:26}{measured:>26}{true:>22}{f'{d_mean} +- {d_std}':>20}")
     print(f"success rate {figures['success_rate']:.0%}, {figures['regrasps_mean']:.2f} re-grasps per trial on average")
+    if math.isfinite(figures.get("diameter_mean_mm", math.nan)):
+        print(
+            f"wire diameter from the gripper's opening while holding: {figures['diameter_mean_mm']:.2f} +- "
+            f"{figures['diameter_std_mm']:.2f} mm (uncalibrated: wire_params_node's gripper_diameter_offset_mm is 0)"
+        )
 
 
 def _plots(trials: list[Trial], out: Path) -> None:
@@ -307,10 +321,15 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     wall_start = time.monotonic()
     print(
-        f"[1/4] calibrating the tactile estimator for finger {FINGER_ID} ({args.calibration_poses} poses)", flush=True
+        f"[1/4] calibrating the tactile estimator for finger {FINGER_ID} ({args.finger_model} model, "
+        f"{args.calibration_poses} poses)",
+        flush=True,
     )
     calibration = out / "tactile_calibration.json"
-    save_calibration_file(calibration, calibrate_device_fingers([FINGER_ID], args.seed, args.calibration_poses))
+    save_calibration_file(
+        calibration,
+        calibrate_device_fingers([FINGER_ID], args.seed, args.calibration_poses, finger_model=args.finger_model),
+    )
     args.port_dir = tempfile.mkdtemp(prefix="remodel_grasp_demo_")
     print("[2/4] starting the cell: 8 processes talking over DDS, devices on real ptys", flush=True)
     with ProcessGroup(out / "logs") as group:

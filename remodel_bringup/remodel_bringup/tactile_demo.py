@@ -55,9 +55,8 @@ class Row:
     seed_angle_rad: float
     refined_offset_mm: float
     refined_angle_rad: float
-    refined_diameter_mm: float
-    refined_force_n: float
-    true_force_n: float
+    refined_offset_std_mm: float  # the estimate's own standard deviations, mean over the samples
+    refined_angle_std_rad: float
 
 
 class Observer(Node):
@@ -196,9 +195,8 @@ def _measure(
                             _mean_angle([s[1] for s in seeds]),
                             float(np.mean([e.offset_mm for e in refs])),
                             _mean_angle([e.angle_rad for e in refs]),
-                            float(np.mean([e.diameter_mm for e in refs])),
-                            float(np.mean([e.force_n for e in refs])),
-                            args.force,
+                            float(np.nanmean([e.offset_std_mm for e in refs])),
+                            float(np.nanmean([e.angle_std_rad for e in refs])),
                         )
                     )
                     if p == 1 and frame is not None:
@@ -270,13 +268,13 @@ def _report(rows: list[Row], out: Path) -> None:
     print("[4/4] results (mm, rad)")
     print(
         f"{'wire':>5} {'true off':>9} {'true ang':>9} | {'seed off':>9} {'seed ang':>9} | "
-        f"{'refined off':>11} {'ang':>7} {'diam':>6} {'force':>6}"
+        f"{'refined off':>11} {'ang':>7} {'std off':>8} {'std ang':>8}"
     )
     for r in rows:
         print(
             f"{r.wire_mm:5.1f} {r.true_offset_mm:9.2f} {r.true_angle_rad:9.3f} | {r.seed_offset_mm:9.2f} "
             f"{r.seed_angle_rad:9.3f} | {r.refined_offset_mm:11.2f} {r.refined_angle_rad:7.3f} "
-            f"{r.refined_diameter_mm:6.2f} {r.refined_force_n:6.2f}"
+            f"{r.refined_offset_std_mm:8.3f} {r.refined_angle_std_rad:8.4f}"
         )
     seed_off = np.mean([abs(r.seed_offset_mm - r.true_offset_mm) for r in rows])
     ref_off = np.mean([abs(r.refined_offset_mm - r.true_offset_mm) for r in rows])

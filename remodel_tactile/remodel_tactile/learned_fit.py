@@ -1,29 +1,38 @@
-"""A wire estimator whose response is learned from a recording, not assumed (issue 14; experimental).
+"""A wire estimator whose response is learned from a recording, not assumed (issue 14).
 
 The refined estimator assumes one profile family, ``(1 + (d/W)^2)^-p``; a finger whose pad responds
 otherwise (a layer bonded to a board dies off exponentially; a nearly incompressible one bulges beside
 the wire) defeats it. This one learns the shape. Each cell's change is modelled as
 
-    dv_k = g_k * sum_j a_j B_j(d_k),    d_k = y_k cos t - x_k sin t - offset
+    dv_k = g_k * sum_j a_j B_j(|d_k|),    d_k = (y_k + dy_k) cos t - (x_k + dx_k) sin t - offset
 
-with d_k the signed distance of cell k from the wire's line (the pad's geometry only), g_k a per-cell
-gain, B_1..B_J shared response functions of the distance's size |d| (cubic B-splines over 0..15 mm,
-learned; even in d, so that no mix of them can mimic a shifted wire), and a_1..a_J the frame's
-amplitudes (free per frame: force, diameter and saturation change the shape, which J = 2 functions
-follow; with 3, a mix could stand in for a wire elsewhere, and near the goal 5 % of the estimates went
-to the wrong side of a row on the profile model). :func:`learn_response` fits g and B to a recording by
-alternating linear least squares (a per frame with g, B held; B with a, g held, smoothed by a
-second-difference penalty; g with a, B held). :class:`LearnedWireEstimator` then finds (offset, angle)
-by variable projection: for a pose the amplitudes are a linear least-squares solution, so the search is
-over two numbers only: a coarse grid, then Gauss-Newton from its best point; the offset and angle
-standard deviations come from the residual and the Jacobian there.
+with d_k the signed distance of cell k from the wire's line, (dx_k, dy_k) the cell's learned shift from
+its nominal place (photo-reflectors are not placed exactly), g_k a per-cell gain, B_1..B_J shared
+response functions of the distance's size |d| (cubic B-splines over 0..15 mm, learned; even in d, so
+that no mix of them can mimic a shifted wire), and a_1..a_J the frame's amplitudes (free per frame:
+force, diameter and saturation change the shape, which J = 2 functions follow; with 3, a mix could
+stand in for a wire elsewhere).
 
-Experimental: measured in bench/wire_accuracy.py beside the other two; not yet used by
-wire_params_node, and not yet fast enough for 500 Hz (numpy, no compiled kernel).
+:func:`learn_response` fits g, B and the shifts to a recording by alternating least squares (a per
+frame with the rest held; B with a, g held, smoothed by a second-difference penalty; g with a, B held;
+each cell's shift by a Gauss-Newton step on its own residuals, shrunk toward the nominal place). It
+then learns how far to trust the fit's own standard deviations: k-fold over the recording, the 95th
+percentile of |error| / reported deviation on held-out frames sets a scale, so that about 95 % of the
+errors fall inside the reported 2 sigma on a finger like the recorded one.
+
+:class:`LearnedWireEstimator` finds (offset, angle) by variable projection: for a pose the amplitudes
+are a linear least-squares solution, so the search is over two numbers only. A coarse grid (0.5 mm x
+0.1 rad) ranks the poses; Gauss-Newton runs from the best few that are not grid neighbours (a narrow
+response has narrow valleys that one start misses), a few iterations each, then the best on to
+convergence. All of it is compiled (numba).
+
+Choices made on a validation split (contacts of seed 777, not the benchmark's test contacts): learned
+shifts, 0.5 mm knots, six starts of four iterations (docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -32,10 +41,10 @@ import numpy.typing as npt
 
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
-from .wire_fit import SeedWireEstimator
+from .wire_fit import SeedWireEstimator, WireFit
 
 SPAN_MM = 15.0  # the response functions are learned over distances 0..SPAN_MM from the wire's line
-KNOT_SPACING_MM = 0.75
+KNOT_SPACING_MM = 0.5
 
 
 def _bspline_basis(d: FloatArray, knots: FloatArray) -> FloatArray:
@@ -55,6 +64,21 @@ def _bspline_basis(d: FloatArray, knots: FloatArray) -> FloatArray:
     return np.asarray(out * inside[..., None], dtype=np.float64)
 
 
+def _bspline_slope(d: FloatArray, knots: FloatArray) -> FloatArray:
+    """Derivative in d of :func:`_bspline_basis`, same shape."""
+    h = knots[1] - knots[0]
+    count = len(knots) + 2
+    u = (np.clip(d, knots[0], knots[-1]) - knots[0]) / h
+    cell = np.minimum(np.floor(u).astype(int), len(knots) - 2)
+    t = u - cell
+    weights = np.stack([-((1 - t) ** 2) / 2, (9 * t**2 - 12 * t) / 6, (-9 * t**2 + 6 * t + 3) / 6, t**2 / 2]) / h
+    out = np.zeros((*np.shape(d), count))
+    for j in range(4):
+        np.put_along_axis(out, (cell + j)[..., None], weights[j][..., None], axis=-1)
+    inside = (d >= knots[0]) & (d <= knots[-1])
+    return np.asarray(out * inside[..., None], dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class LearnedResponse:
     """What :func:`learn_response` learned: per-cell gains and the J response functions' spline coefficients."""
@@ -65,10 +89,32 @@ class LearnedResponse:
     span_mm: float = SPAN_MM
     frames_used: int = 0
     rms_residual_v: float = 0.0
+    # Each cell's learned shift from its nominal place, (dx, dy) mm; empty: the nominal places.
+    cell_shifts_mm: tuple[tuple[float, float], ...] = ()
+    # What the fit's own standard deviations are multiplied by, so that 95 % of the errors fall inside
+    # twice the result on frames the response was not learned from (k-fold over the calibration frames).
+    offset_std_scale: float = 1.0
+    angle_std_scale: float = 1.0
 
     @property
     def knots(self) -> FloatArray:
         return np.arange(0.0, self.span_mm + 1e-9, self.knot_spacing_mm)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, object]) -> LearnedResponse:
+        """From its JSON form (lists for tuples); InvalidValueError when the shapes do not agree."""
+        values = dict(data)
+        values["gains"] = tuple(float(g) for g in values["gains"])  # type: ignore[attr-defined]
+        values["coefficients"] = tuple(tuple(float(c) for c in row) for row in values["coefficients"])  # type: ignore[attr-defined]
+        shifts = values.get("cell_shifts_mm", ())
+        values["cell_shifts_mm"] = tuple((float(dx), float(dy)) for dx, dy in shifts)  # type: ignore[attr-defined]
+        if values["cell_shifts_mm"] and len(values["cell_shifts_mm"]) != len(values["gains"]):  # type: ignore[arg-type]
+            raise InvalidValueError("learned response: cell_shifts_mm needs one (dx, dy) per gain")
+        response = cls(**values)  # type: ignore[arg-type]
+        expected = len(response.knots) + 2
+        if not response.coefficients or any(len(row) != expected for row in response.coefficients):
+            raise InvalidValueError(f"learned response: each function needs {expected} spline coefficients")
+        return response
 
 
 def signed_distances(x: FloatArray, y: FloatArray, offset_mm: FloatArray, angle_rad: FloatArray) -> FloatArray:
@@ -85,6 +131,10 @@ def learn_response(
     functions: int = 2,
     rounds: int = 25,
     smoothing: float = 1e-2,
+    learn_shifts: bool = True,
+    shift_prior_mm: float = 0.3,
+    uncertainty_folds: int = 4,
+    knot_spacing_mm: float = KNOT_SPACING_MM,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
     (N x 2 or more: offset_mm, angle_rad, ...)."""
@@ -97,10 +147,12 @@ def learn_response(
     if frames.shape[0] < 20:
         raise InvalidValueError("learning a response needs at least 20 frames")
     x, y = layout.cell_xy_mm()
-    knots = np.arange(0.0, SPAN_MM + 1e-9, KNOT_SPACING_MM)
+    knots = np.arange(0.0, SPAN_MM + 1e-9, knot_spacing_mm)
     # Functions of the distance's size: even in d, so that a mix of them cannot mimic a shifted wire.
     basis = _bspline_basis(np.abs(signed_distances(x, y, pose[:, 0], pose[:, 1])), knots)  # N x K x M
     n, cells, m = basis.shape
+    shifts = np.zeros((cells, 2))
+    cos_t, sin_t = np.cos(pose[:, 1])[:, None], np.sin(pose[:, 1])[:, None]
     gains = np.ones(cells)
     # Start: one function, the frames' mean profile; the others small and distinct.
     coef = np.zeros((functions, m))
@@ -125,13 +177,69 @@ def learn_response(
         predicted = np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
         gains = np.sum(frames * predicted, axis=0) / np.maximum(np.sum(predicted * predicted, axis=0), 1e-12)
         gains /= np.mean(gains)
+        if learn_shifts:
+            # Each cell's place, with the rest held: one Gauss-Newton step on its own residuals over all
+            # frames, shrunk toward the nominal place (prior sigma shift_prior_mm).
+            d = signed_distances(x + shifts[:, 0], y + shifts[:, 1], pose[:, 0], pose[:, 1])
+            slope = np.einsum("nkm,jm,nj->nk", _bspline_slope(np.abs(d), knots), coef, amplitudes) * np.sign(d)
+            slope *= gains
+            jx, jy = -slope * sin_t, slope * cos_t  # d(model)/d(dx), d(model)/d(dy): N x K
+            r = frames - gains * np.einsum("nkm,jm,nj->nk", _bspline_basis(np.abs(d), knots), coef, amplitudes)
+            prior = (residual if math.isfinite(residual) else 0.01) ** 2 / shift_prior_mm**2
+            a00 = np.sum(jx * jx, axis=0) + prior
+            a01 = np.sum(jx * jy, axis=0)
+            a11 = np.sum(jy * jy, axis=0) + prior
+            b0 = np.sum(jx * r, axis=0) - prior * shifts[:, 0]
+            b1 = np.sum(jy * r, axis=0) - prior * shifts[:, 1]
+            det = a00 * a11 - a01 * a01
+            shifts[:, 0] += (a11 * b0 - a01 * b1) / det
+            shifts[:, 1] += (a00 * b1 - a01 * b0) / det
+            basis = _bspline_basis(
+                np.abs(signed_distances(x + shifts[:, 0], y + shifts[:, 1], pose[:, 0], pose[:, 1])), knots
+            )
+            predicted = np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
         residual = float(np.sqrt(np.mean((frames - gains * predicted) ** 2)))
-    return LearnedResponse(
+    response = LearnedResponse(
         tuple(float(g) for g in gains),
         tuple(tuple(float(c) for c in row) for row in coef),
+        knot_spacing_mm=knot_spacing_mm,
         frames_used=n,
         rms_residual_v=residual,
+        cell_shifts_mm=tuple((float(dx), float(dy)) for dx, dy in shifts) if learn_shifts else (),
     )
+    if uncertainty_folds < 2 or n < 10 * uncertainty_folds:
+        return response
+    # How far off the fit's own deviations are on frames it did not learn from: k folds of the recording.
+    ratios: list[tuple[float, float]] = []
+    fold_of = np.arange(n) % uncertainty_folds
+    for fold in range(uncertainty_folds):
+        held = fold_of == fold
+        partial = learn_response(
+            frames[~held],
+            pose[~held],
+            layout,
+            functions,
+            rounds,
+            smoothing,
+            learn_shifts,
+            shift_prior_mm,
+            0,
+            knot_spacing_mm,
+        )
+        estimator = LearnedWireEstimator(partial, layout)
+        for frame, truth in zip(frames[held], pose[held], strict=True):
+            fit = estimator.estimate(frame)
+            if fit.in_contact and fit.offset_std_mm > 0 and fit.angle_std_rad > 0:
+                ratios.append(
+                    (
+                        abs(fit.offset_mm - truth[0]) / fit.offset_std_mm,
+                        abs(fit.angle_rad - truth[1]) / fit.angle_std_rad,
+                    )
+                )
+    if len(ratios) < 20:
+        return response
+    offset_q, angle_q = np.quantile(np.asarray(ratios), 0.95, axis=0)
+    return dataclasses.replace(response, offset_std_scale=float(offset_q / 2.0), angle_std_scale=float(angle_q / 2.0))
 
 
 @dataclass(frozen=True)
@@ -147,7 +255,13 @@ class LearnedFit:
 
 
 class LearnedWireEstimator:
-    """Variable-projection fit of a frame against a :class:`LearnedResponse` (see the module docstring)."""
+    """Variable-projection fit of a frame against a :class:`LearnedResponse` (see the module docstring).
+
+    The search runs in a compiled kernel (numba): the coarse grid's projected costs from designs and
+    inverse Gram matrices computed once, then Gauss-Newton with Kaufman's analytic Jacobian of the
+    projected residual. ``seed``, Algorithm 1's fit of the same frame where the caller has it, saves
+    fitting it again for the contact decision.
+    """
 
     def __init__(
         self,
@@ -156,7 +270,12 @@ class LearnedWireEstimator:
         contact_threshold_v: float = 0.05,
         max_offset_mm: float = 10.0,
         iterations: int = 8,
+        starts: int = 6,
+        start_iterations: int = 2,
+        grid_offset_step_mm: float = 0.5,
+        grid_angle_step_rad: float = 0.1,
     ) -> None:
+        """The coarse grid spans +-``max_offset_mm`` and +-1.5 rad in the given steps."""
         if len(response.gains) != layout.cell_count:
             raise InvalidValueError(f"the response has {len(response.gains)} gains, the pad {layout.cell_count} cells")
         self.response = response
@@ -164,71 +283,323 @@ class LearnedWireEstimator:
         self.seed = SeedWireEstimator(layout, contact_threshold_v=contact_threshold_v)
         self.max_offset_mm = max_offset_mm
         self.iterations = iterations
-        self._x, self._y = layout.cell_xy_mm()
-        self._gains = np.asarray(response.gains)
-        self._coef = np.asarray(response.coefficients)
+        self.starts = starts
+        self.start_iterations = start_iterations
+        self._x, self._y = (np.array(v, dtype=np.float64) for v in layout.cell_xy_mm())
+        if response.cell_shifts_mm:
+            shifts = np.asarray(response.cell_shifts_mm, dtype=np.float64)
+            self._x += shifts[:, 0]
+            self._y += shifts[:, 1]
+        self._gains = np.asarray(response.gains, dtype=np.float64)
+        self._coef = np.ascontiguousarray(response.coefficients, dtype=np.float64)
         self._knots = response.knots
-        offsets = np.arange(-max_offset_mm, max_offset_mm + 1e-9, 0.5)
-        angles = np.arange(-1.5, 1.5 + 1e-9, 0.1)
+        offsets = np.arange(-max_offset_mm, max_offset_mm + 1e-9, grid_offset_step_mm)
+        angles = np.arange(-1.5, 1.5 + 1e-9, grid_angle_step_rad)
         self._grid = np.array([(o, a) for o in offsets for a in angles])
-        # The design of every grid pose, computed once: G x K x J.
-        self._grid_design = self._design(self._grid[:, 0], self._grid[:, 1])
+        self._angles_per_offset = len(angles)
+        # The design of every grid pose and its inverse Gram matrix, computed once: G x K x J, G x J x J.
+        design = self._design(self._grid[:, 0], self._grid[:, 1])
+        # Stored (G * J) x K, pose-major: the grid's costs start with one matrix-vector product.
+        self._grid_design = np.ascontiguousarray(design.transpose(0, 2, 1)).reshape(-1, design.shape[1])
+        gram = np.einsum("gkj,gkl->gjl", design, design)
+        self._grid_gram_inv = np.ascontiguousarray(np.linalg.inv(gram + 1e-9 * np.eye(gram.shape[1])))
+        self._out = np.zeros(5)
 
     def _design(self, offsets: FloatArray, angles: FloatArray) -> FloatArray:
         d = np.abs(signed_distances(self._x, self._y, offsets, angles))
         return np.asarray(self._gains[..., None] * (_bspline_basis(d, self._knots) @ self._coef.T), dtype=np.float64)
 
-    def _residual(self, dv: FloatArray, offset: float, angle: float) -> FloatArray:
-        design = self._design(np.array(offset), np.array(angle))
-        amplitudes = np.linalg.lstsq(design, dv, rcond=None)[0]
-        return np.asarray(dv - design @ amplitudes)
-
-    def estimate(self, delta_v: npt.ArrayLike) -> LearnedFit:
-        dv = np.asarray(delta_v, dtype=np.float64)
-        if not self.seed.estimate(dv).in_contact:
+    def estimate(self, delta_v: npt.ArrayLike, seed: WireFit | None = None) -> LearnedFit:
+        """The wire on a frame (volts, offset removed). ``seed``: Algorithm 1's fit of the same frame,
+        if the caller has it (only its contact decision is used)."""
+        dv = np.ascontiguousarray(delta_v, dtype=np.float64)
+        if not (seed if seed is not None else self.seed.estimate(dv)).in_contact:
             return LearnedFit(False, 0.0, 0.0, math.nan, math.nan, 0.0)
-        # Coarse: the projected residual at every grid pose (normal equations, batched).
-        design = self._grid_design
-        gram = np.einsum("gkj,gkl->gjl", design, design) + 1e-9 * np.eye(design.shape[2])
-        rhs = np.einsum("gkj,k->gj", design, dv)
-        amplitudes = np.linalg.solve(gram, rhs[..., None])[..., 0]
-        costs = np.sum((dv - np.einsum("gkj,gj->gk", design, amplitudes)) ** 2, axis=1)
-        offset, angle = (float(v) for v in self._grid[int(np.argmin(costs))])
-        # Fine: Gauss-Newton on (offset, angle), the Jacobian by central differences.
-        step = np.array([1e-3, 1e-4])
-        jacobian = np.zeros((dv.size, 2))
-        r = self._residual(dv, offset, angle)
-        for _ in range(self.iterations):
-            for p in range(2):
-                delta = np.zeros(2)
-                delta[p] = step[p]
-                jacobian[:, p] = (
-                    self._residual(dv, offset + delta[0], angle + delta[1])
-                    - self._residual(dv, offset - delta[0], angle - delta[1])
-                ) / (2 * step[p])
-            try:
-                move = -np.linalg.lstsq(jacobian, r, rcond=None)[0]
-            except np.linalg.LinAlgError:
-                break
-            trial = self._residual(dv, offset + move[0], angle + move[1])
-            if trial @ trial >= r @ r:
-                move *= 0.5
-                trial = self._residual(dv, offset + move[0], angle + move[1])
-                if trial @ trial >= r @ r:
-                    break
-            offset, angle, r = offset + float(move[0]), angle + float(move[1]), trial
-            if abs(move[0]) < 1e-4 and abs(move[1]) < 1e-5:
-                break
-        functions = self._coef.shape[0]
-        dof = max(dv.size - 2 - functions, 1)
-        sigma2 = float(r @ r) / dof
-        try:
-            covariance = sigma2 * np.linalg.inv(jacobian.T @ jacobian)
-            stds = (math.sqrt(max(covariance[0, 0], 0.0)), math.sqrt(max(covariance[1, 1], 0.0)))
-        except np.linalg.LinAlgError:
-            stds = (math.nan, math.nan)
+        out = self._out
+        _learned_kernel(
+            dv, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm, self.response.span_mm,
+            self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv, self.iterations, self.starts,
+            self.start_iterations, out,
+        )  # fmt: skip
+        offset, angle, offset_std, angle_std, rms = (float(v) for v in out)
+        offset_std *= self.response.offset_std_scale
+        angle_std *= self.response.angle_std_scale
         # The same line with the angle turned by pi has the opposite offset.
         turns = math.floor((angle + math.pi / 2) / math.pi)
         angle -= turns * math.pi
         offset *= -1.0 if turns % 2 else 1.0
-        return LearnedFit(True, offset, angle, stds[0], stds[1], math.sqrt(float(r @ r) / dv.size))
+        return LearnedFit(True, offset, angle, offset_std, angle_std, rms)
+
+
+def _njit_fast(func):  # type: ignore[no-untyped-def]
+    """As :func:`_njit`, allowing the reassociation that vectorises sums (results change in the last bits)."""
+    try:
+        from numba import njit
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return func
+    # Reassociation and contraction only: infinities and NaN keep their meaning.
+    return njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(func)
+
+
+def _njit(func):  # type: ignore[no-untyped-def]
+    """Compile with numba when it is installed; the plain function is correct, only slower."""
+    try:
+        from numba import njit
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return func
+    return njit(cache=True, nogil=True)(func)
+
+
+@_njit_fast
+def _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design):  # type: ignore[no-untyped-def]
+    """design[k, j] = g_k B_j(|d_k|) at the pose, d_design[k, j] its derivative in d_k (signed)."""
+    c, s = math.cos(angle), math.sin(angle)
+    count = coef.shape[1]
+    for k in range(x.size):
+        d = y[k] * c - x[k] * s - offset
+        a = abs(d)
+        if a > span:
+            for j in range(coef.shape[0]):
+                design[k, j] = 0.0
+                d_design[k, j] = 0.0
+            continue
+        u = a / h
+        cell = min(int(u), count - 4)
+        t = u - cell
+        # The cubic B-spline's four weights and their derivatives in t (products, not powers: this runs
+        # for every cell at every step).
+        t2 = t * t
+        t3 = t2 * t
+        s1 = 1.0 - t
+        s2 = s1 * s1
+        w0, w1, w2, w3 = (
+            s2 * s1 / 6.0,
+            (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
+            (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
+            t3 / 6.0,
+        )
+        v0, v1, v2, v3 = -0.5 * s2, 1.5 * t2 - 2.0 * t, -1.5 * t2 + t + 0.5, 0.5 * t2
+        slope_scale = gains[k] / h if d >= 0.0 else -gains[k] / h
+        for j in range(coef.shape[0]):
+            b0, b1, b2, b3 = coef[j, cell], coef[j, cell + 1], coef[j, cell + 2], coef[j, cell + 3]
+            design[k, j] = gains[k] * (w0 * b0 + w1 * b1 + w2 * b2 + w3 * b3)
+            d_design[k, j] = slope_scale * (v0 * b0 + v1 * b1 + v2 * b2 + v3 * b3)
+
+
+@_njit_fast
+def _cholesky_solve(factor, b):  # type: ignore[no-untyped-def]
+    """Solve (L L^T) x = b in place, L the lower Cholesky factor in ``factor``."""
+    m = b.size
+    for j in range(m):
+        for i in range(j):
+            b[j] -= factor[j, i] * b[i]
+        b[j] /= factor[j, j]
+    for j in range(m - 1, -1, -1):
+        for i in range(j + 1, m):
+            b[j] -= factor[i, j] * b[i]
+        b[j] /= factor[j, j]
+
+
+@_njit_fast
+def _project(dv, design, gram, amplitudes, residual):  # type: ignore[no-untyped-def]
+    """Least-squares amplitudes of the design for dv (normal equations by Cholesky: J is 2 or 3), the
+    residual; returns its sum of squares. ``gram`` is J x J scratch; it is left holding the Gram matrix's
+    Cholesky factor."""
+    n, m = design.shape
+    for j in range(m):
+        acc = 0.0
+        for k in range(n):
+            acc += design[k, j] * dv[k]
+        amplitudes[j] = acc
+        for i in range(j + 1):
+            g = 0.0
+            for k in range(n):
+                g += design[k, i] * design[k, j]
+            gram[j, i] = g
+        gram[j, j] += 1e-9
+    # Cholesky in place (lower), then the two triangular solves.
+    for j in range(m):
+        for i in range(j):
+            gram[j, j] -= gram[j, i] * gram[j, i]
+        gram[j, j] = math.sqrt(max(gram[j, j], 1e-300))
+        for r in range(j + 1, m):
+            for i in range(j):
+                gram[r, j] -= gram[r, i] * gram[j, i]
+            gram[r, j] /= gram[j, j]
+    _cholesky_solve(gram, amplitudes)
+    cost = 0.0
+    for k in range(n):
+        r = dv[k]
+        for j in range(m):
+            r -= design[k, j] * amplitudes[j]
+        residual[k] = r
+        cost += r * r
+    return cost
+
+
+@_njit_fast
+def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[no-untyped-def]
+    """costs[g]: the least-squares residual of dv at grid pose g, from its design ((G * J) x K, pose-major)
+    and inverse Gram matrix (G x J x J)."""
+    count, m = grid_gram_inv.shape[0], grid_gram_inv.shape[1]
+    rhs = grid_design @ dv  # one BLAS matrix-vector product: G * J dot products of K cells
+    for g in range(count):
+        explained = 0.0
+        for j in range(m):
+            for i in range(m):
+                explained += rhs[g * m + j] * grid_gram_inv[g, j, i] * rhs[g * m + i]
+        costs[g] = total - explained
+
+
+@_njit
+def _learned_kernel(  # type: ignore[no-untyped-def]
+    dv, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
+    start_iterations, out,
+):  # fmt: skip
+    """out = (offset, angle, offset std, angle std, rms residual): the coarse grid's projected cost, then
+    Gauss-Newton from each of its ``starts`` best poses that are not neighbours on the grid; the lowest
+    cost wins (a narrow response has narrow valleys that one start can miss)."""
+    total = dv @ dv
+    count = grid.shape[0]
+    costs = np.empty(count)
+    _grid_costs(dv, total, grid_design, grid_gram_inv, costs)
+    chosen = np.full(starts, -1)
+    for c in range(starts):
+        best, best_cost = -1, np.inf
+        for g in range(count):
+            if costs[g] >= best_cost:
+                continue
+            near = False
+            for p in range(c):
+                q = chosen[p]
+                if (
+                    abs(g // angles_per_offset - q // angles_per_offset) <= 1
+                    and abs(g % angles_per_offset - q % angles_per_offset) <= 1
+                ):
+                    near = True
+                    break
+            if not near:
+                best, best_cost = g, costs[g]
+        chosen[c] = best
+    # A few iterations from each start, then the best on to convergence.
+    trial = np.empty(5)
+    out[4] = np.inf
+    for c in range(starts):
+        if chosen[c] < 0:
+            break
+        g = chosen[c]
+        offset, angle = grid[g, 0], grid[g, 1]
+        # Start at the minimum of a parabola through the grid costs on each side (where both exist).
+        io, ia = g // angles_per_offset, g % angles_per_offset
+        if 0 < io < count // angles_per_offset - 1:
+            lo, hi = costs[g - angles_per_offset], costs[g + angles_per_offset]
+            curvature = lo + hi - 2.0 * costs[g]
+            if curvature > 0.0:
+                offset += 0.5 * (lo - hi) / curvature * (grid[g + angles_per_offset, 0] - grid[g, 0])
+        if 0 < ia < angles_per_offset - 1:
+            lo, hi = costs[g - 1], costs[g + 1]
+            curvature = lo + hi - 2.0 * costs[g]
+            if curvature > 0.0:
+                angle += 0.5 * (lo - hi) / curvature * (grid[g + 1, 1] - grid[g, 1])
+        _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, start_iterations, trial)
+        if trial[4] < out[4]:
+            out[:] = trial
+    _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], iterations, out)
+
+
+@_njit_fast
+def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, iterations, out):  # type: ignore[no-untyped-def]
+    """Gauss-Newton on (offset, angle) from the given pose; out as in _learned_kernel."""
+    n, m = x.size, coef.shape[0]
+    design = np.empty((n, m))
+    d_design = np.empty((n, m))
+    amplitudes = np.empty(m)
+    residual = np.empty(n)
+    trial_residual = np.empty(n)
+    gram = np.empty((m, m))
+    jacobian = np.empty((n, 2))
+    _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design)
+    cost = _project(dv, design, gram, amplitudes, residual)
+    projection = np.empty(m)
+    for _ in range(iterations + 1):
+        # d(residual_k)/d(pose) = -sum_j a_j dB_jk/dd * dd_k/d(pose); dd/doffset = -1,
+        # dd/dangle = -y sin t - x cos t; then projected off the design's columns (the amplitudes
+        # follow the pose: Kaufman's variable-projection Jacobian).
+        c, s = math.cos(angle), math.sin(angle)
+        for k in range(n):
+            slope = 0.0
+            for j in range(m):
+                slope += d_design[k, j] * amplitudes[j]
+            jacobian[k, 0] = slope
+            jacobian[k, 1] = slope * (y[k] * s + x[k] * c)
+        for col in range(2):
+            for j in range(m):
+                acc = 0.0
+                for k in range(n):
+                    acc += design[k, j] * jacobian[k, col]
+                projection[j] = acc
+            _cholesky_solve(gram, projection)
+            for k in range(n):
+                for j in range(m):
+                    jacobian[k, col] -= design[k, j] * projection[j]
+        if _ == iterations:
+            break  # the last pass only refreshes the Jacobian, for the covariance
+        a00 = a01 = a11 = b0 = b1 = 0.0
+        for k in range(n):
+            j0, j1 = jacobian[k, 0], jacobian[k, 1]
+            a00 += j0 * j0
+            a01 += j0 * j1
+            a11 += j1 * j1
+            b0 += j0 * residual[k]
+            b1 += j1 * residual[k]
+        det = (a00 + 1e-12) * (a11 + 1e-12) - a01 * a01
+        if det <= 0.0:
+            break
+        move0 = -((a11 + 1e-12) * b0 - a01 * b1) / det
+        move1 = -((a00 + 1e-12) * b1 - a01 * b0) / det
+        improved = False
+        for _halving in range(2):
+            _response_at(x, y, gains, coef, h, span, offset + move0, angle + move1, design, d_design)
+            trial_cost = _project(dv, design, gram, amplitudes, trial_residual)
+            if trial_cost < cost:
+                improved = True
+                break
+            move0 *= 0.5
+            move1 *= 0.5
+        if not improved:
+            _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design)
+            _project(dv, design, gram, amplitudes, residual)
+            iterations = _ + 1  # one more pass for the Jacobian at the kept pose, then stop
+            continue
+        offset += move0
+        angle += move1
+        cost = trial_cost
+        residual[:] = trial_residual
+        if abs(move0) < 1e-5 and abs(move1) < 1e-6:
+            iterations = _ + 1
+    dof = max(n - 2 - m, 1)
+    sigma2 = cost / dof
+    a00 = a01 = a11 = 0.0
+    for k in range(n):
+        a00 += jacobian[k, 0] * jacobian[k, 0]
+        a01 += jacobian[k, 0] * jacobian[k, 1]
+        a11 += jacobian[k, 1] * jacobian[k, 1]
+    det = a00 * a11 - a01 * a01
+    out[0], out[1] = offset, angle
+    if det > 0.0:
+        out[2] = math.sqrt(max(sigma2 * a11 / det, 0.0))
+        out[3] = math.sqrt(max(sigma2 * a00 / det, 0.0))
+    else:
+        out[2] = out[3] = math.nan
+    out[4] = math.sqrt(cost / n)
+
+
+def warm_up() -> None:
+    """Compile the kernel now (seconds on a cold cache) rather than on the first frame."""
+    layout = DEFAULT_LAYOUT
+    response = LearnedResponse(
+        tuple([1.0] * layout.cell_count), ((1.0,) * (len(np.arange(0.0, SPAN_MM + 1e-9, KNOT_SPACING_MM)) + 2),)
+    )
+    frame = np.zeros(layout.cell_count)
+    frame[10:15] = 0.5
+    LearnedWireEstimator(response).estimate(frame)

@@ -17,6 +17,7 @@ diameter (from W) and the contact force (from A).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Sequence
@@ -29,6 +30,7 @@ from remodel_common.errors import ConfigurationError
 
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
+from .learned_fit import LearnedResponse, learn_response
 from .wire_fit import SeedWireEstimator, WireFit
 
 
@@ -45,11 +47,17 @@ class RefinedCalibration:
     diameter_exponent: float = 0.0
     frames_used: int = 0
     note: str = "uncalibrated defaults"
+    # The finger's response learned from the same frames (remodel_tactile.learned_fit), for the
+    # learned estimator; None in files written before it existed.
+    learned: LearnedResponse | None = None
 
     @classmethod
     def from_dict(cls, data: dict[str, object]) -> RefinedCalibration:
         values = dict(data)
         values["gains"] = tuple(float(g) for g in values["gains"])  # type: ignore[attr-defined]
+        learned = values.get("learned")
+        if learned is not None:
+            values["learned"] = LearnedResponse.from_dict(learned)  # type: ignore[arg-type]
         return cls(**values)  # type: ignore[arg-type]
 
 
@@ -323,6 +331,17 @@ class KnownContact:
     angle_rad: float
     diameter_mm: float
     force_n: float
+
+
+def calibrate_finger(
+    frames_v: Sequence[npt.ArrayLike] | FloatArray, poses: Sequence[KnownContact], layout: PadLayout = DEFAULT_LAYOUT
+) -> RefinedCalibration:
+    """:func:`calibrate`, with the finger's response also learned from the same frames (for the learned
+    estimator): what tactile_calibrate writes."""
+    calibration = calibrate(frames_v, poses, layout)
+    table = np.array([[p.offset_mm, p.angle_rad] for p in poses], dtype=np.float64)
+    frames = np.asarray(frames_v, dtype=np.float64)
+    return dataclasses.replace(calibration, learned=learn_response(frames, table, layout))
 
 
 def calibrate(

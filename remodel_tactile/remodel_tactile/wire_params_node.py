@@ -7,8 +7,10 @@ finger:
 * ``first_order_params_FXXX`` (FirstOrderParams): y = m x + n, eq. (2);
 * ``second_order_params_FXXX`` (SecondOrderParams): eq. (3) or (4);
 * ``centroids_FXXX`` (Centroids): eq. (7) or (8) and the main direction;
-* ``wire_estimate_FXXX`` (WireEstimate): the refined, calibrated estimate
-  with the wire's diameter and the contact force (when ``refined`` is true).
+* ``wire_estimate_FXXX`` (WireEstimate): the calibrated estimate (the
+  ``estimator`` chosen: the learned response or the refined profile fit) with
+  its standard deviations (when ``refined`` is true), and the wire's diameter
+  from ``gripper/state`` while the fingers are closed on it.
 
 A frame with no contact is published with ``in_contact`` false and zeros.
 """
@@ -24,6 +26,7 @@ import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.time import Time
 from remodel_common.ros_cli import (
     apply_realtime_priority,
     declare_config,
@@ -40,9 +43,19 @@ from remodel_common.topics import (
     wire_estimate_topic,
 )
 
-from remodel_msgs.msg import Centroids, FirstOrderParams, SecondOrderParams, TactileSensorData, WireEstimate
+from remodel_msgs.msg import (
+    Centroids,
+    FirstOrderParams,
+    GripperState,
+    SecondOrderParams,
+    TactileSensorData,
+    WireEstimate,
+)
 
+from . import learned_fit
 from .fast_lane import FastLane
+from .gripper_diameter import GripperDiameter, GripperDiameterOptions, GripperReading
+from .learned_fit import LearnedWireEstimator
 from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up
 from .wire_fit import SeedWireEstimator, WireFit
 
@@ -64,12 +77,36 @@ class WireParamsConfig:
     contact_threshold_v: float = param(
         0.05, "No contact when every offset-removed voltage is below this, V", 0.0001, 3.3
     )
-    refined: bool = param(True, "Also publish the refined estimate on wire_estimate_FXXX")
+    refined: bool = param(True, "Also publish the calibrated estimate on wire_estimate_FXXX")
+    estimator: str = param(
+        "learned",
+        "Estimate on wire_estimate_FXXX: learned (the response learned from the rig frames; needs a calibration "
+        "that holds one, else refined is used) or refined (the profile-family fit)",
+        choices=("learned", "refined"),
+    )
     calibration_file: str = param(
         "",
         "JSON calibration of the refined estimator, per finger ID (from tactile_calibrate); empty: uncalibrated",
     )
     max_iterations: int = param(8, "Iterations of the refined fit per frame", 1, 100)
+    gripper_state_topic: str = param(
+        "gripper/state",
+        "GripperState topic of the gripper that carries the fingers: the wire's diameter is its opening while "
+        "it is closed on the wire; empty: the diameter is never given",
+    )
+    gripper_diameter_offset_mm: float = param(
+        0.0,
+        "Added to the gripper's opening to give the diameter (squeeze of pads and insulation); calibrate by "
+        "closing on a pin of known diameter d: d - position_mm, mm",
+        -10.0,
+        10.0,
+    )
+    max_wire_diameter_mm: float = param(
+        10.0, "A gripper stopped wider than this holds something other than a wire, mm", 0.1, 69.0
+    )
+    gripper_state_max_age_s: float = param(
+        0.5, "A gripper state older than this at a frame's time does not give its diameter, s", 0.01, 10.0
+    )
     realtime_priority: int = realtime_priority_param()
 
 
@@ -81,6 +118,7 @@ class _Finger:
     topic: str
     seed: SeedWireEstimator
     refined: RefinedWireEstimator | None
+    learned: LearnedWireEstimator | None
     first_pub: object
     second_pub: object
     centroids_pub: object
@@ -103,12 +141,23 @@ class WireParamsNode(Node):
         self.calibrations = load_calibration_file(self.config.calibration_file)
         self.fingers: dict[str, _Finger] = {}
         self._warned: set[str] = set()
+        self.gripper = GripperDiameter(
+            GripperDiameterOptions(
+                offset_mm=self.config.gripper_diameter_offset_mm,
+                max_diameter_mm=self.config.max_wire_diameter_mm,
+                max_age_s=self.config.gripper_state_max_age_s,
+            )
+        )
+        if self.config.gripper_state_topic:
+            self.create_subscription(GripperState, self.config.gripper_state_topic, self._on_gripper, 10)
         self.fast_lane = FastLane(self)
         # The 500 Hz thread shares the GIL with the executor's thread: hand it over every 0.5 ms
         # instead of CPython's 5 ms, so a timer callback cannot hold a frame up for that long.
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         if self.config.refined:
-            warm_up()  # compile the refined fit now (seconds on a cold cache), not on the first frame
+            warm_up()  # compile the fits now (seconds on a cold cache), not on the first frame
+            if self.config.estimator == "learned":
+                learned_fit.warm_up()
         self.create_timer(self.config.discovery_period_s, self._discover)
         self._discover()
         # The fast lane's thread, started later from this one, inherits the priority.
@@ -136,9 +185,24 @@ class WireParamsNode(Node):
                 continue
             self._add_finger(finger_id, name)
 
+    def _on_gripper(self, msg: GripperState) -> None:
+        self.gripper.update(
+            GripperReading(
+                stamp_s=Time.from_msg(msg.header.stamp).nanoseconds * 1e-9,
+                position_mm=msg.position_mm,
+                connected=msg.connected,
+                referenced=msg.referenced,
+                moving=msg.moving,
+                move_end=msg.move_end,
+                position_reached=msg.position_reached,
+                error=msg.error,
+            )
+        )
+
     def _add_finger(self, finger_id: str, topic: str) -> None:
         threshold = self.config.contact_threshold_v
         refined = None
+        learned = None
         if self.config.refined:
             calibration = self.calibrations.get(finger_id)
             if calibration is None:
@@ -149,10 +213,19 @@ class WireParamsNode(Node):
             refined = RefinedWireEstimator(
                 calibration, contact_threshold_v=threshold, max_iterations=self.config.max_iterations
             )
+            if self.config.estimator == "learned":
+                if calibration is not None and calibration.learned is not None:
+                    learned = LearnedWireEstimator(calibration.learned, contact_threshold_v=threshold)
+                else:
+                    self.get_logger().warning(
+                        f"{finger_id}: the calibration holds no learned response; publishing the refined estimate "
+                        "(run tactile_calibrate again to learn one)"
+                    )
         finger = _Finger(
             topic=topic,
             seed=SeedWireEstimator(contact_threshold_v=threshold),
             refined=refined,
+            learned=learned,
             first_pub=self.create_publisher(FirstOrderParams, first_order_topic(finger_id), 10, event_callbacks=QUIET),
             second_pub=self.create_publisher(
                 SecondOrderParams, second_order_topic(finger_id), 10, event_callbacks=QUIET
@@ -169,7 +242,8 @@ class WireParamsNode(Node):
         self.fast_lane.add(
             TactileSensorData, topic, qos_profile_sensor_data, functools.partial(self._on_frame, finger_id)
         )
-        self.get_logger().info(f"{finger_id}: fitting {topic}")
+        which = "" if refined is None else f", {'learned' if learned else 'refined'} estimate"
+        self.get_logger().info(f"{finger_id}: fitting {topic}{which}")
 
     def _on_frame(self, finger_id: str, msg: TactileSensorData) -> None:
         finger = self.fingers[finger_id]
@@ -190,14 +264,30 @@ class WireParamsNode(Node):
         header = msg.header
         self._publish_seed(finger, header, fit)
         if finger.refined is not None and finger.estimate_pub is not None:
-            refined = finger.refined.estimate(volts, seed=fit)
             estimate = finger.estimate
             estimate.header = header
-            estimate.in_contact = refined.in_contact
-            estimate.offset_mm = refined.offset_mm
-            estimate.angle_rad = refined.angle_rad
-            estimate.diameter_mm = refined.diameter_mm
-            estimate.force_n = refined.force_n
+            if finger.learned is not None:
+                learned = finger.learned.estimate(volts, seed=fit)
+                in_contact, offset_mm, angle_rad = learned.in_contact, learned.offset_mm, learned.angle_rad
+                offset_std_mm, angle_std_rad = learned.offset_std_mm, learned.angle_std_rad
+            else:
+                refined = finger.refined.estimate(volts, seed=fit)
+                in_contact, offset_mm, angle_rad = refined.in_contact, refined.offset_mm, refined.angle_rad
+                offset_std_mm, angle_std_rad = finger.refined.uncertainty(volts, refined)
+            estimate.in_contact = in_contact
+            estimate.offset_mm = offset_mm
+            estimate.angle_rad = angle_rad
+            estimate.offset_std_mm = offset_std_mm
+            estimate.angle_std_rad = angle_std_rad
+            # The pad's own diameter and force are not published: they carry no information on most
+            # fingers (docs/BENCHMARKS.md). The gripper's opening gives the diameter while it holds the wire.
+            stamp_s = header.stamp.sec + header.stamp.nanosec * 1e-9
+            diameter_mm = self.gripper.diameter_mm(stamp_s) if in_contact else None
+            estimate.diameter_mm = 0.0 if diameter_mm is None else diameter_mm
+            estimate.diameter_source = (
+                WireEstimate.DIAMETER_UNKNOWN if diameter_mm is None else WireEstimate.DIAMETER_GRIPPER
+            )
+            estimate.force_n = 0.0
             finger.estimate_pub.publish(estimate)  # type: ignore[attr-defined]
         finger.frames += 1
 

@@ -1,9 +1,10 @@
-"""tactile_calibrate: a simulated bench rig for the refined wire estimator.
+"""tactile_calibrate: a simulated bench rig for the wire estimators.
 
 As on a real rig, a wire of known diameter is pressed on the pad at known
 poses and forces; the frames are read through the real link (pseudo-terminal,
-protocol, offset removal) and :func:`remodel_tactile.refined_fit.calibrate`
-learns the finger's constants from them. The estimator never sees the
+protocol, offset removal) and :func:`remodel_tactile.refined_fit.calibrate_finger`
+learns the finger from them: the refined estimator's constants and the learned
+estimator's response functions (remodel_tactile.learned_fit). The estimator never sees the
 simulator's hidden parameters: only frames and the poses the rig set.
 ``--write-recording`` writes those frames and poses as a recording CSV
 (remodel_tactile.recording), and ``--recording`` calibrates from any such file,
@@ -26,7 +27,7 @@ from remodel_common.serial_transport import open_serial_port
 from remodel_tactile.link import TactileLink
 from remodel_tactile.offset import OffsetEstimator
 from remodel_tactile.recording import check_for_calibration, read_recording, write_recording
-from remodel_tactile.refined_fit import KnownContact, RefinedCalibration, calibrate, save_calibration_file
+from remodel_tactile.refined_fit import KnownContact, RefinedCalibration, calibrate_finger, save_calibration_file
 
 from remodel_tactile import protocol as proto
 
@@ -133,7 +134,7 @@ def calibrate_device_fingers(
 ) -> dict[str, RefinedCalibration]:
     """The rig's recordings (:func:`record_device_fingers`), each calibrated."""
     recorded = record_device_fingers(finger_ids, RigOptions(seed, pose_count, pose_seed, finger_model, port_dir))
-    return {fid: calibrate(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
+    return {fid: calibrate_finger(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
 
 
 def calibrate_recording(path: str) -> RefinedCalibration:
@@ -142,7 +143,7 @@ def calibrate_recording(path: str) -> RefinedCalibration:
     check_for_calibration(recording)
     assert recording.poses is not None
     known = [KnownContact(*(float(v) for v in pose)) for pose in recording.poses]
-    return calibrate(recording.frames_v, known)
+    return calibrate_finger(recording.frames_v, known)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -186,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
                 write_recording(args.write_recording, frames, table)
                 print(f"wrote {len(poses)} frames to {args.write_recording}")
             calibrations = (
-                {fid: calibrate(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
+                {fid: calibrate_finger(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
                 if args.output
                 else {}
             )

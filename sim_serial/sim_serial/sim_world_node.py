@@ -46,6 +46,7 @@ from std_msgs.msg import UInt8
 from remodel_msgs.msg import WireContact as WireContactMsg
 
 from .errors import SimSerialError
+from .finger_mechanics import FINGER_MODELS
 from .synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
 from .tactile_physics import NO_CONTACT, SiliconeModel, WireContact
 from .virtual_finger import VirtualTactileDevice
@@ -61,7 +62,15 @@ class SimWorldConfig:
     pg70_port: str = param("/tmp/remodel_sim/ttyUSB1", "Path of the virtual PG70's port")
     finger_id: str = param("F001", "ID of the sensing finger (4 characters)")
     seed: int = param(0, "Seed of the finger's cells, the noise and the camera's scene", 0, 2**31 - 1)
-    tactile_noise_fraction: float = param(0.01, "Tactile noise, fraction of the peak response", 0.0, 1.0)
+    finger_model: str = param(
+        "profile",
+        "Physics of the sensing finger: profile (the response-profile model) or a mechanical preset "
+        "(docs/tactile_finger_models.md)",
+        choices=FINGER_MODELS,
+    )
+    tactile_noise_fraction: float = param(
+        0.01, "Tactile noise, fraction of the peak response (the profile model; the presets have their own)", 0.0, 1.0
+    )
     repeatable_noise: bool = param(
         True,
         "Noise fixed by the seed and the scene's state (each contact and each still view gets one draw), so "
@@ -120,7 +129,11 @@ class SimWorldNode(Node):
         seed = self.config.seed
         silicone = SiliconeModel(noise_fraction=self.config.tactile_noise_fraction)
         self.finger = VirtualTactileDevice(
-            self.config.tactile_port, [self.config.finger_id], seed=seed, silicone=silicone
+            self.config.tactile_port,
+            [self.config.finger_id],
+            seed=seed,
+            silicone=silicone,
+            finger_model=self.config.finger_model,
         )
         self.pg70 = VirtualPG70(self.config.pg70_port, seed=seed)
         self.finger.repeatable_noise = self.config.repeatable_noise

@@ -52,3 +52,35 @@ def test_a_free_pad_is_no_contact_and_bad_input_is_refused(thick_layer_rig):
         learn_response(np.zeros((5, 25)), np.zeros((5, 2)))
     with pytest.raises(InvalidValueError, match="25 cells"):
         learn_response(np.zeros((30, 24)), np.zeros((30, 2)))
+
+
+def test_frames_made_by_a_learned_response_are_inverted_to_their_poses(thick_layer_rig):
+    """The compiled search finds the pose that made a noise-free frame of its own model, at any amplitudes."""
+    response, _ = thick_layer_rig
+    estimator = LearnedWireEstimator(response)
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        offset, angle = rng.uniform(-6, 6), rng.uniform(-0.6, 0.6)
+        design = estimator._design(np.array(offset), np.array(angle))
+        frame = design @ np.array([rng.uniform(0.6, 1.4), rng.uniform(-0.2, 0.2)])
+        fit = estimator.estimate(frame)
+        assert fit.in_contact
+        assert fit.offset_mm == pytest.approx(offset, abs=1e-4) and fit.angle_rad == pytest.approx(angle, abs=1e-5)
+        assert fit.rms_residual_v < 1e-6
+
+
+def test_a_learned_response_survives_the_calibration_file_and_a_broken_one_is_refused(thick_layer_rig, tmp_path):
+    import dataclasses
+
+    from remodel_common.errors import ConfigurationError
+    from remodel_tactile.refined_fit import RefinedCalibration, load_calibration_file, save_calibration_file
+
+    response, _ = thick_layer_rig
+    path = tmp_path / "cal.json"
+    save_calibration_file(path, {"F001": RefinedCalibration(learned=response), "F002": RefinedCalibration()})
+    loaded = load_calibration_file(path)
+    assert loaded["F001"].learned == response and loaded["F002"].learned is None
+    broken = dataclasses.replace(response, coefficients=((1.0, 2.0),))
+    save_calibration_file(path, {"F001": RefinedCalibration(learned=broken)})
+    with pytest.raises(ConfigurationError, match="spline coefficients"):
+        load_calibration_file(path)

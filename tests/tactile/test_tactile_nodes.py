@@ -26,6 +26,7 @@ from std_srvs.srv import Trigger
 from remodel_msgs.msg import (
     Centroids,
     FirstOrderParams,
+    GripperState,
     SecondOrderParams,
     TactileSensorData,
     WireContact,
@@ -261,6 +262,124 @@ def test_wire_params_node_runs_algorithm_1_per_finger(ros_context, executor):
         assert spin_until(executor, no_contact_arrived, 10)
         first = next(m for m in rec.got["/first_order_params_F007"] if not m.in_contact)
         assert (first.m, first.n) == (0.0, 0.0)
+    finally:
+        node.destroy_node()
+
+
+def test_wire_estimate_has_its_uncertainty_and_the_diameter_only_while_the_gripper_holds_the_wire(
+    ros_context, executor
+):
+    node = WireParamsNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("discovery_period_s", value=0.1),
+            Parameter("gripper_state_topic", value="test_gripper/state"),
+            Parameter("gripper_diameter_offset_mm", value=0.4),
+            Parameter("max_wire_diameter_mm", value=6.0),
+        ],
+    )
+    talker = Node("talker", context=ros_context)
+    pub = talker.create_publisher(TactileSensorData, "TactileData_dev_ttyUSB9_F008", 10)
+    gripper_pub = talker.create_publisher(GripperState, "test_gripper/state", 10)
+    rec = Recorder(ros_context, {"/wire_estimate_F008": WireEstimate})
+    for n in (node, talker, rec):
+        executor.add_node(n)
+    try:
+        assert spin_until(executor, lambda: "F008" in node.fingers, 10)
+        grid = np.zeros((5, 5))
+        grid[1], grid[2], grid[3] = 0.25, 0.6, 0.25
+        msg = TactileSensorData(
+            port="/dev/ttyUSB9", finger_id="F008", offset_removed=True, rows=5, cols=5,
+            voltages=array.array("f", (grid.reshape(-1) + 0.01 * np.arange(25) % 0.03).astype(np.float32).tobytes()),
+        )  # fmt: skip
+
+        def estimate_after(state: GripperState | None) -> WireEstimate:
+            rec.got["/wire_estimate_F008"].clear()
+            stamp = talker.get_clock().now().to_msg()
+            if state is not None:
+                state.header.stamp = stamp
+
+                def state_arrived() -> bool:
+                    gripper_pub.publish(state)
+                    latest = node.gripper.latest
+                    return (
+                        latest is not None
+                        and latest.position_reached == state.position_reached
+                        and (latest.position_mm == pytest.approx(state.position_mm))
+                    )
+
+                assert spin_until(executor, state_arrived, 10)
+            msg.header.stamp = stamp
+
+            def ours() -> list[WireEstimate]:  # not an estimate of a frame sent before this state
+                return [e for e in rec.got["/wire_estimate_F008"] if e.header.stamp == stamp]
+
+            def arrived() -> bool:
+                pub.publish(msg)
+                return bool(ours())
+
+            assert spin_until(executor, arrived, 10)
+            return ours()[-1]
+
+        free = estimate_after(None)
+        assert free.in_contact and free.diameter_source == WireEstimate.DIAMETER_UNKNOWN and free.diameter_mm == 0.0
+        assert 0.0 < free.offset_std_mm < 1.0 and 0.0 < free.angle_std_rad < 0.5 and free.force_n == 0.0
+        holding = dict(connected=True, referenced=True, moving=False, move_end=True, position_reached=False)
+        held = estimate_after(GripperState(position_mm=2.1, **holding))
+        assert held.diameter_source == WireEstimate.DIAMETER_GRIPPER
+        assert held.diameter_mm == pytest.approx(2.5, abs=1e-5)  # opening + gripper_diameter_offset_mm
+        wide = estimate_after(GripperState(position_mm=7.0, **holding))  # wider than max_wire_diameter_mm
+        assert wide.diameter_source == WireEstimate.DIAMETER_UNKNOWN
+        reached = estimate_after(GripperState(position_mm=2.1, **{**holding, "position_reached": True}))
+        assert reached.diameter_source == WireEstimate.DIAMETER_UNKNOWN  # closed on nothing
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("estimator", ["learned", "refined"])
+def test_the_estimator_parameter_picks_the_estimate_published(ros_context, executor, tmp_path, estimator):
+    from remodel_tactile.learned_fit import KNOT_SPACING_MM, SPAN_MM, LearnedResponse, LearnedWireEstimator
+    from remodel_tactile.refined_fit import RefinedCalibration, RefinedWireEstimator, save_calibration_file
+
+    knots = np.arange(-1.0, SPAN_MM + 2.0, KNOT_SPACING_MM)[: len(np.arange(0.0, SPAN_MM + 1e-9, KNOT_SPACING_MM)) + 2]
+    response = LearnedResponse((1.0,) * 25, (tuple(np.exp(-(knots**2) / 6.0)), tuple(0.1 * np.exp(-np.abs(knots)))))
+    calibration = RefinedCalibration(learned=response)
+    save_calibration_file(tmp_path / "cal.json", {"F009": calibration})
+    node = WireParamsNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("discovery_period_s", value=0.1),
+            Parameter("calibration_file", value=str(tmp_path / "cal.json")),
+            Parameter("estimator", value=estimator),
+        ],
+    )
+    talker = Node("talker", context=ros_context)
+    pub = talker.create_publisher(TactileSensorData, "TactileData_dev_ttyUSB9_F009", 10)
+    rec = Recorder(ros_context, {"/wire_estimate_F009": WireEstimate})
+    for n in (node, talker, rec):
+        executor.add_node(n)
+    try:
+        assert spin_until(executor, lambda: "F009" in node.fingers, 10)
+        learned = LearnedWireEstimator(response)
+        frame = (learned._design(np.array(1.3), np.array(0.2)) @ np.array([0.8, 0.05])).astype(np.float32)
+        msg = TactileSensorData(
+            port="/dev/ttyUSB9", finger_id="F009", offset_removed=True, rows=5, cols=5,
+            voltages=array.array("f", frame.tobytes()),
+        )  # fmt: skip
+
+        def arrived() -> bool:
+            pub.publish(msg)
+            return bool(rec.got["/wire_estimate_F009"])
+
+        assert spin_until(executor, arrived, 10)
+        got = rec.got["/wire_estimate_F009"][0]
+        volts = frame.astype(np.float64)
+        if estimator == "learned":
+            assert got.offset_mm == pytest.approx(1.3, abs=1e-3) and got.angle_rad == pytest.approx(0.2, abs=1e-4)
+        else:
+            expected = RefinedWireEstimator(calibration).estimate(volts)
+            assert got.offset_mm == pytest.approx(expected.offset_mm, abs=1e-4)
+            assert abs(got.offset_mm - 1.3) > 1e-3  # not the learned answer: the profile family differs
     finally:
         node.destroy_node()
 
