@@ -32,6 +32,28 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_WEIGHTS = DATA_DIR / "cable_seg.pt"
 NETWORK_SIZE = (320, 240)  # (width, height) a half-size network sees
 MAX_INPUT_PIXELS = 640 * 480  # larger images are scaled down to this many pixels for a full-resolution network
+MIN_INPUT_SIDE = 64  # smaller images are scaled up to this side first: the encoder halves them four times
+
+
+def as_rgb8(image: npt.NDArray[np.generic]) -> npt.NDArray[np.uint8]:
+    """An image as (H, W, 3) uint8 RGB: grey (H, W) or (H, W, 1) repeated, RGBA's alpha dropped, 16-bit
+    scaled down; VisionError for anything else (what it got, and what it takes)."""
+    array = np.asarray(image)
+    if array.size == 0:
+        raise VisionError(f"the image is empty ({array.shape}): nothing to segment")
+    if array.dtype == np.uint16:
+        array = (array >> 8).astype(np.uint8)
+    if array.dtype != np.uint8:
+        raise VisionError(f"expected 8- or 16-bit pixels (uint8, uint16), got {array.dtype}")
+    if array.ndim == 2:
+        array = array[:, :, None]
+    if array.ndim != 3 or array.shape[2] not in (1, 3, 4):
+        raise VisionError(f"expected a grey, RGB or RGBA image (H, W[, 1|3|4]), got shape {array.shape}")
+    if array.shape[2] == 1:
+        return np.ascontiguousarray(np.repeat(array, 3, axis=2))
+    return np.ascontiguousarray(array[:, :, :3])
+
+
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 STD = np.array([0.229, 0.224, 0.225], np.float32)
 
@@ -135,12 +157,16 @@ def input_size(width: int, height: int, full_resolution: bool) -> tuple[int, int
     """(width, height) the network is given for an image of this size.
 
     Half-size networks: always NETWORK_SIZE. Full-resolution ones: the
-    image's own size rounded to even, scaled down to MAX_INPUT_PIXELS if larger.
+    image's own size rounded to even, scaled down to MAX_INPUT_PIXELS if larger,
+    and no side under MIN_INPUT_SIDE (a tiny or very narrow image is stretched up).
     """
     if not full_resolution:
         return NETWORK_SIZE
     scale = min(1.0, float(np.sqrt(MAX_INPUT_PIXELS / (width * height))))
-    return max(2, round(width * scale / 2) * 2), max(2, round(height * scale / 2) * 2)
+    return (
+        max(MIN_INPUT_SIDE, round(width * scale / 2) * 2),
+        max(MIN_INPUT_SIDE, round(height * scale / 2) * 2),
+    )
 
 
 _INPUT_SCALE = torch.from_numpy(1.0 / (255.0 * STD)).reshape(1, 3, 1, 1)
@@ -237,10 +263,10 @@ class CableSegmenter:
         self.record = TrainingRecord(json.loads(record.read_text()) if record.is_file() else {})
 
     @torch.inference_mode()
-    def probability(self, image_rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
-        """Cable probability per pixel, (H, W) in [0, 1], at the image's own size."""
-        if image_rgb.ndim != 3 or image_rgb.shape[2] != 3 or image_rgb.dtype != np.uint8:
-            raise VisionError(f"expected an (H, W, 3) uint8 RGB image, got {image_rgb.shape} {image_rgb.dtype}")
+    def probability(self, image_rgb: npt.NDArray[np.generic]) -> npt.NDArray[np.float32]:
+        """Cable probability per pixel, (H, W) in [0, 1], at the image's own size. Any size; grey, RGB or
+        RGBA (:func:`as_rgb8`)."""
+        image_rgb = as_rgb8(image_rgb)
         height, width = image_rgb.shape[:2]
         size = input_size(width, height, self.net.full_resolution)
         logits = self.net(to_network_input([image_rgb], size, self.dtype))[0, 0].float()
@@ -249,7 +275,7 @@ class CableSegmenter:
             return prob
         return np.asarray(cv2.resize(prob, (width, height), interpolation=cv2.INTER_LINEAR), dtype=np.float32)
 
-    def mask(self, image_rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.bool_]:
+    def mask(self, image_rgb: npt.NDArray[np.generic]) -> npt.NDArray[np.bool_]:
         """Pixels above the threshold, without pieces smaller than ``min_blob_px`` pixels (speckle)."""
         return drop_small_blobs(self.probability(image_rgb) > self.threshold, self.min_blob_px)
 

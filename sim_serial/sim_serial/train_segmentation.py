@@ -14,15 +14,23 @@ and the losses.
     train_segmentation --real-data ../shared/datasets --iterations 6000 --output stage1.pt
     train_segmentation --real-data ../shared/datasets --init-weights stage1.pt --full-resolution ...
     train_segmentation --output my_lab.pt --real-data my_images   # see docs/vision.md
+
+Under torchrun it trains data-parallel (DistributedDataParallel: gloo on the CPU, NCCL on GPUs), each
+process drawing its own crops (seed + rank) from the same synthetic pool; the batch is per process,
+so N processes train with N times the batch. Only rank 0 prints progress and writes the weights:
+
+    torchrun --standalone --nproc_per_node 2 -m sim_serial.train_segmentation --real-data ../shared/datasets ...
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -70,8 +78,8 @@ def _at_input_size(image: np.ndarray, mask: np.ndarray, full_resolution: bool) -
     return image, soft
 
 
-def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool = False) -> Pool:
-    """``count`` scenes at the network's input size."""
+def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool = False, progress: bool = True) -> Pool:
+    """``count`` scenes at the network's input size (a progress bar on stderr unless ``progress`` is false)."""
     specs = [
         SceneSpec(cables=1, background="drip", marker=True),
         SceneSpec(cables=3, background="drip", diameter_m=(0.004, 0.012), curl_m=(0.0, 0.12), loose_end_fraction=0.6),
@@ -90,7 +98,8 @@ def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool =
         except ValueError:
             continue  # a loose, curled cable left the frame: draw another scene
         pool.append((*_at_input_size(scene.image, scene.mask_all, full_resolution), True))
-        _progress("rendering synthetic scenes", len(pool), count)
+        if progress:
+            _progress("rendering synthetic scenes", len(pool), count)
     return pool
 
 
@@ -197,8 +206,53 @@ def _progress(label: str, done: int, total: int, extra: str = "", start: float |
     sys.stderr.flush()
 
 
+@dataclass(frozen=True)
+class Distributed:
+    """Where this process stands in a torchrun job (rank 0 of 1 without one)."""
+
+    rank: int = 0
+    world_size: int = 1
+    device: str = "cpu"
+    backend: str = ""
+
+    @property
+    def leader(self) -> bool:
+        return self.rank == 0
+
+
+def start_distributed(device: str) -> Distributed:
+    """Join the torchrun job named by the environment (WORLD_SIZE, RANK, LOCAL_RANK), if any: NCCL where
+    the processes train on GPUs, gloo on the CPU."""
+    use_cuda = device == "cuda" or (device == "auto" and torch.cuda.is_available())
+    if device == "cuda" and not torch.cuda.is_available():
+        raise InvalidValueError("--device cuda, but torch sees no GPU")
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    where = f"cuda:{local}" if use_cuda else "cpu"
+    if world <= 1:
+        return Distributed(device=where)
+    import torch.distributed as dist
+
+    backend = "nccl" if use_cuda else "gloo"
+    if use_cuda:
+        torch.cuda.set_device(local)
+    dist.init_process_group(backend)
+    return Distributed(dist.get_rank(), dist.get_world_size(), where, backend)
+
+
 def train(args: argparse.Namespace) -> dict[str, object]:
-    torch.manual_seed(args.seed)
+    job = start_distributed(args.device)
+    try:
+        return _train(args, job)
+    finally:
+        if job.world_size > 1:
+            import torch.distributed as dist
+
+            dist.destroy_process_group()
+
+
+def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
+    torch.manual_seed(args.seed)  # the same initial weights in every process
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(args.seed)
     start = time.monotonic()
@@ -216,13 +270,21 @@ def train(args: argparse.Namespace) -> dict[str, object]:
     else:
         net = CableNet(tuple(args.widths), args.full_resolution)
     crop = (CROP[0] * 2, CROP[1] * 2) if net.full_resolution else CROP
-    synthetic = synthetic_pool(args.synthetic, rng, net.full_resolution)
+    synthetic = synthetic_pool(args.synthetic, rng, net.full_resolution, progress=job.leader)
     real: Pool | None = None
     if args.real_data:
         real, names = real_pool(args.real_data, net.full_resolution, tuple(args.no_mirror))
         data_record.update(real_data=str(args.real_data), never_mirrored=list(args.no_mirror), **names)
     # channels-last runs the convolutions about 1.5 times faster on the CPU (oneDNN).
-    net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+    net = net.to(device=job.device, memory_format=torch.channels_last)  # type: ignore[call-overload]
+    model: torch.nn.Module = net
+    if job.world_size > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        model = DistributedDataParallel(net, device_ids=[job.device] if job.device != "cpu" else None)
+        # Each process its own crops of the same pool (the pool above was drawn with the shared seed).
+        rng = np.random.default_rng([args.seed, job.rank])
+    device_type = "cuda" if job.device.startswith("cuda") else "cpu"
     dtype = network_dtype(args.precision)
     optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=args.lr, total_steps=args.iterations)
@@ -237,17 +299,30 @@ def train(args: argparse.Namespace) -> dict[str, object]:
             x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
         else:
             x, y = augment_batch(synthetic, args.batch, rng, crop)
+        x, y = x.to(job.device), y.to(job.device)
         # bfloat16 autocast: the convolutions in bfloat16 (AMX), the weights and the loss in float32.
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=dtype == torch.bfloat16):
-            logits = net(x.to(memory_format=torch.channels_last))
+        with torch.autocast(device_type, dtype=torch.bfloat16, enabled=dtype == torch.bfloat16):
+            logits = model(x.to(memory_format=torch.channels_last))
         loss = loss_fn(logits.float(), y, args.loss)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
         schedule.step()
         losses.append(loss.item())
-        if (step + 1) % 10 == 0 or step + 1 == args.iterations:
+        if job.leader and ((step + 1) % 10 == 0 or step + 1 == args.iterations):
             _progress("training", step + 1, args.iterations, f"loss {np.mean(losses[-50:]):.3f}", train_start)
+    # What every process ended with (DDP keeps them equal; the record shows it), then rank 0 writes.
+    checksum = float(sum(p.detach().double().abs().sum().item() for p in net.parameters()))
+    checksums = [checksum]
+    if job.world_size > 1:
+        import torch.distributed as dist
+
+        gathered: list[object] = [None] * job.world_size
+        dist.all_gather_object(gathered, checksum)
+        checksums = [float(c) for c in gathered]  # type: ignore[arg-type]
+    if not job.leader:
+        return {}
+    net = net.cpu()
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
@@ -260,6 +335,11 @@ def train(args: argparse.Namespace) -> dict[str, object]:
         "border_crop_fraction": BORDER_CROP_FRACTION,
         "iterations": args.iterations,
         "batch": args.batch,
+        "processes": job.world_size,
+        "global_batch": args.batch * job.world_size,
+        "backend": job.backend or "none (one process)",
+        "device": job.device,
+        "parameter_abs_sum_per_process": checksums,
         "real_fraction": args.real_fraction if args.real_data else 0.0,
         "learning_rate": args.lr,
         "loss": args.loss,
@@ -330,7 +410,13 @@ def main(argv: list[str] | None = None) -> int:
         help="convolutions in bfloat16 (autocast, weights kept in float32) or float32; auto: bfloat16 where the "
         "CPU has bfloat16 units (a 3,000-iteration stage 1.56 times faster on this project's machine)",
     )
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2, help="CPU threads per process (default 2)")
+    parser.add_argument(
+        "--device",
+        choices=("auto", "cpu", "cuda"),
+        default="auto",
+        help="where to train: auto (a GPU where torch sees one, else the CPU), cpu, cuda",
+    )
     args = parser.parse_args(argv)
     if args.iterations < 1 or args.batch < 2 or args.synthetic < 1:
         parser.error("--iterations, --synthetic must be positive and --batch at least 2")
@@ -342,9 +428,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--init-weights {args.init_weights}: no such file")
     try:
         record = train(args)
-    except (DatasetError, WeightsError) as exc:
+    except (DatasetError, WeightsError, InvalidValueError) as exc:
         print(f"[train_segmentation] error: {exc}", file=sys.stderr)
         return 1
+    if not record:  # not rank 0 of a torchrun job: rank 0 reports
+        return 0
     print(
         f"wrote {args.output} and its record; loss {record['loss_first_50']} -> {record['loss_last_50']} "
         f"in {record['seconds']} s"

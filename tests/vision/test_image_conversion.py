@@ -39,6 +39,8 @@ def test_bgr_becomes_rgb_and_mono_becomes_grey():
     assert to_rgb8(array_to_image(bgr, "bgr8"))[0, 0].tolist() == [0, 0, 255]
     mono = np.full((2, 2), 9, np.uint8)
     assert to_rgb8(array_to_image(mono, "mono8")).shape == (2, 2, 3)
+    deep = np.array([[0, 65535], [256, 32768]], np.uint16)  # 16-bit: scaled to 8 bits, not refused
+    assert to_rgb8(array_to_image(deep, "mono16"))[:, :, 0].tolist() == [[0, 255], [1, 128]]
 
 
 @pytest.mark.parametrize(

@@ -49,9 +49,32 @@ def test_blank_image_gives_no_cable(segmenter, value):
         detect_cables(segmenter.mask(image))
 
 
+@pytest.mark.parametrize(
+    "shape, dtype",
+    [((1, 1, 3), np.uint8), ((3, 7, 3), np.uint8), ((40, 30, 3), np.uint8), ((1, 3000, 3), np.uint8),
+     ((2500, 1, 3), np.uint8), ((240, 320), np.uint8), ((240, 320, 1), np.uint8), ((240, 320, 4), np.uint8),
+     ((240, 320, 3), np.uint16), ((1500, 2100, 3), np.uint8)],
+)  # fmt: skip
+def test_images_of_any_size_grey_or_rgba_give_a_mask_of_their_size(segmenter, shape, dtype):
+    mask = segmenter.mask(np.full(shape, 90, dtype))
+    assert mask.shape == shape[:2] and mask.dtype == bool
+
+
+def test_grey_and_rgba_copies_of_a_scene_are_segmented_as_the_scene(segmenter):
+    scene = render_scene(SceneSpec(background="plain", cables=1, diameter_m=(0.006, 0.008)), np.random.default_rng(5))
+    grey = cv2.cvtColor(scene.image, cv2.COLOR_RGB2GRAY)
+    rgba = np.dstack([scene.image, np.full(scene.image.shape[:2], 255, np.uint8)])
+    assert iou(segmenter.mask(rgba), segmenter.mask(scene.image)) == 1.0  # the alpha channel is dropped
+    assert iou(segmenter.mask(grey), scene.mask_all) > 0.5  # a dark cable on a plain table is seen in grey too
+
+
 def test_bad_input_and_missing_weights_are_clear_errors(segmenter, tmp_path):
-    with pytest.raises(VisionError, match="RGB"):
-        segmenter.probability(np.zeros((10, 10), np.uint8))
+    with pytest.raises(VisionError, match="grey, RGB or RGBA"):
+        segmenter.probability(np.zeros((10, 10, 2), np.uint8))
+    with pytest.raises(VisionError, match="empty"):
+        segmenter.probability(np.zeros((0, 10, 3), np.uint8))
+    with pytest.raises(VisionError, match="uint8, uint16"):
+        segmenter.probability(np.zeros((10, 10, 3), np.float32))
     with pytest.raises(WeightsError, match="train_segmentation"):
         CableSegmenter(tmp_path / "absent.pt")
     (tmp_path / "junk.pt").write_bytes(b"not weights")
@@ -106,8 +129,10 @@ def test_input_size_keeps_small_images_and_scales_large_ones():
     assert input_size(640, 480, full_resolution=True) == (640, 480)
     assert input_size(512, 512, full_resolution=True) == (512, 512)
     assert input_size(1280, 960, full_resolution=True) == (640, 480)
-    width, height = input_size(81, 61, full_resolution=True)
-    assert width % 2 == 0 and height % 2 == 0 and abs(width - 81) <= 1 and abs(height - 61) <= 1
+    width, height = input_size(81, 71, full_resolution=True)
+    assert width % 2 == 0 and height % 2 == 0 and abs(width - 81) <= 1 and abs(height - 71) <= 1
+    assert input_size(10, 3, full_resolution=True) == (64, 64)  # stretched up: the encoder halves it 4 times
+    assert input_size(3000, 1, full_resolution=True) == (3000, 64)
 
 
 def test_training_crops_keep_scale_and_soft_targets():
