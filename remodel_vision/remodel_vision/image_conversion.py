@@ -86,7 +86,7 @@ def to_rgb8(msg: Image) -> npt.NDArray[np.uint8]:
     """Any supported colour or mono image, 8- or 16-bit (scaled to 8), as an (H, W, 3) RGB array."""
     pixels = image_to_array(msg)
     if pixels.dtype == np.uint16:
-        pixels = (pixels >> 8).astype(np.uint8)
+        pixels = (np.asarray(pixels, dtype=np.uint16) >> 8).astype(np.uint8)
     if pixels.dtype != np.uint8:
         raise ImageFormatError(f"'{msg.encoding}' is neither an 8- nor a 16-bit image")
     if pixels.ndim == 2:

@@ -95,4 +95,5 @@ def test_frame_timeout_is_how_long_a_collect_waits_for_the_marker(rig, executor)
     assert not answer.success and quick < 2.0
     assert set_parameters_through_service(executor, camera, "camera_pose_node", frame_timeout_s=2.5)[0].successful
     answer, _, slow = collect(executor, camera)
-    assert not answer.success and slow >= 2.5, answer.message
+    # The node's timer may fire a few ms before the test's clock says 2.5 s (seen: 2.489 s).
+    assert not answer.success and slow >= 2.4, answer.message
