@@ -49,8 +49,9 @@ $(STAMP_MSGS): $(STAMP_DEPS) $(MSG_SOURCES)
 
 $(STAMP_PKGS): $(STAMP_MSGS) pyproject.toml
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
-	@# Compile the refined wire fit and the superpixels once (numba caches them beside the source).
+	@# Compile the wire fits and the superpixels once (numba caches them beside the source).
 	$(PY) -c "from remodel_tactile.refined_fit import warm_up; warm_up()"
+	$(PY) -c "from remodel_tactile.learned_fit import warm_up; warm_up()"
 	$(PY) -c "from remodel_vision.superpixels import warm_up; warm_up()"
 	@touch $@
 

@@ -12,7 +12,13 @@ over --seconds per configuration, after a warm-up:
   first_order_params arriving here, p50 and p99;
 * CPU of each node process (from /proc), percent of one core.
 
-Prints a summary, then one JSON line.   python bench/tactile_rate.py [--seconds 60]
+``--fused``: read_sensor_node fits Algorithm 1 itself and publishes first_order_params
+(``fit_algorithm_1``), one DDS hop sooner; wire_params_node runs beside it for the refined
+estimate only (``publish_algorithm_1: false``). ``--rate-hz 1000``: every finger polled at
+1 kHz (JSON keys end in ``_1khz``).
+
+Prints a summary, then one JSON line.
+    python bench/tactile_rate.py [--seconds 60] [--fingers 1 2 4] [--rate-hz 500] [--fused]
 """
 
 from __future__ import annotations
@@ -87,9 +93,19 @@ def window_counters(probe: Probe, t0: float, t1: float) -> tuple[float, dict[str
     return tb - ta, {f: {k: int(b[f].get(k, 0)) - int(a[f].get(k, 0)) for k in KEYS} for f in b}
 
 
-def run_config(fingers: int, seconds: float, workdir: Path, priority: int = 0) -> dict[str, float]:
+def key_tag(fingers: int, rate_hz: float) -> str:
+    """The suffix of a configuration's JSON keys: ``2f``, and ``1f_1khz`` for a 1 kHz run."""
+    return f"{fingers}f" + ("" if rate_hz == 500.0 else "_1khz" if rate_hz == 1000.0 else f"_{rate_hz:g}hz")
+
+
+def run_config(
+    fingers: int, seconds: float, workdir: Path, priority: int = 0, rate_hz: float = 500.0, fused: bool = False
+) -> dict[str, float]:
     ids = [f"F{k + 1:03d}" for k in range(fingers)]
     realtime = ["--realtime-priority", str(priority)]
+    # Fused: read_sensor_node fits Algorithm 1 itself; wire_params_node only the refined estimate.
+    reader_extra = ["--rate-hz", str(rate_hz), "--fit-algorithm-1", "true" if fused else "false"]
+    fitter_extra = ["--publish-algorithm-1", "false" if fused else "true"]
     port = str(workdir / f"ttyUSB{fingers}")
     with ProcessGroup(workdir / f"logs_{fingers}f") as group:
         device = group.start(
@@ -115,9 +131,9 @@ def run_config(fingers: int, seconds: float, workdir: Path, priority: int = 0) -
         reader = group.start(
             "read_sensor_node",
             "remodel_tactile.read_sensor_node",
-            ["--ports", port, "--port-patterns", "--fingers", "all", *realtime],
+            ["--ports", port, "--port-patterns", "--fingers", "all", *reader_extra, *realtime],
         )
-        fitter = group.start("wire_params_node", "remodel_tactile.wire_params_node", realtime)
+        fitter = group.start("wire_params_node", "remodel_tactile.wire_params_node", [*fitter_extra, *realtime])
         context = Context()
         rclpy.init(context=context)
         try:
@@ -157,28 +173,25 @@ def run_config(fingers: int, seconds: float, workdir: Path, priority: int = 0) -
             probe.destroy_node()
         finally:
             rclpy.try_shutdown(context=context)
+    tag = key_tag(fingers, rate_hz)
     rates = [len(probe.latencies[f]) / elapsed for f in ids]
     lat = np.concatenate([np.asarray(probe.latencies[f]) for f in ids])
     published = [delta[f]["samples_published"] / diag_span for f in ids]
     return {
-        f"rate_hz_min_{fingers}f": round(min(rates), 2),
-        f"published_rate_hz_min_{fingers}f": round(min(published), 2),
-        f"rate_hz_mean_{fingers}f": round(float(np.mean(rates)), 2),
+        f"rate_hz_min_{tag}": round(min(rates), 2),
+        f"published_rate_hz_min_{tag}": round(min(published), 2),
+        f"rate_hz_mean_{tag}": round(float(np.mean(rates)), 2),
         # A poll that gave no frame. (A reply that comes too late is one lost frame, and also shows as
         # a stale reply and a gap in the device's sample index: those are reported, not added.)
-        f"lost_frames_{fingers}f": sum(d["lost_replies"] for d in delta.values()),
-        f"stale_replies_{fingers}f": sum(d["stale_replies"] for d in delta.values()),
-        f"device_index_gaps_{fingers}f": sum(d["device_index_gaps"] for d in delta.values()),
-        f"bad_frames_{fingers}f": sum(d["bad_frames"] for d in delta.values()),
-        f"latency_p50_ms_{fingers}f": round(float(np.percentile(lat, 50)), 3),
-        f"latency_p99_ms_{fingers}f": round(float(np.percentile(lat, 99)), 3),
-        f"cpu_read_node_pct_{fingers}f": round(
-            100 * (cpu1["read_sensor_node"] - cpu0["read_sensor_node"]) / elapsed, 1
-        ),
-        f"cpu_wire_params_pct_{fingers}f": round(
-            100 * (cpu1["wire_params_node"] - cpu0["wire_params_node"]) / elapsed, 1
-        ),
-        f"cpu_device_pct_{fingers}f": round(100 * (cpu1["tactile_device"] - cpu0["tactile_device"]) / elapsed, 1),
+        f"lost_frames_{tag}": sum(d["lost_replies"] for d in delta.values()),
+        f"stale_replies_{tag}": sum(d["stale_replies"] for d in delta.values()),
+        f"device_index_gaps_{tag}": sum(d["device_index_gaps"] for d in delta.values()),
+        f"bad_frames_{tag}": sum(d["bad_frames"] for d in delta.values()),
+        f"latency_p50_ms_{tag}": round(float(np.percentile(lat, 50)), 3),
+        f"latency_p99_ms_{tag}": round(float(np.percentile(lat, 99)), 3),
+        f"cpu_read_node_pct_{tag}": round(100 * (cpu1["read_sensor_node"] - cpu0["read_sensor_node"]) / elapsed, 1),
+        f"cpu_wire_params_pct_{tag}": round(100 * (cpu1["wire_params_node"] - cpu0["wire_params_node"]) / elapsed, 1),
+        f"cpu_device_pct_{tag}": round(100 * (cpu1["tactile_device"] - cpu0["tactile_device"]) / elapsed, 1),
     }
 
 
@@ -192,6 +205,12 @@ def main() -> None:
         default=0,
         help="run the nodes and this probe at this SCHED_FIFO priority (their realtime_priority; 0: ordinary)",
     )
+    parser.add_argument("--rate-hz", type=float, default=500.0, help="polling rate per finger (default 500)")
+    parser.add_argument(
+        "--fused",
+        action="store_true",
+        help="read_sensor_node fits Algorithm 1 itself (fit_algorithm_1), wire_params_node only the refined estimate",
+    )
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 30))
@@ -199,28 +218,39 @@ def main() -> None:
         set_realtime_priority(args.realtime_priority)
     except RealtimeError as exc:
         parser.error(f"--realtime-priority {args.realtime_priority}: {exc}")
-    results: dict[str, float] = {"seconds": args.seconds, "realtime_priority": args.realtime_priority}
+    results: dict[str, float] = {
+        "seconds": args.seconds,
+        "realtime_priority": args.realtime_priority,
+        "rate_hz": args.rate_hz,
+        "fused": args.fused,
+    }
     with tempfile.TemporaryDirectory(prefix="remodel_bench_") as tmp:
         for n in args.fingers:
             print(f"{n} finger(s): measuring for {args.seconds:g} s ...", flush=True)
-            r = run_config(n, args.seconds, Path(tmp), args.realtime_priority)
+            r = run_config(n, args.seconds, Path(tmp), args.realtime_priority, args.rate_hz, args.fused)
             results.update(r)
+            t = key_tag(n, args.rate_hz)
             print(
-                f"  rate per finger min {r[f'rate_hz_min_{n}f']:.1f} Hz (target 500), lost {r[f'lost_frames_{n}f']}, "
-                f"bad {r[f'bad_frames_{n}f']}, latency p50 {r[f'latency_p50_ms_{n}f']:.3f} ms "
-                f"p99 {r[f'latency_p99_ms_{n}f']:.3f} ms"
+                f"  rate per finger min {r[f'rate_hz_min_{t}']:.1f} Hz (target {args.rate_hz:g}), "
+                f"lost {r[f'lost_frames_{t}']}, "
+                f"bad {r[f'bad_frames_{t}']}, latency p50 {r[f'latency_p50_ms_{t}']:.3f} ms "
+                f"p99 {r[f'latency_p99_ms_{t}']:.3f} ms"
             )
             print(
-                f"  stale replies {r[f'stale_replies_{n}f']}, gaps in the device's sample index "
-                f"{r[f'device_index_gaps_{n}f']}"
+                f"  stale replies {r[f'stale_replies_{t}']}, gaps in the device's sample index "
+                f"{r[f'device_index_gaps_{t}']}"
             )
-            print(f"  read_sensor_node's own count: {r[f'published_rate_hz_min_{n}f']:.1f} Hz per finger (min)")
+            print(f"  read_sensor_node's own count: {r[f'published_rate_hz_min_{t}']:.1f} Hz per finger (min)")
             print(
-                f"  CPU: read_sensor_node {r[f'cpu_read_node_pct_{n}f']}%, wire_params_node "
-                f"{r[f'cpu_wire_params_pct_{n}f']}%, tactile_device {r[f'cpu_device_pct_{n}f']}% of one core"
+                f"  CPU: read_sensor_node {r[f'cpu_read_node_pct_{t}']}%, wire_params_node "
+                f"{r[f'cpu_wire_params_pct_{t}']}%, tactile_device {r[f'cpu_device_pct_{t}']}% of one core"
             )
     scheduler = f"SCHED_FIFO priority {args.realtime_priority}" if args.realtime_priority else "the ordinary scheduler"
-    print(f"machine: {os.cpu_count()} cores, {platform.machine()}, CPython {platform.python_version()}; {scheduler}")
+    mode = "fused (read_sensor_node fits Algorithm 1)" if args.fused else "Algorithm 1 in wire_params_node"
+    print(
+        f"machine: {os.cpu_count()} cores, {platform.machine()}, CPython {platform.python_version()}; {scheduler}; "
+        f"{args.rate_hz:g} Hz; {mode}"
+    )
     print(json.dumps(results))
 
 

@@ -8,7 +8,11 @@ Publishes, for every chosen finger on port /dev/ttyUSBX with ID FXXX
   mean of the first ``offset_samples`` samples (published once it is known);
 * ``/diagnostics``: per port (hardware_id the port) its link's counters: bad frames,
   stale and error replies, reconnects; per finger (hardware_id port:ID) its rate, lost
-  replies and gaps in its sample index.
+  replies and gaps in its sample index;
+* with ``fit_algorithm_1``, also Algorithm 1's ``first_order_params_FXXX``,
+  ``second_order_params_FXXX`` and ``centroids_FXXX``, fitted in the polling thread
+  (the "fused" mode: one DDS hop fewer to the line; wire_params_node then runs with
+  ``publish_algorithm_1: false``, for the refined estimate only).
 
 Service ``~/zero_offset`` (std_srvs/Trigger) re-computes every offset.
 Each port is polled from its own thread, so the executor stays free for
@@ -47,9 +51,12 @@ from std_srvs.srv import Trigger
 from remodel_msgs.msg import TactileSensorData
 
 from . import protocol as proto
+from .algorithm1_topics import Algorithm1Topics
 from .errors import LinkError, NoFingerFoundError, TactileError
+from .layout import PadLayout
 from .link import FRAMED, FoundFinger, TactileLink, candidate_ports, link_capacity_hz, scan_ports, select_fingers
 from .offset import OffsetEstimator
+from .wire_fit import SeedWireEstimator
 
 GIL_SWITCH_INTERVAL_S = 0.0005
 
@@ -95,6 +102,14 @@ class ReadSensorConfig:
     )
     frame_id_prefix: str = param("finger_", "header.frame_id is this prefix plus the finger ID")
     diagnostics_period_s: float = param(1.0, "Period of the /diagnostics report, s", 0.05, 60.0)
+    fit_algorithm_1: bool = param(
+        False,
+        "Also fit Algorithm 1 here and publish first_order_params, second_order_params and centroids of each "
+        "finger, one DDS hop sooner (run wire_params_node with publish_algorithm_1 false beside it)",
+    )
+    contact_threshold_v: float = param(
+        0.05, "With fit_algorithm_1: no contact when every offset-removed voltage is below this, V", 0.0001, 3.3
+    )
     interactive: bool = param(
         True,
         "Ask on the terminal which fingers to use when several are found (only when stdin is a terminal)",
@@ -133,9 +148,24 @@ def ask_on_terminal(found: Sequence[FoundFinger]) -> list[FoundFinger]:
 class _FingerChannel:
     """Publishers, offset and counters of one finger."""
 
-    def __init__(self, node: Node, finger: FoundFinger, offset_samples: int, frame_id: str) -> None:
+    def __init__(
+        self,
+        node: Node,
+        finger: FoundFinger,
+        offset_samples: int,
+        frame_id: str,
+        fit_threshold_v: float | None = None,
+    ) -> None:
+        """``fit_threshold_v``: fit Algorithm 1 on every offset-removed frame with this contact threshold
+        and publish its topics (None: leave that to wire_params_node)."""
         self.finger = finger
         self.frame_id = frame_id
+        self.fit: SeedWireEstimator | None = None
+        self.algorithm1: Algorithm1Topics | None = None
+        if fit_threshold_v is not None:
+            layout = PadLayout(finger.info.rows, finger.info.cols)
+            self.fit = SeedWireEstimator(layout, contact_threshold_v=fit_threshold_v)
+            self.algorithm1 = Algorithm1Topics(node, finger.finger_id)
         self.raw_pub = node.create_publisher(
             TactileSensorData, tactile_topic(finger.port, finger.finger_id, True), TACTILE_QOS, event_callbacks=QUIET
         )
@@ -295,9 +325,13 @@ class _PortWorker:
                     channel.offset.reset()
                     channel.zero_requested = False
                 removed = channel.offset.update(volts)
-                # The offset-removed frame first: it is what wire_params_node waits for.
+                # The offset-removed frame first: it is what wire_params_node waits for; in the fused
+                # mode the line before it, since that is the one whose latency counts.
                 if removed is not None:
-                    channel.pub.publish(channel.message(stamp, removed, True))
+                    message = channel.message(stamp, removed, True)
+                    if channel.fit is not None and channel.algorithm1 is not None:
+                        channel.algorithm1.publish(message.header, channel.fit.estimate(removed))
+                    channel.pub.publish(message)
                 channel.raw_pub.publish(channel.message(stamp, volts, False))
                 channel.published += 1
 
@@ -328,7 +362,13 @@ class ReadSensorNode(Node):
         self.workers: list[_PortWorker] = []
         for port in dict.fromkeys(f.port for f in chosen):
             channels = [
-                _FingerChannel(self, f, self.config.offset_samples, prefix + f.finger_id)
+                _FingerChannel(
+                    self,
+                    f,
+                    self.config.offset_samples,
+                    prefix + f.finger_id,
+                    self.config.contact_threshold_v if self.config.fit_algorithm_1 else None,
+                )
                 for f in chosen
                 if f.port == port
             ]

@@ -121,6 +121,7 @@ class RefinedWireEstimator:
         self.max_iterations = max_iterations
         self._x, self._y = layout.cell_xy_mm()
         self._gains = np.asarray(self.calibration.gains, dtype=np.float64)
+        self._uncertainty_out = np.zeros(2)
 
     def estimate(self, delta_v: npt.ArrayLike, seed: WireFit | None = None) -> RefinedFit:
         """Fit one frame of offset-removed voltages (volts, cell order).
@@ -177,21 +178,13 @@ class RefinedWireEstimator:
         """
         if not fit.in_contact or fit.width_mm <= 0.0:
             return math.nan, math.nan
-        dv = np.asarray(delta_v, dtype=np.float64)
-        p = self.calibration.profile_exponent
-        c, s = math.cos(fit.angle_rad), math.sin(fit.angle_rad)
-        r = (self._y * c - self._x * s - fit.offset_mm) / fit.width_mm
-        one_r2 = 1.0 + r * r
-        f = self._gains * fit.amplitude_v * one_r2**-p
-        g = f * 2.0 * p * r / (one_r2 * fit.width_mm)
-        jacobian = np.column_stack([g, g * (self._y * s + self._x * c), f, f * 2.0 * p * r * r / one_r2])
-        dof = dv.size - jacobian.shape[1]
-        sigma2 = float(np.sum((dv - f) ** 2)) / dof
-        try:
-            covariance = sigma2 * np.linalg.inv(jacobian.T @ jacobian)
-        except np.linalg.LinAlgError:
-            return math.nan, math.nan
-        return math.sqrt(max(covariance[0, 0], 0.0)), math.sqrt(max(covariance[1, 1], 0.0))
+        dv = np.ascontiguousarray(delta_v, dtype=np.float64)
+        out = self._uncertainty_out
+        _uncertainty_kernel(
+            dv, self._x, self._y, self._gains, self.calibration.profile_exponent,
+            fit.offset_mm, fit.angle_rad, fit.amplitude_v, fit.width_mm, out,
+        )  # fmt: skip
+        return float(out[0]), float(out[1])
 
 
 def _njit(func):  # type: ignore[no-untyped-def]
@@ -201,6 +194,53 @@ def _njit(func):  # type: ignore[no-untyped-def]
     except ImportError:  # pragma: no cover - numba is a declared dependency
         return func
     return njit(cache=True, nogil=True)(func)
+
+
+@_njit
+def _uncertainty_kernel(dv, x, y, gains, p, offset, angle, amplitude, width, out):  # type: ignore[no-untyped-def]
+    """out = standard deviations of offset and angle: sigma^2 (J^T J)^-1 at the solution, J over
+    (offset, angle, amplitude, width); NaN where J^T J is singular."""
+    n = dv.size
+    c, s = math.cos(angle), math.sin(angle)
+    jtj = np.zeros((4, 4))
+    row = np.empty(4)
+    squares = 0.0
+    for k in range(n):
+        r = (y[k] * c - x[k] * s - offset) / width
+        one_r2 = 1.0 + r * r
+        f = gains[k] * amplitude * one_r2**-p
+        g = f * 2.0 * p * r / (one_r2 * width)
+        row[0], row[1], row[2], row[3] = g, g * (y[k] * s + x[k] * c), f, f * 2.0 * p * r * r / one_r2
+        for i in range(4):
+            for j in range(4):
+                jtj[i, j] += row[i] * row[j]
+        squares += (dv[k] - f) ** 2
+    sigma2 = squares / (n - 4)
+    # Gauss-Jordan with partial pivoting for the first two diagonal entries of the inverse.
+    inverse = np.eye(4)
+    for col in range(4):
+        pivot = col
+        for r2 in range(col + 1, 4):
+            if abs(jtj[r2, col]) > abs(jtj[pivot, col]):
+                pivot = r2
+        if abs(jtj[pivot, col]) < 1e-300:
+            out[0] = out[1] = math.nan
+            return
+        for j in range(4):
+            jtj[col, j], jtj[pivot, j] = jtj[pivot, j], jtj[col, j]
+            inverse[col, j], inverse[pivot, j] = inverse[pivot, j], inverse[col, j]
+        scale = 1.0 / jtj[col, col]
+        for j in range(4):
+            jtj[col, j] *= scale
+            inverse[col, j] *= scale
+        for r2 in range(4):
+            if r2 != col:
+                factor = jtj[r2, col]
+                for j in range(4):
+                    jtj[r2, j] -= factor * jtj[col, j]
+                    inverse[r2, j] -= factor * inverse[col, j]
+    out[0] = math.sqrt(max(sigma2 * inverse[0, 0], 0.0))
+    out[1] = math.sqrt(max(sigma2 * inverse[1, 1], 0.0))
 
 
 @_njit
@@ -319,8 +359,11 @@ def fit_profile(
 
 
 def warm_up() -> None:
-    """Compile the fit kernel (numba caches it on disk; `make setup` calls this once)."""
-    RefinedWireEstimator().estimate(np.full(DEFAULT_LAYOUT.cell_count, 0.2))
+    """Compile the fit and uncertainty kernels (numba caches them on disk; `make setup` calls this once)."""
+    estimator = RefinedWireEstimator()
+    frame = np.zeros(DEFAULT_LAYOUT.cell_count)
+    frame[10:15] = 0.5
+    estimator.uncertainty(frame, estimator.estimate(frame))
 
 
 @dataclass(frozen=True)

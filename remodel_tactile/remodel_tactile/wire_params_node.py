@@ -23,7 +23,6 @@ import sys
 from dataclasses import dataclass, field
 
 import numpy as np
-from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
@@ -36,32 +35,23 @@ from remodel_common.ros_cli import (
     run_node,
 )
 from remodel_common.topics import (
-    centroids_topic,
-    first_order_topic,
     parse_tactile_topic,
-    second_order_topic,
     wire_estimate_topic,
 )
 
 from remodel_msgs.msg import (
-    Centroids,
-    FirstOrderParams,
     GripperState,
-    SecondOrderParams,
     TactileSensorData,
     WireEstimate,
 )
 
 from . import learned_fit
+from .algorithm1_topics import QUIET, Algorithm1Topics
 from .fast_lane import FastLane
 from .gripper_diameter import GripperDiameter, GripperDiameterOptions, GripperReading
 from .learned_fit import LearnedWireEstimator
 from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up
-from .wire_fit import SeedWireEstimator, WireFit
-
-# No QoS-event handlers on the 500 Hz publishers: rclpy re-adds every handler to the
-# wait set on each wait, which made up most of this node's CPU (see docs/BENCHMARKS.md).
-QUIET = PublisherEventCallbacks(use_default_callbacks=False)
+from .wire_fit import SeedWireEstimator
 
 GIL_SWITCH_INTERVAL_S = 0.0005
 
@@ -76,6 +66,11 @@ class WireParamsConfig:
     discovery_period_s: float = param(1.0, "How often to look for new tactile topics, s", 0.05, 60.0)
     contact_threshold_v: float = param(
         0.05, "No contact when every offset-removed voltage is below this, V", 0.0001, 3.3
+    )
+    publish_algorithm_1: bool = param(
+        True,
+        "Publish Algorithm 1's first_order_params, second_order_params and centroids; false where "
+        "read_sensor_node fits them itself (its fit_algorithm_1)",
     )
     refined: bool = param(True, "Also publish the calibrated estimate on wire_estimate_FXXX")
     estimator: str = param(
@@ -119,16 +114,10 @@ class _Finger:
     seed: SeedWireEstimator
     refined: RefinedWireEstimator | None
     learned: LearnedWireEstimator | None
-    first_pub: object
-    second_pub: object
-    centroids_pub: object
+    algorithm1: Algorithm1Topics | None  # None where read_sensor_node publishes them (fit_algorithm_1)
     estimate_pub: object | None
     frames: int = 0
-    # One message of each kind per finger, refilled for every frame: constructing four messages
-    # (each with a fresh Header and Time) cost about a third of a frame's time in this node.
-    first: FirstOrderParams = field(default_factory=FirstOrderParams)
-    second: SecondOrderParams = field(default_factory=SecondOrderParams)
-    centroids: Centroids = field(default_factory=Centroids)
+    # Refilled for every frame (constructing a message with its Header costs, at 500 Hz).
     estimate: WireEstimate = field(default_factory=WireEstimate)
 
 
@@ -226,17 +215,12 @@ class WireParamsNode(Node):
             seed=SeedWireEstimator(contact_threshold_v=threshold),
             refined=refined,
             learned=learned,
-            first_pub=self.create_publisher(FirstOrderParams, first_order_topic(finger_id), 10, event_callbacks=QUIET),
-            second_pub=self.create_publisher(
-                SecondOrderParams, second_order_topic(finger_id), 10, event_callbacks=QUIET
-            ),
-            centroids_pub=self.create_publisher(Centroids, centroids_topic(finger_id), 10, event_callbacks=QUIET),
+            algorithm1=Algorithm1Topics(self, finger_id) if self.config.publish_algorithm_1 else None,
             estimate_pub=self.create_publisher(WireEstimate, wire_estimate_topic(finger_id), 10, event_callbacks=QUIET)
             if refined
             else None,
         )
-        for message in (finger.first, finger.second, finger.centroids, finger.estimate):
-            message.finger_id = finger_id
+        finger.estimate.finger_id = finger_id
         self.fingers[finger_id] = finger
         # The 500 Hz frames go through the fast lane, not the executor (see fast_lane.py).
         self.fast_lane.add(
@@ -262,7 +246,8 @@ class WireParamsNode(Node):
             return
         fit = finger.seed.estimate(volts)
         header = msg.header
-        self._publish_seed(finger, header, fit)
+        if finger.algorithm1 is not None:
+            finger.algorithm1.publish(header, fit)
         if finger.refined is not None and finger.estimate_pub is not None:
             estimate = finger.estimate
             estimate.header = header
@@ -290,26 +275,6 @@ class WireParamsNode(Node):
             estimate.force_n = 0.0
             finger.estimate_pub.publish(estimate)  # type: ignore[attr-defined]
         finger.frames += 1
-
-    @staticmethod
-    def _publish_seed(finger: _Finger, header: object, fit: WireFit) -> None:
-        """first_order_params first (the one whose latency matters), then the parabola and centroids."""
-        direction = int(fit.main_direction)
-        first = finger.first
-        first.header = header
-        first.in_contact, first.main_direction, first.m, first.n = fit.in_contact, direction, fit.m, fit.n
-        finger.first_pub.publish(first)  # type: ignore[attr-defined]
-        second = finger.second
-        second.header = header
-        second.in_contact, second.main_direction = fit.in_contact, direction
-        second.a, second.b, second.c = fit.a, fit.b, fit.c
-        finger.second_pub.publish(second)  # type: ignore[attr-defined]
-        centroids = finger.centroids
-        centroids.header = header
-        centroids.in_contact, centroids.main_direction = fit.in_contact, direction
-        centroids.x_mm = array.array("f", fit.centroid_x_mm.astype(np.float32).tobytes())
-        centroids.y_mm = array.array("f", fit.centroid_y_mm.astype(np.float32).tobytes())
-        finger.centroids_pub.publish(centroids)  # type: ignore[attr-defined]
 
     def destroy_node(self) -> None:
         lane = getattr(self, "fast_lane", None)

@@ -53,6 +53,28 @@ class Recorder(Node):
             self.create_subscription(cls, topic, self.got[topic].append, 5000)
 
 
+def wire_params_rig(ros_context, executor, finger_id: str, topics: dict[str, type], **params):
+    """wire_params_node (parameters as given, fast discovery), a talker publishing the finger's tactile
+    topic, and a Recorder of ``topics``; waits until the node has found the finger."""
+    overrides = [Parameter("discovery_period_s", value=0.1)] + [Parameter(k, value=v) for k, v in params.items()]
+    node = WireParamsNode(context=ros_context, parameter_overrides=overrides)
+    talker = Node("talker", context=ros_context)
+    pub = talker.create_publisher(TactileSensorData, f"TactileData_dev_ttyUSB9_{finger_id}", 10)
+    rec = Recorder(ros_context, topics)
+    for n in (node, talker, rec):
+        executor.add_node(n)
+    assert spin_until(executor, lambda: finger_id in node.fingers, 10)
+    return node, talker, pub, rec
+
+
+def frame_message(finger_id: str, volts: np.ndarray) -> TactileSensorData:
+    """An offset-removed 5 x 5 frame of ``finger_id`` on /dev/ttyUSB9."""
+    return TactileSensorData(
+        port="/dev/ttyUSB9", finger_id=finger_id, offset_removed=True, rows=5, cols=5,
+        voltages=array.array("f", np.asarray(volts, dtype=np.float32).reshape(-1).tobytes()),
+    )  # fmt: skip
+
+
 def test_topic_names_follow_the_deliverable():
     assert tactile_topic("/dev/ttyUSB0", "F001", raw=True) == "TactileData_dev_ttyUSB0_F001_raw"
     assert tactile_topic("/dev/ttyUSB0", "F001", raw=False) == "TactileData_dev_ttyUSB0_F001"
@@ -205,34 +227,19 @@ def test_invalid_parameter_stops_the_node_naming_it(ros_context, port_dir, name,
 
 
 def test_wire_params_node_runs_algorithm_1_per_finger(ros_context, executor):
-    node = WireParamsNode(context=ros_context, parameter_overrides=[Parameter("discovery_period_s", value=0.1)])
-    talker = Node("talker", context=ros_context)
-    pub = talker.create_publisher(TactileSensorData, "TactileData_dev_ttyUSB9_F007", 10)
-    rec = Recorder(
-        ros_context,
-        {
-            "/first_order_params_F007": FirstOrderParams,
-            "/second_order_params_F007": SecondOrderParams,
-            "/centroids_F007": Centroids,
-            "/wire_estimate_F007": WireEstimate,
-        },
-    )
-    for n in (node, talker, rec):
-        executor.add_node(n)
+    topics = {
+        "/first_order_params_F007": FirstOrderParams,
+        "/second_order_params_F007": SecondOrderParams,
+        "/centroids_F007": Centroids,
+        "/wire_estimate_F007": WireEstimate,
+    }
+    node, _, pub, rec = wire_params_rig(ros_context, executor, "F007", topics)
     try:
-        assert spin_until(executor, lambda: "F007" in node.fingers, 10)
         grid = np.zeros((5, 5))
         grid[1] = 0.6
         grid[2] = 0.3
         frame = grid.reshape(-1).astype(np.float32)
-        msg = TactileSensorData(
-            port="/dev/ttyUSB9",
-            finger_id="F007",
-            offset_removed=True,
-            rows=5,
-            cols=5,
-            voltages=array.array("f", frame.tobytes()),
-        )
+        msg = frame_message("F007", frame)
         msg.header.frame_id = "finger_F007"
 
         def all_arrived() -> bool:
@@ -269,29 +276,20 @@ def test_wire_params_node_runs_algorithm_1_per_finger(ros_context, executor):
 def test_wire_estimate_has_its_uncertainty_and_the_diameter_only_while_the_gripper_holds_the_wire(
     ros_context, executor
 ):
-    node = WireParamsNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("discovery_period_s", value=0.1),
-            Parameter("gripper_state_topic", value="test_gripper/state"),
-            Parameter("gripper_diameter_offset_mm", value=0.4),
-            Parameter("max_wire_diameter_mm", value=6.0),
-        ],
+    node, talker, pub, rec = wire_params_rig(
+        ros_context,
+        executor,
+        "F008",
+        {"/wire_estimate_F008": WireEstimate},
+        gripper_state_topic="test_gripper/state",
+        gripper_diameter_offset_mm=0.4,
+        max_wire_diameter_mm=6.0,
     )
-    talker = Node("talker", context=ros_context)
-    pub = talker.create_publisher(TactileSensorData, "TactileData_dev_ttyUSB9_F008", 10)
     gripper_pub = talker.create_publisher(GripperState, "test_gripper/state", 10)
-    rec = Recorder(ros_context, {"/wire_estimate_F008": WireEstimate})
-    for n in (node, talker, rec):
-        executor.add_node(n)
     try:
-        assert spin_until(executor, lambda: "F008" in node.fingers, 10)
         grid = np.zeros((5, 5))
         grid[1], grid[2], grid[3] = 0.25, 0.6, 0.25
-        msg = TactileSensorData(
-            port="/dev/ttyUSB9", finger_id="F008", offset_removed=True, rows=5, cols=5,
-            voltages=array.array("f", (grid.reshape(-1) + 0.01 * np.arange(25) % 0.03).astype(np.float32).tobytes()),
-        )  # fmt: skip
+        msg = frame_message("F008", grid.reshape(-1) + 0.01 * np.arange(25) % 0.03)
 
         def estimate_after(state: GripperState | None) -> WireEstimate:
             rec.got["/wire_estimate_F008"].clear()
@@ -345,27 +343,18 @@ def test_the_estimator_parameter_picks_the_estimate_published(ros_context, execu
     response = LearnedResponse((1.0,) * 25, (tuple(np.exp(-(knots**2) / 6.0)), tuple(0.1 * np.exp(-np.abs(knots)))))
     calibration = RefinedCalibration(learned=response)
     save_calibration_file(tmp_path / "cal.json", {"F009": calibration})
-    node = WireParamsNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("discovery_period_s", value=0.1),
-            Parameter("calibration_file", value=str(tmp_path / "cal.json")),
-            Parameter("estimator", value=estimator),
-        ],
+    node, _, pub, rec = wire_params_rig(
+        ros_context,
+        executor,
+        "F009",
+        {"/wire_estimate_F009": WireEstimate},
+        calibration_file=str(tmp_path / "cal.json"),
+        estimator=estimator,
     )
-    talker = Node("talker", context=ros_context)
-    pub = talker.create_publisher(TactileSensorData, "TactileData_dev_ttyUSB9_F009", 10)
-    rec = Recorder(ros_context, {"/wire_estimate_F009": WireEstimate})
-    for n in (node, talker, rec):
-        executor.add_node(n)
     try:
-        assert spin_until(executor, lambda: "F009" in node.fingers, 10)
         learned = LearnedWireEstimator(response)
         frame = (learned._design(np.array(1.3), np.array(0.2)) @ np.array([0.8, 0.05])).astype(np.float32)
-        msg = TactileSensorData(
-            port="/dev/ttyUSB9", finger_id="F009", offset_removed=True, rows=5, cols=5,
-            voltages=array.array("f", frame.tobytes()),
-        )  # fmt: skip
+        msg = frame_message("F009", frame)
 
         def arrived() -> bool:
             pub.publish(msg)
@@ -516,3 +505,56 @@ def test_a_framed_port_stays_framed_across_a_replug_with_damaged_replies(ros_con
     finally:
         node.destroy_node()
         dev.stop()
+
+
+def test_fused_mode_publishes_algorithm_1_from_the_reading_process(ros_context, executor, port_dir):
+    """read_sensor_node with fit_algorithm_1 fits the line itself, on the frames it publishes."""
+    port = str(port_dir / "ttyFUSED")
+    device = VirtualTactileDevice(port, ["F011"], seed=3)
+    device.start()
+    try:
+        node = read_node(ros_context, port, fit_algorithm_1=True, offset_samples=5)
+        topic = "/" + tactile_topic(port, "F011", raw=False)
+        rec = Recorder(ros_context, {"/first_order_params_F011": FirstOrderParams, topic: TactileSensorData})
+        for n in (node, rec):
+            executor.add_node(n)
+        try:
+            assert spin_until(executor, lambda: len(rec.got[topic]) >= 5, 10)
+            device.set_contact(Contact(True, 1.5, 0.1, 0.0, 2.5, 2.0))
+            # Frames with the wire on them, and the line fitted from exactly those frames.
+            assert spin_until(executor, lambda: sum(m.in_contact for m in rec.got["/first_order_params_F011"]) >= 5, 10)
+            lines = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in rec.got["/first_order_params_F011"]}
+            estimator = SeedWireEstimator()
+            checked = 0
+            for frame in rec.got[topic]:
+                line = lines.get((frame.header.stamp.sec, frame.header.stamp.nanosec))
+                if line is None or not line.in_contact:
+                    continue
+                expected = estimator.estimate(np.asarray(frame.voltages, dtype=np.float32))
+                assert line.m == pytest.approx(expected.m, abs=1e-5) and line.n == pytest.approx(expected.n, abs=1e-4)
+                assert line.finger_id == "F011" and line.header.frame_id == "finger_F011"
+                checked += 1
+            assert checked >= 3
+        finally:
+            node.destroy_node()
+    finally:
+        device.stop()
+
+
+def test_wire_params_node_leaves_algorithm_1_to_the_fused_reader_when_told(ros_context, executor):
+    topics = {"/wire_estimate_F012": WireEstimate, "/first_order_params_F012": FirstOrderParams}
+    node, _, pub, rec = wire_params_rig(ros_context, executor, "F012", topics, publish_algorithm_1=False)
+    try:
+        grid = np.zeros((5, 5))
+        grid[2] = 0.5
+        msg = frame_message("F012", grid)
+
+        def estimated() -> bool:
+            pub.publish(msg)
+            return len(rec.got["/wire_estimate_F012"]) >= 3
+
+        assert spin_until(executor, estimated, 10)
+        assert rec.got["/first_order_params_F012"] == []
+        assert node.count_publishers("/first_order_params_F012") == 0
+    finally:
+        node.destroy_node()
