@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .compiled import compiled, compiled_fast
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 from .wire_fit import SeedWireEstimator, WireFit
@@ -47,31 +48,20 @@ SPAN_MM = 15.0  # the response functions are learned over distances 0..SPAN_MM f
 KNOT_SPACING_MM = 0.5
 
 
-def _bspline_basis(d: FloatArray, knots: FloatArray) -> FloatArray:
-    """Cubic B-spline basis at ``d`` (any shape): shape d.shape + (len(knots) + 2,), zero outside the span."""
+def _bspline_basis(d: FloatArray, knots: FloatArray, slope: bool = False) -> FloatArray:
+    """Cubic B-spline basis at ``d`` (any shape): shape d.shape + (len(knots) + 2,), zero outside the span;
+    with ``slope``, its derivative in d."""
     h = knots[1] - knots[0]
     count = len(knots) + 2
     u = (np.clip(d, knots[0], knots[-1]) - knots[0]) / h
     cell = np.minimum(np.floor(u).astype(int), len(knots) - 2)
     t = u - cell
-    weights = np.stack(
-        [(1 - t) ** 3 / 6, (3 * t**3 - 6 * t**2 + 4) / 6, (-3 * t**3 + 3 * t**2 + 3 * t + 1) / 6, t**3 / 6]
-    )
-    out = np.zeros((*np.shape(d), count))
-    for j in range(4):
-        np.put_along_axis(out, (cell + j)[..., None], weights[j][..., None], axis=-1)
-    inside = (d >= knots[0]) & (d <= knots[-1])
-    return np.asarray(out * inside[..., None], dtype=np.float64)
-
-
-def _bspline_slope(d: FloatArray, knots: FloatArray) -> FloatArray:
-    """Derivative in d of :func:`_bspline_basis`, same shape."""
-    h = knots[1] - knots[0]
-    count = len(knots) + 2
-    u = (np.clip(d, knots[0], knots[-1]) - knots[0]) / h
-    cell = np.minimum(np.floor(u).astype(int), len(knots) - 2)
-    t = u - cell
-    weights = np.stack([-((1 - t) ** 2) / 2, (9 * t**2 - 12 * t) / 6, (-9 * t**2 + 6 * t + 3) / 6, t**2 / 2]) / h
+    if slope:
+        weights = np.stack([-((1 - t) ** 2) / 2, (9 * t**2 - 12 * t) / 6, (-9 * t**2 + 6 * t + 3) / 6, t**2 / 2]) / h
+    else:
+        weights = np.stack(
+            [(1 - t) ** 3 / 6, (3 * t**3 - 6 * t**2 + 4) / 6, (-3 * t**3 + 3 * t**2 + 3 * t + 1) / 6, t**3 / 6]
+        )
     out = np.zeros((*np.shape(d), count))
     for j in range(4):
         np.put_along_axis(out, (cell + j)[..., None], weights[j][..., None], axis=-1)
@@ -181,8 +171,8 @@ def learn_response(
             # Each cell's place, with the rest held: one Gauss-Newton step on its own residuals over all
             # frames, shrunk toward the nominal place (prior sigma shift_prior_mm).
             d = signed_distances(x + shifts[:, 0], y + shifts[:, 1], pose[:, 0], pose[:, 1])
-            slope = np.einsum("nkm,jm,nj->nk", _bspline_slope(np.abs(d), knots), coef, amplitudes) * np.sign(d)
-            slope *= gains
+            slopes = _bspline_basis(np.abs(d), knots, slope=True)
+            slope = np.einsum("nkm,jm,nj->nk", slopes, coef, amplitudes) * np.sign(d) * gains
             jx, jy = -slope * sin_t, slope * cos_t  # d(model)/d(dx), d(model)/d(dy): N x K
             r = frames - gains * np.einsum("nkm,jm,nj->nk", _bspline_basis(np.abs(d), knots), coef, amplitudes)
             prior = (residual if math.isfinite(residual) else 0.01) ** 2 / shift_prior_mm**2
@@ -331,26 +321,7 @@ class LearnedWireEstimator:
         return LearnedFit(True, offset, angle, offset_std, angle_std, rms)
 
 
-def _njit_fast(func):  # type: ignore[no-untyped-def]
-    """As :func:`_njit`, allowing the reassociation that vectorises sums (results change in the last bits)."""
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return func
-    # Reassociation and contraction only: infinities and NaN keep their meaning.
-    return njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(func)
-
-
-def _njit(func):  # type: ignore[no-untyped-def]
-    """Compile with numba when it is installed; the plain function is correct, only slower."""
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return func
-    return njit(cache=True, nogil=True)(func)
-
-
-@_njit_fast
+@compiled_fast
 def _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design):  # type: ignore[no-untyped-def]
     """design[k, j] = g_k B_j(|d_k|) at the pose, d_design[k, j] its derivative in d_k (signed)."""
     c, s = math.cos(angle), math.sin(angle)
@@ -386,7 +357,7 @@ def _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design):  
             d_design[k, j] = slope_scale * (v0 * b0 + v1 * b1 + v2 * b2 + v3 * b3)
 
 
-@_njit_fast
+@compiled_fast
 def _cholesky_solve(factor, b):  # type: ignore[no-untyped-def]
     """Solve (L L^T) x = b in place, L the lower Cholesky factor in ``factor``."""
     m = b.size
@@ -400,7 +371,7 @@ def _cholesky_solve(factor, b):  # type: ignore[no-untyped-def]
         b[j] /= factor[j, j]
 
 
-@_njit_fast
+@compiled_fast
 def _project(dv, design, gram, amplitudes, residual):  # type: ignore[no-untyped-def]
     """Least-squares amplitudes of the design for dv (normal equations by Cholesky: J is 2 or 3), the
     residual; returns its sum of squares. ``gram`` is J x J scratch; it is left holding the Gram matrix's
@@ -437,7 +408,7 @@ def _project(dv, design, gram, amplitudes, residual):  # type: ignore[no-untyped
     return cost
 
 
-@_njit_fast
+@compiled_fast
 def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[no-untyped-def]
     """costs[g]: the least-squares residual of dv at grid pose g, from its design ((G * J) x K, pose-major)
     and inverse Gram matrix (G x J x J)."""
@@ -451,7 +422,7 @@ def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[n
         costs[g] = total - explained
 
 
-@_njit
+@compiled
 def _learned_kernel(  # type: ignore[no-untyped-def]
     dv, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
     start_iterations, out,
@@ -507,7 +478,7 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
     _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], iterations, out)
 
 
-@_njit_fast
+@compiled_fast
 def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, iterations, out):  # type: ignore[no-untyped-def]
     """Gauss-Newton on (offset, angle) from the given pose; out as in _learned_kernel."""
     n, m = x.size, coef.shape[0]

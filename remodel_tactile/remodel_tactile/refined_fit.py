@@ -28,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 from remodel_common.errors import ConfigurationError
 
+from .compiled import compiled
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 from .learned_fit import LearnedResponse, learn_response
@@ -187,16 +188,7 @@ class RefinedWireEstimator:
         return float(out[0]), float(out[1])
 
 
-def _njit(func):  # type: ignore[no-untyped-def]
-    """Compile with numba when it is installed; the plain function is correct, only slower."""
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return func
-    return njit(cache=True, nogil=True)(func)
-
-
-@_njit
+@compiled
 def _uncertainty_kernel(dv, x, y, gains, p, offset, angle, amplitude, width, out):  # type: ignore[no-untyped-def]
     """out = standard deviations of offset and angle: sigma^2 (J^T J)^-1 at the solution, J over
     (offset, angle, amplitude, width); NaN where J^T J is singular."""
@@ -243,7 +235,7 @@ def _uncertainty_kernel(dv, x, y, gains, p, offset, angle, amplitude, width, out
     out[1] = math.sqrt(max(sigma2 * inverse[1, 1], 0.0))
 
 
-@_njit
+@compiled
 def _lm_kernel(dv, x, y, gains, p, q, max_iterations, fix_pose):  # type: ignore[no-untyped-def]
     """Levenberg-Marquardt on q = (offset, angle, log A, log W), in place. Returns (iterations, cost)."""
     n = dv.size

@@ -1,0 +1,21 @@
+"""The decorators that compile the wire fits' kernels with numba (a declared dependency), cached on disk."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from numba import njit
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def compiled(func: F) -> F:
+    """Compile in nopython mode, without the GIL, cached beside the source."""
+    return njit(cache=True, nogil=True)(func)  # type: ignore[return-value]
+
+
+def compiled_fast(func: F) -> F:
+    """As :func:`compiled`, allowing the reassociation that vectorises sums (results change in the last
+    bits); infinities and NaN keep their meaning."""
+    return njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(func)  # type: ignore[return-value]
