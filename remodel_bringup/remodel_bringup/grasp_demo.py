@@ -35,6 +35,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import RemodelError
+from remodel_common.progress import format_time_left, time_left_s
 from remodel_common.topics import first_order_topic, tactile_topic, wire_estimate_topic
 from remodel_grasp.errors import GraspClientError
 from remodel_grasp.grasp_client import GraspClient
@@ -148,6 +149,7 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
         if not spin(lambda: observer.estimate is not None or observer.tactile is not None, 60.0):
             group.check_alive()
             raise BringupError("the tactile chain published nothing within 60 s; see the logs")
+        trials_start = time.monotonic()
         for k in range(args.trials):
             start = time.monotonic()
             with observer.lock:
@@ -200,7 +202,8 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
             print(
                 f"  trial {k + 1:3d}/{args.trials}: {trial.outcome:<17} first |n| {trial.first_pos_err_mm:5.2f} mm "
                 f"|atan m| {trial.first_ang_err_rad:.3f} rad -> final {trial.final_pos_err_mm:5.2f} mm "
-                f"{trial.final_ang_err_rad:.3f} rad, {trial.regrasps} re-grasps ({trial.seconds:.1f} s)",
+                f"{trial.final_ang_err_rad:.3f} rad, {trial.regrasps} re-grasps ({trial.seconds:.1f} s, "
+                f"{format_time_left(time_left_s(k + 1, args.trials, time.monotonic() - trials_start))})",
                 flush=True,
             )
             group.check_alive()

@@ -36,6 +36,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from remodel_common.progress import ProgressBar
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import DatasetError, WeightsError
 from remodel_vision.segmentation import (
@@ -90,6 +91,7 @@ def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool =
         SceneSpec(cables=5, background="plain", diameter_m=(0.005, 0.014), curl_m=(0.0, 0.1), loose_end_fraction=0.5),
     ]
     pool: Pool = []
+    bar = ProgressBar("rendering synthetic scenes", count) if progress else None
     k = 0
     while len(pool) < count:
         k += 1
@@ -98,8 +100,8 @@ def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool =
         except ValueError:
             continue  # a loose, curled cable left the frame: draw another scene
         pool.append((*_at_input_size(scene.image, scene.mask_all, full_resolution), True))
-        if progress:
-            _progress("rendering synthetic scenes", len(pool), count)
+        if bar is not None:
+            bar.update(len(pool))
     return pool
 
 
@@ -194,18 +196,6 @@ def loss_fn(logits: torch.Tensor, target: torch.Tensor, kind: str = "bce+dice") 
     return bce + soft_dice.mean()
 
 
-def _progress(label: str, done: int, total: int, extra: str = "", start: float | None = None) -> None:
-    width = 30
-    filled = int(width * done / total)
-    eta = ""
-    if start is not None and done:
-        eta = f" ETA {(time.monotonic() - start) / done * (total - done):4.0f} s"
-    sys.stderr.write(f"\r{label}: [{'#' * filled}{'.' * (width - filled)}] {done}/{total}{eta} {extra}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
 @dataclass(frozen=True)
 class Distributed:
     """Where this process stands in a torchrun job (rank 0 of 1 without one)."""
@@ -289,7 +279,7 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=args.lr, total_steps=args.iterations)
     losses: list[float] = []
-    train_start = time.monotonic()
+    bar = ProgressBar("training", args.iterations) if job.leader else None
     net.train()
     for step in range(args.iterations):
         if real is not None:
@@ -309,8 +299,8 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         optimiser.step()
         schedule.step()
         losses.append(loss.item())
-        if job.leader and ((step + 1) % 10 == 0 or step + 1 == args.iterations):
-            _progress("training", step + 1, args.iterations, f"loss {np.mean(losses[-50:]):.3f}", train_start)
+        if bar is not None and ((step + 1) % 10 == 0 or step + 1 == args.iterations):
+            bar.update(step + 1, f"loss {np.mean(losses[-50:]):.3f}")
     # What every process ended with (DDP keeps them equal; the record shows it), then rank 0 writes.
     checksum = float(sum(p.detach().double().abs().sum().item() for p in net.parameters()))
     checksums = [checksum]
