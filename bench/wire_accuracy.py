@@ -46,7 +46,7 @@ def contacts(
     ]
 
 
-def time_per_frame_us(estimate, frames: np.ndarray, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
+def time_per_frame_us(estimate, frames, repeats: int = 7) -> float:  # type: ignore[no-untyped-def]
     best = float("inf")
     for _ in range(repeats):
         start = time.perf_counter()
@@ -134,8 +134,9 @@ def main() -> None:
     learn_off, learn_ang, learn_inside = learned_errors(frames, truth)
     near_learn_off, near_learn_ang, near_learn_inside = learned_errors(near_frames, near)
     # wire_params_node has Algorithm 1's fit of each frame already: time the learned estimate given it.
-    seeds = {id(f): seed_est.estimate(f) for f in frames}
-    learned_us = time_per_frame_us(lambda f: learned_est.estimate(f, seed=seeds[id(f)]), frames)
+    # (Row views of an array are new objects at each iteration: pair each frame with its seed explicitly.)
+    with_seeds = [(frame, seed_est.estimate(frame)) for frame in frames]
+    learned_us = time_per_frame_us(lambda pair: learned_est.estimate(pair[0], seed=pair[1]), with_seeds)
     # How often the refined estimate's reported uncertainty holds: |error| inside 2 sigma.
     inside = []
     for frame, fit, c in zip(frames, refined_fits, truth, strict=True):
