@@ -20,6 +20,8 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
+  <!-- MuJoCo has no rosdep key: pip install mujoco==3.3.2 (requirements.txt) -->
+  <exec_depend>rosgraph_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -84,7 +84,7 @@ class PG70Physics:
     @property
     def grip_force_n(self) -> float:
         """Force of the pads on the object, N (0 when not in contact)."""
-        return self.current_limit_a * FORCE_PER_AMP_N if self.in_contact else 0.0
+        return self.force_limit_n if self.in_contact else 0.0
 
     @property
     def status(self) -> smp.Status:
@@ -100,6 +100,36 @@ class PG70Physics:
             if on:
                 s |= flag
         return s
+
+    @property
+    def force_limit_n(self) -> float:
+        """The force the pads press an object with once they touch it, N (the grip current's)."""
+        return self.current_limit_a * FORCE_PER_AMP_N
+
+    @property
+    def closing(self) -> bool:
+        return self.moving and self.target_mm < self.position_mm
+
+    def stop_on_object(self, position_mm: float) -> bool:
+        """A physics engine found the closing pads stopped by an object ``position_mm`` apart: block there.
+
+        For a world that decides contact itself (sim_serial.physics_cell) instead of giving an
+        object width. Returns whether a closing motion was blocked.
+        """
+        if not self.closing:
+            return False
+        self.position_mm = min(max(position_mm, 0.0), smp.POSITION_MAX_MM)
+        self.object_width_mm = self.position_mm + self.force_limit_n / CONTACT_STIFFNESS_N_PER_MM
+        self.in_contact = True
+        self._halt()
+        self.motion_ends.append(MotionEnd.BLOCKED)
+        return True
+
+    def pressed_at(self, position_mm: float) -> None:
+        """While pressing an object, the pads are where the physics engine holds them (the encoder reads it)."""
+        if self.in_contact and not self.moving:
+            self.position_mm = min(max(position_mm, 0.0), smp.POSITION_MAX_MM)
+            self.object_width_mm = self.position_mm + self.force_limit_n / CONTACT_STIFFNESS_N_PER_MM
 
     def _contact_position_mm(self) -> float | None:
         if self.object_width_mm is None:

@@ -14,6 +14,7 @@ import os
 import select
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Self
 
@@ -58,6 +59,9 @@ class PtyDevice:
         self._lock = threading.Lock()  # held by subclasses around their state changes
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        # The device's clock, s: wall time, or a simulated world's time (a physical cell that runs
+        # slower than real time must not let the device's motions run ahead of it).
+        self.clock: Callable[[], float] = time.monotonic
 
     # -- the device logic, supplied by subclasses ------------------------------
     def handle_bytes(self, data: bytes, now_s: float) -> list[bytes]:
@@ -135,7 +139,7 @@ class PtyDevice:
                 continue
             if self.faults.stalled:
                 continue  # a hung device: it neither hears nor speaks
-            now_s = time.monotonic()  # the I/O shell reads the clock; the logic gets it passed in
+            now_s = self.clock()  # the I/O shell reads the clock; the logic gets it passed in
             messages = self.handle_bytes(data, now_s) if data else []
             messages += self.tick(now_s)
             if messages:

@@ -76,6 +76,31 @@ class VirtualPG70(PtyDevice):
             self.physics.advance(now_s)  # motion ends found here stay queued for tick() to report
             return self.physics.grip_force_n
 
+    def jaw_command(self, now_s: float) -> tuple[float, float, bool]:
+        """For a physics engine: the opening the drive holds at ``now_s`` (mm), its grip force (N), and
+        whether it is pressing an object (then the pads push with that force wherever the object is)."""
+        with self._lock:
+            self.physics.advance(now_s)
+            return self.physics.position_mm, self.physics.force_limit_n, self.physics.in_contact
+
+    def stop_on_object(self, position_mm: float, now_s: float) -> bool:
+        """The engine found the closing pads stopped ``position_mm`` apart: the motion ends blocked there."""
+        with self._lock:
+            self.physics.advance(now_s)
+            return self.physics.stop_on_object(position_mm)
+
+    def pressed_at(self, position_mm: float, now_s: float) -> None:
+        """The engine holds the pressing pads ``position_mm`` apart (the cable moved, or gave)."""
+        with self._lock:
+            self.physics.advance(now_s)
+            self.physics.pressed_at(position_mm)
+
+    def release_object(self) -> None:
+        """The engine found nothing between the pads: no object width is left for the next closing."""
+        with self._lock:
+            if not self.physics.in_contact:
+                self.physics.object_width_mm = None
+
     def inject_error(self, code: int, now_s: float) -> None:
         with self._lock:
             self.physics.inject_error(now_s, code)

@@ -1,0 +1,143 @@
+"""The physical cell (MuJoCo): the rod hangs; the jaws push, squeeze, drag and release it; an idle engine rests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from remodel_common.frames import inverse, transform
+from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP
+from remodel_grasp.planning.panda_model import load_scene
+from scipy.spatial.transform import Rotation
+from sim_serial.errors import DeviceConfigError
+from sim_serial.pg70_physics import MotionEnd, PG70Physics
+from sim_serial.physics_cell import CableMaterial, PhysicsCell, PhysicsOptions
+from sim_serial.world import CableSpec, pad_contact
+
+GRIP_N = 5.0
+CLOSING_SPEED_M_S = 0.06  # the coordinator's gripper speed
+TICK_S = 0.005
+
+
+@pytest.fixture(scope="module")
+def settled() -> PhysicsCell:
+    return PhysicsCell(CableSpec(), load_scene())
+
+
+def cable_point_near(cell: PhysicsCell, y_m: float) -> np.ndarray:
+    points = cell.cable_points_world()
+    return points[np.argmin(np.abs(points[:, 1] - y_m))]
+
+
+def tcp_over(point: np.ndarray, shift_m: np.ndarray, turn_rad: float = 0.0) -> np.ndarray:
+    """transform_tcp_to_world for a downward grasp across a cable along world y, pad centre at point + shift."""
+    # Pad x along the cable, pad y down (the approach), pad z (the closing axis) along world -x.
+    rotation = Rotation.from_euler("x", turn_rad).as_matrix() @ np.column_stack([[0, 1, 0], [0, 0, -1], [-1, 0, 0]])
+    return transform(rotation, point + shift_m) @ inverse(TRANSFORM_PAD_TO_TCP)
+
+
+def close_like_a_pg70(cell: PhysicsCell, from_opening_m: float = 0.03, seconds: float = 1.5) -> float | None:
+    """Close at the PG70's speed until the jaws are held apart, then press; the opening where they stopped."""
+    opening, stopped_at = from_opening_m, None
+    for _ in range(round(seconds / TICK_S)):
+        if stopped_at is None:
+            opening = max(0.0, opening - CLOSING_SPEED_M_S * TICK_S)
+            if cell.jaw_force_n() > GRIP_N and cell.jaw_opening_m() > opening + 5e-5:
+                stopped_at = cell.jaw_opening_m()
+        cell.command_jaws(opening, GRIP_N, pressing=stopped_at is not None)
+        cell.step_to(cell.time_s + TICK_S)
+    return stopped_at
+
+
+def test_the_rod_hangs_between_its_supports(settled):
+    cable = CableSpec()
+    vertices = settled.cable_vertices_world()
+    assert np.linalg.norm(vertices[0] - cable.end_a_m) < 1e-4
+    assert settled.end_drift_m() < 2e-4  # the pinned end holds against the rod's weight
+    sag = cable.end_a_m[2] - vertices[:, 2].min()
+    assert 0.015 < sag < 0.03  # about the parabola it started on, as weight and stiffness settled it
+    assert settled.segments >= 15 and settled.model.nplugin == 1  # the elastic rod, not a chain of links
+
+
+def test_closing_jaws_push_the_cable_to_the_middle_stop_on_it_and_press_with_the_grip_force():
+    cell = PhysicsCell(CableSpec(), load_scene())
+    rest = cable_point_near(cell, 0.01)
+    # The hand 4 mm off along the closing axis and 3 mm along the approach, turned 0.1 rad.
+    tcp = tcp_over(rest, np.array([0.004, 0.0, 0.003]), turn_rad=0.1)
+    cell.set_arm(tcp)
+    cell.place_hand()
+    stopped_at = close_like_a_pg70(cell)
+    assert stopped_at is not None, "the jaws closed on nothing"
+    assert 0.0022 < stopped_at < 0.0026  # the 2.5 mm cable stopped them, not a number the world computed
+    assert 0.0022 < cell.jaw_opening_m() < 0.0025  # pressed, the pads and the jacket give a little
+    assert cell.pad_force_n() == pytest.approx(GRIP_N, rel=0.05)
+    held = cable_point_near(cell, 0.01)
+    assert held[0] - rest[0] > 0.003  # the closing jaws pushed the cable toward the hand's middle
+    seen = pad_contact(cell.cable_points_world(), tcp, cell.jaw_opening_m(), 0.0025)
+    assert seen.on_pad
+    assert abs(seen.offset_mm) > 2.0  # it lies where it was caught along the approach, not re-centred
+    assert 0.07 < seen.angle_rad < 0.1  # the turned pad turned the cable with it, the rod's stiffness held it back
+
+
+def test_a_held_cable_is_dragged_and_springs_back_when_released():
+    cell = PhysicsCell(CableSpec(), load_scene())
+    rest = cable_point_near(cell, 0.0)
+    tcp = tcp_over(rest, np.zeros(3))
+    cell.set_arm(tcp)
+    cell.place_hand()
+    assert close_like_a_pg70(cell) is not None
+    for k in range(1, 81):  # up 8 mm in 0.4 s
+        lifted = tcp.copy()
+        lifted[2, 3] += 0.008 * min(1.0, k / 60)
+        cell.set_arm(lifted)
+        cell.step_to(cell.time_s + TICK_S)
+    assert cable_point_near(cell, 0.0)[2] - rest[2] > 0.007  # friction carried it up
+    cell.command_jaws(0.03, GRIP_N, pressing=False)
+    cell.step_to(cell.time_s + 2.0)
+    assert cell.pad_force_n() == 0.0
+    assert np.linalg.norm(cable_point_near(cell, 0.0) - rest) < 5e-4  # its stiffness and weight took it back
+
+
+def test_an_idle_cable_rests_and_wakes_when_the_gripper_comes(settled):
+    away = transform(np.eye(3), np.array([0.3, 0.0, 0.7]))
+    settled.set_arm(away)
+    settled.place_hand()
+    settled.step_to(settled.time_s + 0.5)  # whatever moved settles
+    before = settled.cable_vertices_world()
+    started = settled.time_s
+    assert settled.step_to(started + 1.0) == 0 and settled.resting  # not stepped ...
+    assert settled.time_s == pytest.approx(started + 1.0)  # ... yet its time moved on
+    np.testing.assert_allclose(settled.cable_vertices_world(), before)
+    settled.set_arm(tcp_over(cable_point_near(settled, 0.0), np.array([0.0, 0.0, 0.02])))
+    assert settled.step_to(settled.time_s + 0.1) > 0 and not settled.resting
+
+
+@pytest.mark.parametrize(
+    ("material", "options", "field"),
+    [
+        (CableMaterial(friction=0.0), None, "friction"),
+        (CableMaterial(bending_modulus_pa=1.0), None, "bending_modulus_pa"),
+        (None, PhysicsOptions(timestep_s=0.05), "timestep_s"),
+        (None, PhysicsOptions(solver="Fast"), "solver"),
+        (None, PhysicsOptions(fine_segment_m=0.05, coarse_segment_m=0.01), "fine_segment_m"),
+    ],
+)
+def test_an_invalid_material_or_option_is_refused_by_name(material, options, field):
+    with pytest.raises(DeviceConfigError, match=field):
+        PhysicsCell(CableSpec(), material=material, options=options, settle_s=0.0)
+
+
+def test_the_pg70_closing_on_what_the_engine_found_ends_blocked_and_presses():
+    pg70 = PG70Physics(referenced=True, position_mm=30.0)
+    pg70.advance(0.0)
+    assert pg70.move(0.0, 0.0, 60.0, 300.0, 0.5) == 0
+    pg70.advance(0.4)
+    assert pg70.closing
+    assert pg70.stop_on_object(2.4)
+    assert pg70.take_motion_ends() == [MotionEnd.BLOCKED]
+    assert pg70.position_mm == 2.4 and not pg70.moving and pg70.grip_force_n == pytest.approx(5.0)
+    pg70.pressed_at(2.3)  # the cable gave a little: the encoder reads where the engine holds the pads
+    assert pg70.position_mm == 2.3 and pg70.in_contact
+    assert not pg70.stop_on_object(2.0)  # not closing any more: nothing to stop
+    assert pg70.move(0.5, 30.0, 60.0, 300.0, 0.5) == 0
+    pg70.advance(1.5)
+    assert pg70.position_mm == 30.0 and pg70.grip_force_n == 0.0  # opened: let go
