@@ -12,12 +12,17 @@ finger's own measurements of the same are given as ``measured_*``. A trial
 succeeds when the coordinator ends holding the cable within its tolerances
 (0.5 mm, 0.02 rad).
 
+``--world physics`` (the default) runs the cell on the physics engine (sim_serial.physics_cell: the
+cable an elastic rod the jaws push, squeeze and drag); ``--world geometric`` on the fixed cable.
+The JSON line adds ``world`` and ``real_time_factor`` (simulated over wall time, across the trials).
+
 ``--finger PRESET`` runs the cell with that finger physics (calibrated on 400 rig poses of it, as a lab
 calibrates its own finger); the mechanical presets make their own noise, so the tactile-noise ablation
 changes nothing there.
 
 Prints a summary, then one JSON line.
     python bench/regrasp.py [--trials 100] [--ablation-trials 20] [--finger profile|thin_layer|...]
+                            [--world physics|geometric]
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ def experiment(name: str, trials: int, seed: int, extra: list[str], output_dir: 
         regrasps_mean=round(figures["regrasps_mean"], 3),
         diameter_mean_mm=round(figures["diameter_mean_mm"], 4),
         wall_s=round(figures["wall_s"], 1),
+        real_time_factor=round(figures["real_time_factor"], 3),
     )
     return result
 
@@ -69,9 +75,12 @@ def main() -> None:
     parser.add_argument("--output-dir", default="out/bench_regrasp", help="where each run's CSV, plots and logs go")
     parser.add_argument("--finger", default="profile", choices=FINGER_MODELS, help="the sensing finger's physics")
     parser.add_argument("--calibration-poses", type=int, default=400, help="rig poses of the tactile calibration")
+    parser.add_argument(
+        "--world", default="physics", choices=("physics", "geometric"), help="the simulated world (default physics)"
+    )
     args = parser.parse_args()
-    output_dir = Path(args.output_dir) / args.finger
-    finger = ["--finger-model", args.finger, "--calibration-poses", str(args.calibration_poses)]
+    output_dir = Path(args.output_dir) / args.world / args.finger
+    finger = ["--finger-model", args.finger, "--calibration-poses", str(args.calibration_poses), "--world", args.world]
 
     start = time.monotonic()
     main_run = experiment("all_error_sources", args.trials, args.seed, finger, output_dir)
@@ -112,7 +121,11 @@ def main() -> None:
     d = DELIVERABLE
     print(row.format("deliverable D5.2", *(f"{m} +- {s}" for m, s in d.values()), "", ""))
     machine = f"{platform.machine()} {platform.python_version()}"
-    figures = {"finger": args.finger, **main_run, "ablations": ablations, "machine": machine}
+    print(
+        f"world: {args.world}"
+        + (f", real-time factor {main_run['real_time_factor']:.2f}" if args.world == "physics" else "")
+    )
+    figures = {"finger": args.finger, "world": args.world, **main_run, "ablations": ablations, "machine": machine}
     figures["bench_wall_s"] = round(time.monotonic() - start, 1)
     print(json.dumps(figures))
 

@@ -43,6 +43,11 @@ def _setting(default: Any, help_text: str, choices: tuple[str, ...] = ()) -> Any
 class CellConfig:
     """What a user sets of the simulated cell. Each name is the parameter it becomes, in that parameter's unit."""
 
+    world: str = _setting(
+        "physics",
+        "the simulated world: physics (MuJoCo) or geometric (a fixed cable; sim_world)",
+        ("physics", "geometric"),
+    )
     tactile_port: str = _setting("/tmp/remodel_sim/ttyUSB0", "pty of the virtual finger (sim_world, read_sensor_node)")
     pg70_port: str = _setting("/tmp/remodel_sim/ttyUSB1", "pty of the virtual PG70 (sim_world, pg70_node)")
     finger_id: str = _setting("F001", "the sensing finger's ID (sim_world, grasp_coordinator_node)")
@@ -116,6 +121,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
     coordinator.update(config.coordinator)
     return [
         CellNode("sim_world", "sim_serial", "sim_world", "sim_serial.sim_world_node", {
+            "world": config.world,
             "tactile_port": config.tactile_port,
             "pg70_port": config.pg70_port,
             "finger_id": config.finger_id,

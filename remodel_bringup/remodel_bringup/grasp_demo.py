@@ -42,6 +42,7 @@ from remodel_grasp.grasp_client import GraspClient
 from remodel_grasp.grasp_geometry import grasp_errors
 from remodel_tactile.refined_fit import save_calibration_file
 from remodel_vision.image_conversion import to_rgb8
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from sim_serial.calibration_rig import calibrate_device_fingers
 
@@ -103,6 +104,11 @@ class Observer:
     estimate: WireEstimate | None = None
     feedback: list[GraspCable.Feedback] = field(default_factory=list)
     truth_at_first: WireContact | None = None
+    sim_clock_s: float = math.nan  # the physical world's /clock (nan: the geometric world, which has none)
+
+    def on_clock(self, msg: Clock) -> None:
+        with self.lock:
+            self.sim_clock_s = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     def keep(self, name: str):  # type: ignore[no-untyped-def]
         def callback(msg: object) -> None:
@@ -125,7 +131,8 @@ def _truth_errors(truth: WireContact | None) -> tuple[float, float]:
     return grasp_errors(truth.offset_mm, truth.angle_rad)
 
 
-def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, out: Path) -> list[Trial]:
+def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, out: Path) -> tuple[list[Trial], float]:
+    """The trials, and the physical world's real-time factor over them (nan for the geometric world)."""
     node = Node("grasp_demo", context=context)
     observer = Observer()
     port_topic = tactile_topic(str(Path(args.port_dir) / "ttyUSB0"), FINGER_ID, raw=False)
@@ -134,11 +141,13 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
     node.create_subscription(TactileSensorData, port_topic, observer.keep("tactile"), qos_profile_sensor_data)
     node.create_subscription(FirstOrderParams, first_order_topic(FINGER_ID), observer.keep("first"), 10)
     node.create_subscription(WireEstimate, wire_estimate_topic(FINGER_ID), observer.keep("estimate"), 10)
+    node.create_subscription(Clock, "/clock", observer.on_clock, 10)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     client = GraspClient(node, executor)
     trials: list[Trial] = []
     snapshot = Snapshot()
+    real_time_factor = math.nan
     # This thread spins the executor itself (see spin_until): no spinner thread.
 
     spin = client.spin
@@ -150,6 +159,8 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
             group.check_alive()
             raise BringupError("the tactile chain published nothing within 60 s; see the logs")
         trials_start = time.monotonic()
+        with observer.lock:
+            clock_start = observer.sim_clock_s
         for k in range(args.trials):
             start = time.monotonic()
             with observer.lock:
@@ -207,12 +218,15 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
                 flush=True,
             )
             group.check_alive()
+        with observer.lock:
+            # Simulated over wall time across the trials: whether the physics kept up with the cell.
+            real_time_factor = (observer.sim_clock_s - clock_start) / (time.monotonic() - trials_start)
     finally:
         client.destroy()
         node.destroy_node()
     if snapshot.voltages is not None:
         _grasp_picture(snapshot, out / "grasp.png")
-    return trials
+    return trials, real_time_factor
 
 
 def summary(trials: list[Trial]) -> dict[str, float]:
@@ -342,11 +356,12 @@ def run(args: argparse.Namespace) -> dict[str, float]:
         try:
             print(f"[3/4] {args.trials} grasp trials (camera pose first, then each grasp and its corrections)",
                   flush=True)  # fmt: skip
-            trials = run_trials(args, group, context, out)
+            trials, real_time_factor = run_trials(args, group, context, out)
         finally:
             rclpy.try_shutdown(context=context)
     figures = summary(trials)
     figures["wall_s"] = time.monotonic() - wall_start
+    figures["real_time_factor"] = real_time_factor
     print("[4/4] results")
     print_table(figures)
     with open(out / "trials.csv", "w", newline="") as handle:
@@ -357,7 +372,9 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     if trials:
         _plots(trials, out)
     print(f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}; node logs in {out / 'logs'}")
-    print(f"wall time {figures['wall_s']:.0f} s")
+    rtf = figures["real_time_factor"]
+    world = f"physics, real-time factor {rtf:.2f}" if math.isfinite(rtf) else args.world
+    print(f"wall time {figures['wall_s']:.0f} s ({world})")
     return figures
 
 

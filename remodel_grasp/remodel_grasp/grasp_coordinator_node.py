@@ -126,6 +126,14 @@ class CoordinatorConfig:
     regrasp_open_mm: float = param(
         12.0, "Opening for a re-grasp (the cable stays between the fingers), mm", 3.0, 69.0, writable=True
     )
+    release_settle_s: float = param(
+        0.5,
+        "Wait after opening for a re-grasp, before the arm moves, s: a released cable springs back "
+        "(measured on the physical cell: up to 1 mm, at rest within about a second)",
+        0.0,
+        5.0,
+        writable=True,
+    )
     gripper_speed_mm_s: float = param(60.0, "Finger speed, mm/s", 1.0, 83.0, writable=True)
     gripper_timeout_s: float = param(5.0, "Longest wait for a finger motion, s", 0.5, 60.0, writable=True)
     missed_below_mm: float = param(
@@ -493,6 +501,7 @@ class GraspCoordinatorNode(Node):
                 reading = await self.grasp_at(step.target, goal, step.attempt)
             elif isinstance(step, CorrectTo):
                 await self.gripper_to(self.config.regrasp_open_mm, goal)
+                await self.sleep(self.config.release_settle_s)  # the cable springs back; move once it is still
                 self.feedback(goal, F.PHASE_PLAN, step.attempt, step.shown)
                 # No twin here: turning the open hand by pi about the cable would sweep the fingers through it.
                 await self.move_to_pose(step.target, goal, twin=False)

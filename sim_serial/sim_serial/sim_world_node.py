@@ -1,7 +1,17 @@
 """sim_world: the simulated cable-grasping cell behind the virtual devices and the camera.
 
-One source of truth for the scene (:mod:`sim_serial.world`): the cable hanging
-between its supports, the installed camera, the marker on the finger. It
+One source of truth for the scene: the cable hanging between its supports, the
+installed camera, the marker on the finger. Two worlds (``world``):
+
+* ``physics`` (:mod:`sim_serial.physics_cell`, MuJoCo): the cable is an elastic
+  rod that the closing jaws push, squeeze, drag and twist, and that springs
+  back when released; the PG70 stops where the contact stops it, the pad feels
+  the force the contact makes, and the camera sees the cable as physics shaped
+  it. The engine steps at ``rate_hz`` and ``/clock`` carries its time;
+* ``geometric`` (:mod:`sim_serial.world`): the cable is a fixed sagging curve
+  and the contact is worked out from the gripper's pose (fast; for unit tests).
+
+It
 serves the virtual tactile finger and the virtual PG70 on their pseudo-terminals
 (the real drivers open them as they would USB ports), follows the arm on
 ``/joint_states``, and at ``rate_hz``:
@@ -26,10 +36,12 @@ displaced, as a mis-calibrated camera would, so the fingers miss it).
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from dataclasses import dataclass
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -37,8 +49,9 @@ from remodel_common.errors import ConfigurationError
 from remodel_common.frames import inverse
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, marker_in_world
-from remodel_grasp.planning.panda_model import ARM_JOINTS, PandaModel
+from remodel_grasp.planning.panda_model import ARM_JOINTS, DEFAULT_SCENE, PandaModel, load_scene
 from remodel_vision.image_conversion import array_to_image, camera_info
+from rosgraph_msgs.msg import Clock
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import UInt8
@@ -47,6 +60,7 @@ from remodel_msgs.msg import WireContact as WireContactMsg
 
 from .errors import SimSerialError
 from .finger_mechanics import FINGER_MODELS
+from .physics_cell import CableMaterial, PhysicsCell, PhysicsModelError, PhysicsOptions
 from .synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
 from .tactile_physics import NO_CONTACT, SiliconeModel, WireContact
 from .virtual_finger import VirtualTactileDevice
@@ -93,9 +107,25 @@ class SimWorldConfig:
         writable=True,
     )
     tcp_offset_m: float = param(-0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1)
+    world: str = param(
+        "physics",
+        "physics: the cable an elastic rod in MuJoCo, contact and the PG70's stop decided by the engine; "
+        "geometric: a fixed curve, contact from the gripper's pose (fast, for unit tests)",
+        choices=("physics", "geometric"),
+    )
+    scene_file: str = param(
+        "", "Scene of the physical cell (remodel_grasp's config/scene.yaml format); empty: the planner's"
+    )
+    physics_timestep_s: float = param(0.002, "Step of the physics engine, s", 0.0001, 0.005)
+    cable_bending_modulus_pa: float = param(
+        1.0e8, "Young's modulus of a solid rod as stiff in bending as the cable, Pa (physics)", 1e5, 1e11
+    )
+    cable_friction: float = param(1.0, "Friction of the cable on the pads (physics)", 0.05, 3.0)
 
 
 PARAMS = param_specs(SimWorldConfig)
+MAX_CATCH_UP_S = 2.0  # further behind the wall clock, the physical cell drops the debt (and says so in its RTF)
+MAX_SLICES_PER_TICK = 4  # periods of the physical cell stepped in one tick before the pad is published
 
 
 def xyz(values: tuple[float, ...], parameter: str) -> tuple[float, float, float]:
@@ -118,6 +148,23 @@ class SimWorldNode(Node):
             self.config.cable_diameter_m,
         ).validated()
         self.cable_world = self.cable.points_world()
+        self.scene_objects = load_scene(self.config.scene_file or DEFAULT_SCENE)
+        self.physics: PhysicsCell | None = None
+        self.physics_started_wall_s: float | None = None
+        self.physics_started_sim_s = 0.0
+        self.rtf_logged_sim_s = 0.0
+        self.last_frame: tuple[tuple[float, ...], Image] | None = None  # the last frame's scene and image
+        self.ticks, self.longest_tick_gap_s = 0, 0.0
+        self.last_tick_wall_s: float | None = None
+        self.cable_moved = False
+        self.physics_paced_wall_s = 0.0
+        self.physics_paced_sim_s = 0.0
+        self.last_sim_clock_s = 0.0
+        self.sim_time_offset_s = 0.0  # keeps the engine's clock running on when the cell is rebuilt
+        if self.config.world == "physics":
+            self.physics = self._build_physics(self.cable)
+            self.cable_world = self.physics.cable_points_world(0.002)
+            self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         self.camera_rig = CameraRig(xyz(self.config.camera_position, "camera_position"))
         self.transform_camera_to_world = self.camera_rig.transform_camera_to_world()
         self.panda = PandaModel(tcp_offset_m=self.config.tcp_offset_m)
@@ -125,6 +172,9 @@ class SimWorldNode(Node):
         self.have_joint_states = False
         self.capture_opening_m = 0.0
         self.last_opening_m = 0.0
+        self.hand_placed = False
+        self.joint_state_stamp_ns = 0
+        self.physics_q = np.zeros(7)  # the arm's joints the physical hand was last put at
         self.contact = NO_CONTACT
         seed = self.config.seed
         silicone = SiliconeModel(noise_fraction=self.config.tactile_noise_fraction)
@@ -138,13 +188,21 @@ class SimWorldNode(Node):
         self.pg70 = VirtualPG70(self.config.pg70_port, seed=seed)
         self.finger.repeatable_noise = self.config.repeatable_noise
         self.fresh_noise_rng = np.random.default_rng(seed + 101)
+        if self.physics is not None:
+            self.pg70.clock = self.sim_clock_s  # the PG70 moves in the engine's time, never ahead of it
         self.finger.start()
         self.pg70.start()
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/world_truth", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, "sim/set_cable", self._on_set_cable, 10)
         self.create_subscription(UInt8, "sim/pg70_fault", self._on_pg70_fault, 10)
-        self.create_timer(1.0 / self.config.rate_hz, self._update_contact)
+        # The physical cell steps in its own thread: a camera frame (~0.1 s of work) or a slow callback
+        # must not hold the engine, the PG70's stop and the pad back (the executor's timer would).
+        self.physics_lock = threading.Lock()
+        self.physics_stop = threading.Event()
+        self.physics_thread: threading.Thread | None = None
+        if self.physics is None:
+            self.create_timer(1.0 / self.config.rate_hz, self._update_contact)
         self.spec = SceneSpec(
             camera=DEFAULT_CAMERA,
             background=self.config.background,
@@ -159,11 +217,43 @@ class SimWorldNode(Node):
             self.image_pub = self.create_publisher(Image, "image", qos_profile_sensor_data)
             self.info_pub = self.create_publisher(CameraInfo, "camera_info", qos_profile_sensor_data)
             self.create_timer(1.0 / self.config.camera_rate_hz, self._render)
+        if self.physics is not None:
+            self.physics_thread = threading.Thread(target=self._physics_loop, name="physics", daemon=True)
+            self.physics_thread.start()
         self.get_logger().info(
             f"cable {self.cable.diameter_m * 1000:.1f} mm between {list(self.cable.end_a_m)} and "
             f"{list(self.cable.end_b_m)}; tactile finger {self.config.finger_id} on {self.finger.port_path}, "
             f"PG70 on {self.pg70.port_path}; camera at {list(self.camera_rig.position_m)}"
         )
+
+    def sim_clock_s(self) -> float:
+        """The physical cell's time, s (monotonic over rebuilds of the cell)."""
+        return self.sim_time_offset_s + (self.physics.time_s if self.physics is not None else 0.0)
+
+    def _rebuild_physics(self) -> None:
+        self.physics = self._build_physics(self.cable)
+        # The clock runs on from the last good tick (an engine that went unstable has reset its time).
+        self.sim_time_offset_s = self.last_sim_clock_s - self.physics.time_s
+        self.hand_placed = False
+
+    def _build_physics(self, cable: CableSpec) -> PhysicsCell:
+        """The MuJoCo cell with this cable, settled under gravity."""
+        started = time.monotonic()
+        material = CableMaterial(
+            diameter_m=cable.diameter_m,
+            bending_modulus_pa=self.config.cable_bending_modulus_pa,
+            twisting_modulus_pa=self.config.cable_bending_modulus_pa / 3.0,
+            friction=self.config.cable_friction,
+        )
+        cell = PhysicsCell(
+            cable, self.scene_objects, material, PhysicsOptions(timestep_s=self.config.physics_timestep_s)
+        )
+        sag = float(np.max(cable.points_world()[:, 2]) - np.min(cell.cable_vertices_world()[:, 2]))
+        self.get_logger().info(
+            f"physics: a {cell.segments}-segment elastic rod, settled in {time.monotonic() - started:.2f} s "
+            f"(sags {sag * 1000:.1f} mm)"
+        )
+        return cell
 
     # -- inputs ---------------------------------------------------------------------
 
@@ -175,6 +265,7 @@ class SimWorldNode(Node):
         try:
             self.q = np.array([msg.position[list(msg.name).index(name)] for name in ARM_JOINTS])
             self.have_joint_states = True
+            self.joint_state_stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         except (ValueError, IndexError):
             self.get_logger().warning("joint_states without the 7 arm joints", throttle_duration_sec=10.0)
 
@@ -194,13 +285,26 @@ class SimWorldNode(Node):
             self.get_logger().error(f"sim/set_cable refused: {exc}")
             return
         self.cable_world = self.cable.points_world()
+        if self.physics is not None:
+            with self.physics_lock:
+                self._rebuild_physics()
+                self.cable_world = self.physics.cable_points_world(0.002)
         self.get_logger().info(f"cable moved: supports at {np.round(end_a, 3).tolist()}, {np.round(end_b, 3).tolist()}")
 
     def _on_pg70_fault(self, msg: UInt8) -> None:
-        self.pg70.inject_error(int(msg.data), time.monotonic())
+        self.pg70.inject_error(int(msg.data), self.pg70.clock())
         self.get_logger().warning(f"PG70 fault 0x{msg.data:02X} injected")
 
     # -- the contact ----------------------------------------------------------------------
+    def _physics_loop(self) -> None:
+        period_s = 1.0 / self.config.rate_hz
+        next_s = time.monotonic()
+        while not self.physics_stop.is_set():
+            with self.physics_lock:
+                self._step_physics()
+            next_s = max(next_s + period_s, time.monotonic())
+            self.physics_stop.wait(max(0.0, next_s - time.monotonic()))
+
     def _update_contact(self) -> None:
         if not self.have_joint_states:
             return
@@ -221,6 +325,134 @@ class SimWorldNode(Node):
             )
         else:
             contact = NO_CONTACT
+        self._publish_contact(contact, force)
+
+    def _step_physics(self) -> None:
+        """One tick of the physical cell: the arm in, the engine on in slices with the PG70, the pad out."""
+        cell = self.physics
+        assert cell is not None
+        if self.physics_started_wall_s is None:
+            self.physics_started_wall_s, self.physics_started_sim_s = time.monotonic(), self.sim_clock_s()
+        transform_tcp_to_world = self.panda.tcp_pose(self.q).homogeneous if self.have_joint_states else None
+        if transform_tcp_to_world is not None and not self.hand_placed:
+            cell.set_arm(transform_tcp_to_world, self.q)
+            cell.place_hand()  # the arm's first state: the hand starts there, it does not fly there
+            self.hand_placed = True
+            self.physics_q = self.q.copy()
+        # Real time: the engine catches up with the wall clock (a tick delayed by the camera's render
+        # or by the other processes steps further), in slices of one period, each with the PG70's
+        # command and stop, so that the jaws never skip past the cable. More than MAX_CATCH_UP_S behind,
+        # the debt is dropped: a cell that cannot keep up runs slower than real time, and its clock
+        # (the PG70's too) says so.
+        period_s = 1.0 / self.config.rate_hz
+        wall_s = time.monotonic()
+        behind_s = (wall_s - self.physics_paced_wall_s) - (self.sim_clock_s() - self.physics_paced_sim_s)
+        if self.physics_paced_wall_s == 0.0 or behind_s > MAX_CATCH_UP_S:
+            self.physics_paced_wall_s, self.physics_paced_sim_s = wall_s, self.sim_clock_s()
+            behind_s = period_s
+        force_limit_n = 0.0
+        # At most MAX_SLICES_PER_TICK at once: the pad and the truth are published after every few
+        # slices, and the debt left is caught up by the next ticks.
+        slices = min(MAX_SLICES_PER_TICK, max(1, round(behind_s / period_s)))
+        start_q, end_q = self.physics_q, self.q.copy()
+        for k in range(slices):
+            now = self.sim_clock_s()
+            if transform_tcp_to_world is not None:
+                # The arm between the states it reported, as it moved: a late tick must not make the
+                # hand jump (and strike the cable) where the arm glided.
+                q = start_q + (end_q - start_q) * (k + 1) / slices
+                cell.set_arm(self.panda.tcp_pose(q).homogeneous, q)
+            opening_mm, force_limit_n, pressing = self.pg70.jaw_command(now)
+            cell.command_jaws(opening_mm / 1000.0, force_limit_n, pressing)
+            try:
+                cell.step_to(cell.time_s + period_s)
+            except PhysicsModelError as exc:
+                self.get_logger().error(f"{exc}: the cell is rebuilt with the cable at rest")
+                self._rebuild_physics()
+                return
+            if cell.resting:
+                continue
+            physical_opening_mm = cell.jaw_opening_m() * 1000.0
+            jaw_force_n = cell.jaw_force_n()
+            # The pads are held apart by the cable: the PG70's closing motion ends blocked where they are.
+            if not pressing and jaw_force_n > 0.5 * force_limit_n and physical_opening_mm > opening_mm + 0.05:
+                if self.pg70.stop_on_object(physical_opening_mm, now):
+                    where = ""
+                    if transform_tcp_to_world is not None:
+                        seen = pad_contact(
+                            cell.cable_points_world(),
+                            transform_tcp_to_world,
+                            cell.jaw_opening_m(),
+                            self.cable.diameter_m,
+                        )
+                        where = f", {seen.offset_mm:.2f} mm from the pad centre" if seen.on_pad else ", off the pad"
+                    self.get_logger().info(
+                        f"physics: the cable stopped the PG70 at {physical_opening_mm:.2f} mm "
+                        f"({jaw_force_n:.1f} N on the jaws, {cell.pad_force_n():.1f} N on the pad{where}; "
+                        f"arm state {(time.time_ns() - self.joint_state_stamp_ns) / 1e6:.0f} ms old)"
+                    )
+            elif pressing:
+                self.pg70.pressed_at(physical_opening_mm, now)
+            elif jaw_force_n < 0.05:
+                self.pg70.release_object()
+        self.physics_q = end_q
+        self.last_sim_clock_s = self.sim_clock_s()
+        self.last_opening_m = cell.jaw_opening_m()
+        contact, force = NO_CONTACT, 0.0
+        if not cell.resting:
+            self.cable_moved = True
+            force = cell.pad_force_n()
+            if force > 3.0 * force_limit_n:
+                # A transient of the engine (a jaw striking the cable); the finger's range ends at 100 N.
+                self.get_logger().warning(
+                    f"physics: {force:.1f} N on the pad (grip {force_limit_n:.1f} N)", throttle_duration_sec=5.0
+                )
+                force = min(force, 100.0)
+            if transform_tcp_to_world is not None and force > 0.05:
+                seen = pad_contact(
+                    cell.cable_points_world(), transform_tcp_to_world, cell.jaw_opening_m(), self.cable.diameter_m
+                )
+                if seen.on_pad:
+                    contact = WireContact(
+                        True,
+                        seen.offset_mm,
+                        seen.angle_rad,
+                        seen.curvature_per_mm,
+                        self.cable.diameter_m * 1000.0,
+                        force,
+                    )
+        self._publish_contact(contact, force if contact.in_contact else 0.0)
+        self.ticks += 1
+        if self.last_tick_wall_s is not None:
+            self.longest_tick_gap_s = max(self.longest_tick_gap_s, wall_s - self.last_tick_wall_s)
+        self.last_tick_wall_s = wall_s
+        if self.sim_clock_s() - self.rtf_logged_sim_s >= 30.0:
+            self.rtf_logged_sim_s = self.sim_clock_s()
+            self.get_logger().info(
+                f"physics: real-time factor {self.real_time_factor():.2f} since start; {self.ticks} ticks, "
+                f"the longest gap between two {self.longest_tick_gap_s * 1000:.0f} ms"
+            )
+            self.ticks, self.longest_tick_gap_s = 0, 0.0
+        sim_ns = round(self.sim_clock_s() * 1e9)
+        self.clock_pub.publish(Clock(clock=Time(sec=sim_ns // 10**9, nanosec=sim_ns % 10**9)))
+
+    def real_time_factor(self) -> float:
+        """Simulated over wall time since the engine's first tick (nan before it)."""
+        if self.physics is None or self.physics_started_wall_s is None:
+            return float("nan")
+        wall = time.monotonic() - self.physics_started_wall_s
+        return (self.sim_clock_s() - self.physics_started_sim_s) / wall if wall > 0 else float("nan")
+
+    def _publish_contact(self, contact: WireContact, force: float) -> None:
+        if contact.in_contact != self.contact.in_contact and self.physics is not None:
+            self.get_logger().info(
+                f"physics: the cable {'lies on' if contact.in_contact else 'left'} the pad"
+                + (
+                    f" at {contact.offset_mm:.2f} mm, {contact.angle_rad:.3f} rad, {force:.1f} N"
+                    if contact.in_contact
+                    else ""
+                )
+            )
         if contact != self.contact:
             self.finger.set_contact(contact)
             self.contact = contact
@@ -241,6 +473,10 @@ class SimWorldNode(Node):
     def _render(self) -> None:
         stamp = self.get_clock().now().to_msg()  # the moment the scene is read, not when the render is done
         world_to_camera = inverse(self.transform_camera_to_world)
+        if self.physics is not None and self.cable_moved:
+            with self.physics_lock:
+                self.cable_world = self.physics.cable_points_world(0.002)
+                self.cable_moved = False
         drawn = self.cable_world + np.asarray(self.config.camera_error_shift_m, dtype=float)
         cable_camera = drawn @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
         opening_m = self.last_opening_m
@@ -249,6 +485,23 @@ class SimWorldNode(Node):
         # Drawn only when it faces the camera and lies in front of it.
         facing = marker_camera[2, 3] > 0.05 and marker_camera[:3, 2] @ -marker_camera[:3, 3] > 0.0
         drawn_marker = bool(self.have_joint_states and facing)
+        state: list[int] = []
+        if self.config.repeatable_noise:
+            # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
+            # (The opening matters only to a marker in view: the fingers may still be opening at home.)
+            seen = (
+                *self.q,
+                opening_m if drawn_marker else 0.0,
+                *self.cable.end_a_m,
+                *self.cable.end_b_m,
+                *self.cable_world.mean(axis=0),  # the physical cable moves between still views
+            )
+            state = [round(v * 1e4) for v in seen]
+            # A still scene repeats its frame: the render (~0.1 s) is spent only when something moved.
+            key = (*state, *self.config.camera_error_shift_m, self.config.camera_noise_std)
+            if self.last_frame is not None and key == self.last_frame[0]:
+                self._publish_frame(self.last_frame[1], stamp)
+                return
         try:
             scene = render_scene(
                 self.spec,
@@ -262,21 +515,25 @@ class SimWorldNode(Node):
             self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
             return
         if self.config.repeatable_noise:
-            # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
-            # (The opening matters only to a marker in view: the fingers may still be opening at home.)
-            seen = (*self.q, opening_m if drawn_marker else 0.0, *self.cable.end_a_m, *self.cable.end_b_m)
-            state = [round(v * 1e4) for v in seen]
             noise_rng = np.random.default_rng([self.config.seed + 101, *(abs(v) for v in state)])
         else:
             noise_rng = self.fresh_noise_rng
         noisy = with_sensor_noise(scene.image, self.config.camera_noise_std, noise_rng)
         image = array_to_image(noisy, "rgb8", "camera_optical")
+        if self.config.repeatable_noise:
+            self.last_frame = (key, image)
+        self._publish_frame(image, stamp)
+
+    def _publish_frame(self, image: Image, stamp: Time) -> None:
         image.header.stamp = stamp
         self.info.header.stamp = stamp
         self.image_pub.publish(image)
         self.info_pub.publish(self.info)
 
     def destroy_node(self) -> None:
+        if getattr(self, "physics_thread", None) is not None:
+            self.physics_stop.set()
+            self.physics_thread.join(timeout=2.0)  # type: ignore[union-attr]
         for device in (getattr(self, "finger", None), getattr(self, "pg70", None)):
             if device is not None:
                 device.stop()
