@@ -314,6 +314,8 @@ class PhysicsCell:
             [m.geom(name).id for name in (SENSING_PAD_GEOM, "sensing_finger_rest", "plain_pad")]
         )
         self._cable_geom_ids = np.flatnonzero(np.isin(m.geom_bodyid, self._cable_bodies))
+        self._is_cable_geom = np.zeros(m.ngeom, dtype=bool)
+        self._is_cable_geom[self._cable_geom_ids] = True
         self._jaw_qpos = m.joint("sensing_jaw").qposadr[0]
         self._plain_jaw_qpos = m.joint("plain_jaw").qposadr[0]
         self._jaw_dofs = np.array([m.joint(name).dofadr[0] for name in ("sensing_jaw", "plain_jaw")])
@@ -410,7 +412,7 @@ class PhysicsCell:
         vertices = self.cable_vertices_world()
         # The fingers reach 45 mm from the pad centre (pad and finger behind it) and open to 69 mm.
         near = float(np.min(np.linalg.norm(vertices - hand, axis=1))) < REST_CLEARANCE_M
-        self._resting = not near and not bool(np.isin(self.data.contact.geom, self._cable_geom_ids).any())
+        self._resting = not near and not (self.data.ncon and bool(self._is_cable_geom[self.data.contact.geom].any()))
         return self._resting
 
     def _rest(self, time_s: float) -> None:
@@ -458,10 +460,14 @@ class PhysicsCell:
 
     def _contact_force(self, geoms: npt.NDArray[np.int64]) -> float:
         """Sum of the normal forces of the contacts between the cable and any of ``geoms``, N."""
+        if self.data.ncon == 0:
+            return 0.0
         pairs = self.data.contact.geom
-        cable = np.isin(pairs, self._cable_geom_ids)
-        other = np.isin(pairs, geoms)
-        selected = np.flatnonzero((cable[:, 0] & other[:, 1]) | (cable[:, 1] & other[:, 0]))
+        cable = self._is_cable_geom[pairs]
+        other = np.zeros(self.model.ngeom, dtype=bool)
+        other[geoms] = True
+        other_pairs = other[pairs]
+        selected = np.flatnonzero((cable[:, 0] & other_pairs[:, 1]) | (cable[:, 1] & other_pairs[:, 0]))
         wrench = np.zeros(6)
         total = 0.0
         for k in selected:

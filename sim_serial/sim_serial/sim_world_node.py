@@ -7,7 +7,7 @@ installed camera, the marker on the finger. Two worlds (``world``):
   rod that the closing jaws push, squeeze, drag and twist, and that springs
   back when released; the PG70 stops where the contact stops it, the pad feels
   the force the contact makes, and the camera sees the cable as physics shaped
-  it. The engine steps at ``rate_hz`` and ``/clock`` carries its time;
+  it. The engine exchanges with the devices at ``physics_rate_hz`` and ``/clock`` carries its time;
 * ``geometric`` (:mod:`sim_serial.world`): the cable is a fixed sagging curve
   and the contact is worked out from the gripper's pose (fast; for unit tests).
 
@@ -98,7 +98,9 @@ class SimWorldConfig:
     background: str = param("drip", "What the camera sees behind the cable", choices=BACKGROUNDS)
     camera_noise_std: float = param(3.0, "Camera sensor noise per frame, grey levels", 0.0, 50.0, writable=True)
     camera_rate_hz: float = param(2.0, "Camera frame rate, Hz (0: no camera)", 0.0, 30.0)
-    rate_hz: float = param(200.0, "Rate of the contact computation and of sim/world_truth, Hz", 10.0, 1000.0)
+    rate_hz: float = param(
+        200.0, "Rate of the contact computation and of sim/world_truth, Hz (the geometric world)", 10.0, 1000.0
+    )
     marker_id: int = param(7, "ArUco id of the finger's marker (DICT_4X4_50)", 0, 49)
     marker_size_m: float = param(0.04, "Side of the marker's black square, m", 0.005, 0.5)
     camera_error_shift_m: tuple[float, ...] = param(
@@ -117,6 +119,13 @@ class SimWorldConfig:
         "", "Scene of the physical cell (remodel_grasp's config/scene.yaml format); empty: the planner's"
     )
     physics_timestep_s: float = param(0.002, "Step of the physics engine, s", 0.0001, 0.005)
+    physics_rate_hz: float = param(
+        100.0,
+        "Rate at which the physical cell exchanges with the arm, the PG70 and the finger, Hz "
+        "(the engine steps physics_timestep_s in between)",
+        20.0,
+        500.0,
+    )
     cable_bending_modulus_pa: float = param(
         1.0e8, "Young's modulus of a solid rod as stiff in bending as the cable, Pa (physics)", 1e5, 1e11
     )
@@ -297,7 +306,7 @@ class SimWorldNode(Node):
 
     # -- the contact ----------------------------------------------------------------------
     def _physics_loop(self) -> None:
-        period_s = 1.0 / self.config.rate_hz
+        period_s = 1.0 / self.config.physics_rate_hz
         next_s = time.monotonic()
         while not self.physics_stop.is_set():
             with self.physics_lock:
@@ -344,7 +353,7 @@ class SimWorldNode(Node):
         # command and stop, so that the jaws never skip past the cable. More than MAX_CATCH_UP_S behind,
         # the debt is dropped: a cell that cannot keep up runs slower than real time, and its clock
         # (the PG70's too) says so.
-        period_s = 1.0 / self.config.rate_hz
+        period_s = 1.0 / self.config.physics_rate_hz
         wall_s = time.monotonic()
         behind_s = (wall_s - self.physics_paced_wall_s) - (self.sim_clock_s() - self.physics_paced_sim_s)
         if self.physics_paced_wall_s == 0.0 or behind_s > MAX_CATCH_UP_S:
