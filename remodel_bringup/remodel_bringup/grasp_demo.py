@@ -61,6 +61,8 @@ DELIVERABLE = {
     "final_ang": (0.11, 0.07),
 }
 FINGER_ID = "F001"
+FILM_RATE_HZ = 4.0  # frames a second of the trial's GIF (trial.gif), played in real time
+MAX_FILM_FRAMES = 160
 
 
 @dataclass
@@ -93,6 +95,17 @@ class Snapshot:
 
 
 @dataclass
+class FilmFrame:
+    """One moment of the filmed trial: the camera (half size), the pad, the phase, the truth."""
+
+    seconds: float
+    image: np.ndarray | None
+    voltages: np.ndarray | None
+    phase: str
+    truth: WireContact | None
+
+
+@dataclass
 class Observer:
     """Collects the truth and the last camera / tactile messages (its lock guards them if a spinner thread is used)."""
 
@@ -105,6 +118,19 @@ class Observer:
     feedback: list[GraspCable.Feedback] = field(default_factory=list)
     truth_at_first: WireContact | None = None
     sim_clock_s: float = math.nan  # the physical world's /clock (nan: the geometric world, which has none)
+    camera: Image | None = None
+    film: list[FilmFrame] = field(default_factory=list)
+    filming_since: float | None = None  # wall time the filmed trial began; None: not filming
+
+    def film_frame(self) -> None:
+        """Keep what the camera and the pad show now, while a trial is filmed (a timer calls it)."""
+        with self.lock:
+            if self.filming_since is None or len(self.film) >= MAX_FILM_FRAMES:
+                return
+            image = to_rgb8(self.camera)[::2, ::2].copy() if self.camera is not None else None
+            voltages = np.asarray(self.tactile.voltages) if self.tactile is not None else None
+            phase = self.feedback[-1].phase_name if self.feedback else ""
+            self.film.append(FilmFrame(time.monotonic() - self.filming_since, image, voltages, phase, self.truth))
 
     def on_clock(self, msg: Clock) -> None:
         with self.lock:
@@ -142,6 +168,10 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
     node.create_subscription(FirstOrderParams, first_order_topic(FINGER_ID), observer.keep("first"), 10)
     node.create_subscription(WireEstimate, wire_estimate_topic(FINGER_ID), observer.keep("estimate"), 10)
     node.create_subscription(Clock, "/clock", observer.on_clock, 10)
+    node.create_subscription(Image, "image", observer.keep("camera"), qos_profile_sensor_data)
+    node.create_timer(1.0 / FILM_RATE_HZ, observer.film_frame)
+    # The second trial is filmed (the first begins with the long camera-pose phase).
+    filmed = 1 if args.trials > 1 else 0
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     client = GraspClient(node, executor)
@@ -166,6 +196,7 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
             with observer.lock:
                 observer.feedback.clear()
                 observer.truth_at_first = None
+                observer.filming_since = time.monotonic() if k == filmed else None
             try:
                 result = client.grasp_and_wait(
                     args.trial_timeout_s,
@@ -178,6 +209,7 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
                 raise BringupError(f"trial {k + 1}: {exc}") from exc
             spin(lambda: False, 0.1)  # the truth of the grasp now held
             with observer.lock:
+                observer.filming_since = None
                 final_truth = observer.truth
                 held = observer.estimate
                 diameter_mm = (
@@ -226,6 +258,8 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
         node.destroy_node()
     if snapshot.voltages is not None:
         _grasp_picture(snapshot, out / "grasp.png")
+    if observer.film:
+        _trial_film(observer.film, filmed + 1, out / "trial.gif")
     return trials, real_time_factor
 
 
@@ -332,6 +366,41 @@ def _grasp_picture(snapshot: Snapshot, path: Path) -> None:
     plt.close(fig)
 
 
+def _trial_film(frames: list[FilmFrame], trial: int, path: Path) -> None:
+    """An animated GIF of one trial: the camera and the pad side by side, the phase and the true error."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from PIL import Image as PILImage
+    from remodel_tactile.plotting import MAP, TrueWire, draw_tactile_map
+
+    pictures = []
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), gridspec_kw={"width_ratios": [1.33, 1]})
+    for frame in frames:
+        for ax in axes:
+            ax.clear()
+        if frame.image is not None:
+            axes[0].imshow(frame.image)
+        axes[0].axis("off")
+        axes[0].set_title(f"trial {trial}, {frame.seconds:5.1f} s: {frame.phase}")
+        truth = frame.truth if frame.truth is not None and frame.truth.in_contact else None
+        if frame.voltages is not None:
+            wire = TrueWire(truth.offset_mm, truth.angle_rad) if truth is not None else None
+            position, angle = _truth_errors(truth)
+            title = f"pad; true |n| {position:.2f} mm, |atan m| {angle:.3f} rad" if truth else "pad: no contact"
+            draw_tactile_map(axes[1], frame.voltages, mode=MAP, truth=wire, title=title)
+        fig.tight_layout()
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=60)
+        buffer.seek(0)
+        pictures.append(PILImage.open(buffer).convert("P", palette=PILImage.Palette.ADAPTIVE))
+    plt.close(fig)
+    pictures[0].save(path, save_all=True, append_images=pictures[1:], duration=int(1000 / FILM_RATE_HZ), loop=0)
+
+
 def run(args: argparse.Namespace) -> dict[str, float]:
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -371,7 +440,10 @@ def run(args: argparse.Namespace) -> dict[str, float]:
             writer.writerow(asdict(trial))
     if trials:
         _plots(trials, out)
-    print(f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}; node logs in {out / 'logs'}")
+    print(
+        f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}, {out / 'trial.gif'}; "
+        f"node logs in {out / 'logs'}"
+    )
     rtf = figures["real_time_factor"]
     world = f"physics, real-time factor {rtf:.2f}" if math.isfinite(rtf) else args.world
     print(f"wall time {figures['wall_s']:.0f} s ({world})")
