@@ -309,8 +309,13 @@ class SimWorldNode(Node):
         period_s = 1.0 / self.config.physics_rate_hz
         next_s = time.monotonic()
         while not self.physics_stop.is_set():
-            with self.physics_lock:
-                self._step_physics()
+            try:
+                with self.physics_lock:
+                    self._step_physics()
+            except Exception as exc:  # the cell cannot go on without its physics: say why and stop the node
+                self.get_logger().fatal(f"the physical cell stopped: {exc!r}; sim_world shuts down")
+                self.context.try_shutdown()
+                return
             next_s = max(next_s + period_s, time.monotonic())
             self.physics_stop.wait(max(0.0, next_s - time.monotonic()))
 
