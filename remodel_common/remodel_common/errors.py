@@ -27,3 +27,7 @@ class SerialLinkError(RemodelError):
 
 class RealtimeError(RemodelError):
     """A real-time scheduling priority was asked for and the system refused it (no rights, not Linux)."""
+
+
+class BagError(RemodelError):
+    """A recording could not be written or read, or a message type has no definition to record it with."""

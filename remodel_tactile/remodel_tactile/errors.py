@@ -42,3 +42,7 @@ class InvalidValueError(TactileError, ValueError):
 
 class RecordingError(TactileError):
     """A calibration recording (CSV) cannot be used; the message names the file and the line or column."""
+
+
+class ReplayError(TactileError):
+    """A recording cannot be replayed as asked (no such topic, no tactile topic, a type not importable here)."""
