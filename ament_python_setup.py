@@ -31,6 +31,9 @@ def setup_package(name: str, description: str) -> None:
     launch_files = sorted(str(p.relative_to(here)) for p in (here / "launch").glob("*.launch.py"))
     if launch_files:
         data_files.append((f"share/{name}/launch", launch_files))
+    config_files = sorted(str(p.relative_to(here)) for p in (here / "config").glob("*") if p.is_file())
+    if config_files:  # RViz and Foxglove views: share/<pkg>/config
+        data_files.append((f"share/{name}/config", config_files))
     scripts = [f"{script} = {target}" for script, target in project["scripts"].items() if target.startswith(f"{name}.")]
     setup(
         name=name,

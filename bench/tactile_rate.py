@@ -41,9 +41,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from remodel_bringup.launcher import ProcessGroup
 from remodel_common.errors import RealtimeError
+from remodel_common.fast_lane import FastLane
 from remodel_common.realtime import set_realtime_priority
 from remodel_common.ros_cli import wait_until
-from remodel_tactile.fast_lane import FastLane
 
 from remodel_msgs.msg import FirstOrderParams
 

@@ -42,9 +42,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from remodel_bringup.launcher import NodeProcess, ProcessGroup
+from remodel_common.fast_lane import FastLane
 from remodel_common.ros_cli import wait_until
 from remodel_common.topics import tactile_topic
-from remodel_tactile.fast_lane import FastLane
 from remodel_tactile.protocol import VOLTS_PER_COUNT
 from sim_serial.pg70_physics import PG70Physics
 from sim_serial.tactile_physics import WireContact

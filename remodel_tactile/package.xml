@@ -10,6 +10,7 @@
   <exec_depend>remodel_msgs</exec_depend>
   <exec_depend>remodel_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

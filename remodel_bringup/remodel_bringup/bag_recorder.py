@@ -18,6 +18,7 @@ import functools
 import importlib
 import re
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from remodel_common.bag import BagWriter, QosOffer, split_type_name
 from remodel_common.errors import BagError, ConfigurationError
+from remodel_common.fast_lane import FastLane
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 
 IMAGE_TYPE = "sensor_msgs/msg/Image"
@@ -85,6 +87,8 @@ class BagRecorderNode(Node):
         except BagError as exc:
             raise ConfigurationError("output", str(exc)) from exc
         self.subscribed: set[str] = set()
+        self.lane = FastLane(self)
+        self._write_lock = threading.Lock()  # the lane writes; destroy_node closes
         self.skipped: set[str] = set()  # told once why
         self.thinned = 0
         self._last_image_ns: dict[str, int] = {}
@@ -154,7 +158,9 @@ class BagRecorderNode(Node):
             self._skip(topic, str(exc))
             return
         thin = self._image_period_ns if type_name == IMAGE_TYPE else 0
-        self.create_subscription(message_class, topic, functools.partial(self._on_message, topic, thin), qos, raw=True)
+        # Served by a thread of its own, away from the executor's per-message overhead (hundreds of
+        # messages a second: the 500 Hz tactile topics).
+        self.lane.add(message_class, topic, qos, functools.partial(self._on_message, topic, thin), raw=True)
         self.subscribed.add(topic)
         self.get_logger().debug(f"recording {topic} ({type_name})")
 
@@ -166,7 +172,9 @@ class BagRecorderNode(Node):
                 self.thinned += 1
                 return
             self._last_image_ns[topic] = stamp_ns
-        self.writer.write(topic, stamp_ns, data)
+        with self._write_lock:
+            if not self.writer.closed:
+                self.writer.write(topic, stamp_ns, data)
 
     def _log_status(self) -> None:
         self.get_logger().info(
@@ -176,7 +184,9 @@ class BagRecorderNode(Node):
 
     def destroy_node(self) -> None:
         """Finish the recording (its index and summary), then the node."""
-        self.writer.close()
+        self.lane.stop()
+        with self._write_lock:
+            self.writer.close()
         size_mb = self.writer.path.stat().st_size / 1e6 if self.writer.path.exists() else 0.0
         thinned = f"; {self.thinned} camera frames left out by max_image_rate_hz" if self.thinned else ""
         line = (

@@ -1,4 +1,4 @@
-"""The simulated cell, described once: its eight nodes and the parameters each one gets.
+"""The simulated cell, described once: its nine nodes (ten when recording) and the parameters each one gets.
 
 :class:`CellConfig` holds the settings a user changes; every field is named,
 and has the unit, of the node parameter it sets. :func:`cell_nodes` turns a
@@ -26,7 +26,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from remodel_common.errors import LifecycleError
+from remodel_common.lifecycle import change_state
 from remodel_common.ros_cli import parse_bool
+from remodel_grasp.grasp_coordinator_node import CoordinatorConfig
+from remodel_grasp.planning.robot_description import robot_description_urdf
 from sim_serial.finger_mechanics import FINGER_MODELS
 
 from .errors import BringupError
@@ -70,6 +78,13 @@ class CellConfig:
     wire_source: str = _setting(
         "refined", "tactile estimate that corrects the grasp (Algorithm 1: first_order)", ("refined", "first_order")
     )
+    managed_drivers: bool = _setting(
+        True, "bring read_sensor_node, then pg70_node, up through their lifecycles; false: each starts itself"
+    )
+    record_file: str = _setting("", "record every topic to this MCAP file (bag_recorder); empty: no recording")
+    record_max_image_rate_hz: float = _setting(
+        0.2, "camera frames recorded per second and image topic, at most (bag_recorder; 0: every one)"
+    )
     # Further grasp_coordinator_node parameters (by their names), for tests and benchmarks.
     coordinator: Mapping[str, ParamValue] = field(default_factory=dict, metadata={"cli": False})
 
@@ -110,7 +125,7 @@ def yaml_value(value: ParamValue) -> str:
 
 
 def cell_nodes(config: CellConfig) -> list[CellNode]:
-    """The eight nodes of the simulated cell, in the order they are started."""
+    """The nine nodes of the simulated cell, in the order they are started; the recorder first when recording."""
     coordinator: dict[str, ParamValue] = {
         "finger_id": config.finger_id,
         "seed": config.seed,
@@ -119,7 +134,14 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
         "wire_source": config.wire_source,
     }
     coordinator.update(config.coordinator)
+    recorder = [
+        CellNode("bag_recorder", "remodel_bringup", "bag_recorder", "remodel_bringup.bag_recorder", {
+            "output": config.record_file,
+            "max_image_rate_hz": float(config.record_max_image_rate_hz),
+        })
+    ] if config.record_file else []  # fmt: skip
     return [
+        *recorder,
         CellNode("sim_world", "sim_serial", "sim_world", "sim_serial.sim_world_node", {
             "world": config.world,
             "tactile_port": config.tactile_port,
@@ -138,6 +160,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "ports": [config.tactile_port],
             "port_patterns": [""],  # none: only the port above (the suite reads [""] as an empty list)
             "fingers": ["all"],
+            "managed": config.managed_drivers,
         }),
         CellNode("wire_params_node", "remodel_tactile", "wire_params_node", "remodel_tactile.wire_params_node", {
             "calibration_file": config.calibration_file,
@@ -145,6 +168,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
         CellNode("pg70_node", "remodel_grasp", "pg70_node", "remodel_grasp.pg70.pg70_node", {
             "port": config.pg70_port,
             "state_rate_hz": 20.0,
+            "managed": config.managed_drivers,
         }),
         CellNode("sim_arm", "sim_serial", "sim_arm", "sim_serial.sim_arm_node", {}),
         CellNode("dlo_detector_node", "remodel_vision", "dlo_detector_node", "remodel_vision.dlo_detector_node", {
@@ -158,13 +182,48 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "remodel_grasp.grasp_coordinator_node",
             coordinator,
         ),
+        CellNode("cell_markers_node", "remodel_bringup", "cell_markers_node", "remodel_bringup.cell_markers_node", {
+            "finger_id": config.finger_id,
+        }),
     ]  # fmt: skip
 
 
+@dataclass(frozen=True)
+class ViewerNode:
+    """A node of a full ROS install that the launch file starts beside the cell to show it (none on the pip route)."""
+
+    name: str
+    package: str
+    executable: str
+    parameters: Mapping[str, ParamValue]
+    arguments: tuple[str, ...] = ()
+
+
+RVIZ_CONFIG = "config/cell.rviz"  # in remodel_bringup's share folder
+FOXGLOVE_LAYOUT = "config/cell.foxglove.json"
+
+
+def viewer_nodes(config: CellConfig, rviz: bool, share_dir: str) -> list[ViewerNode]:
+    """robot_state_publisher (the planner's URDF, so RViz draws the arm from /joint_states), and rviz2 with
+    the shipped view when ``rviz``. ``share_dir``: remodel_bringup's share folder."""
+    tcp_offset_m = config.coordinator.get("tcp_offset_m", CoordinatorConfig.tcp_offset_m)
+    urdf = robot_description_urdf(float(tcp_offset_m))  # type: ignore[arg-type]
+    nodes = [ViewerNode("robot_state_publisher", "robot_state_publisher", "robot_state_publisher",
+                        {"robot_description": urdf})]  # fmt: skip
+    if rviz:
+        nodes.append(ViewerNode("rviz2", "rviz2", "rviz2", {}, ("-d", os.path.join(share_dir, RVIZ_CONFIG))))
+    return nodes
+
+
 def start_cell(group: ProcessGroup, config: CellConfig, ports_timeout_s: float = 30.0) -> list[CellNode]:
-    """Start the cell's nodes as processes of ``group``; the world first, the others once its ports exist."""
+    """Start the cell's nodes as processes of ``group``; the recorder and the world first, the others once the
+    world's ports exist. (The group stops them newest first: the recorder, started first, records to the end.)"""
     nodes = cell_nodes(config)
-    world, *others = nodes
+    recorders = [n for n in nodes if n.name == "bag_recorder"]
+    world = next(n for n in nodes if n.name == "sim_world")
+    others = [n for n in nodes if n not in recorders and n is not world]
+    for recorder in recorders:
+        group.start(recorder.name, recorder.module, recorder.ros_args())
     group.start(world.name, world.module, world.ros_args())
     deadline = time.monotonic() + ports_timeout_s
     while not (os.path.exists(config.tactile_port) and os.path.exists(config.pg70_port)):
@@ -176,7 +235,38 @@ def start_cell(group: ProcessGroup, config: CellConfig, ports_timeout_s: float =
     group.check_alive()  # the ports appear before the world's first timer runs: make sure it still lives
     for node in others:
         group.start(node.name, node.module, node.ros_args())
+    bring_up_drivers(group, managed_drivers(nodes))
     return nodes
+
+
+def managed_drivers(nodes: Sequence[CellNode]) -> list[str]:
+    """The nodes started managed, in the order they are brought up (the finger first, then the gripper)."""
+    return [n.name for n in nodes if n.parameters.get("managed") is True]
+
+
+def bring_up_drivers(group: ProcessGroup, names: Sequence[str], timeout_s: float = 60.0) -> None:
+    """configure, then activate, each of ``names`` in order, as a lifecycle manager does (BringupError if one
+    refuses: its log says why)."""
+    if not names:
+        return
+    context = Context()
+    rclpy.init(context=context)
+    node = Node("cell_lifecycle_manager", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        for name in names:
+            for transition in ("configure", "activate"):
+                try:
+                    change_state(node, executor, name, transition, timeout_s)
+                except LifecycleError as exc:
+                    group.check_alive()
+                    raise BringupError(f"bringing {name} up: {exc}") from exc
+            print(f"  {name}: active", flush=True)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 # -- the command line and the launch file's arguments, from the same fields --------------------------------

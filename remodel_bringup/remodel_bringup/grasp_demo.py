@@ -9,7 +9,9 @@
    then the coordinator corrects it from the tactile finger;
 4. prints Figure 25 as a table (the errors the finger measured, the
    simulator's true errors, and the deliverable's own figures), and writes a
-   CSV of every trial, PNG plots and every node's log under ``--output-dir``.
+   CSV of every trial, PNG plots, every node's log and a recording of every
+   topic (``run.mcap``, an MCAP bag that ``ros2 bag`` and Foxglove open) under
+   ``--output-dir``.
 
 The simulator's ground truth (``sim/world_truth``) is read here for evaluation
 only; no node of the pipeline subscribes to it.
@@ -49,7 +51,7 @@ from sim_serial.calibration_rig import calibrate_device_fingers
 from remodel_msgs.action import GraspCable
 from remodel_msgs.msg import FirstOrderParams, TactileSensorData, WireContact, WireEstimate
 
-from .cell import CellConfig, ParamValue, add_config_options, config_from_args, start_cell
+from .cell import CellConfig, ParamValue, add_config_options, cell_nodes, config_from_args, start_cell
 from .errors import BringupError
 from .launcher import ProcessGroup
 
@@ -63,6 +65,7 @@ DELIVERABLE = {
 FINGER_ID = "F001"
 FILM_RATE_HZ = 4.0  # frames a second of the trial's GIF (trial.gif), played in real time
 MAX_FILM_FRAMES = 160
+RECORDING = "run.mcap"  # every topic of the run, in --output-dir
 
 
 @dataclass
@@ -157,8 +160,23 @@ def _truth_errors(truth: WireContact | None) -> tuple[float, float]:
     return grasp_errors(truth.offset_mm, truth.angle_rad)
 
 
-def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, out: Path) -> tuple[list[Trial], float]:
-    """The trials, and the physical world's real-time factor over them (nan for the geometric world)."""
+@dataclass
+class Pictures:
+    """What the pictures are drawn from, once the cell has stopped (drawing beside it took a minute)."""
+
+    snapshot: Snapshot
+    film: list[FilmFrame]
+    filmed_trial: int  # 1-based
+
+    def draw(self, out: Path) -> None:
+        if self.snapshot.voltages is not None:
+            _grasp_picture(self.snapshot, out / "grasp.png")
+        if self.film:
+            _trial_film(self.film, self.filmed_trial, out / "trial.gif")
+
+
+def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context) -> tuple[list[Trial], float, Pictures]:
+    """The trials, the physical world's real-time factor over them (nan for the geometric world), the pictures."""
     node = Node("grasp_demo", context=context)
     observer = Observer()
     port_topic = tactile_topic(str(Path(args.port_dir) / "ttyUSB0"), FINGER_ID, raw=False)
@@ -256,11 +274,7 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context, 
     finally:
         client.destroy()
         node.destroy_node()
-    if snapshot.voltages is not None:
-        _grasp_picture(snapshot, out / "grasp.png")
-    if observer.film:
-        _trial_film(observer.film, filmed + 1, out / "trial.gif")
-    return trials, real_time_factor
+    return trials, real_time_factor, Pictures(snapshot, observer.film, filmed + 1)
 
 
 def summary(trials: list[Trial]) -> dict[str, float]:
@@ -417,17 +431,21 @@ def run(args: argparse.Namespace) -> dict[str, float]:
         calibrate_device_fingers([FINGER_ID], args.seed, args.calibration_poses, finger_model=args.finger_model),
     )
     args.port_dir = tempfile.mkdtemp(prefix="remodel_grasp_demo_")
-    print("[2/4] starting the cell: 8 processes talking over DDS, devices on real ptys", flush=True)
+    config = cell_config(args, Path(args.port_dir), calibration)
+    recording = f", recording every topic to {config.record_file}" if config.record_file else ""
+    print(f"[2/4] starting the cell: {len(cell_nodes(config))} processes talking over DDS, devices on real ptys"
+          f"{recording}", flush=True)  # fmt: skip
     with ProcessGroup(out / "logs") as group:
-        start_cell(group, cell_config(args, Path(args.port_dir), calibration))
+        start_cell(group, config)
         context = Context()
         rclpy.init(context=context)
         try:
             print(f"[3/4] {args.trials} grasp trials (camera pose first, then each grasp and its corrections)",
                   flush=True)  # fmt: skip
-            trials, real_time_factor = run_trials(args, group, context, out)
+            trials, real_time_factor, pictures = run_trials(args, group, context)
         finally:
             rclpy.try_shutdown(context=context)
+    pictures.draw(out)
     figures = summary(trials)
     figures["wall_s"] = time.monotonic() - wall_start
     figures["real_time_factor"] = real_time_factor
@@ -441,8 +459,9 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     if trials:
         _plots(trials, out)
     print(
-        f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}, {out / 'trial.gif'}; "
-        f"node logs in {out / 'logs'}"
+        f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}, {out / 'trial.gif'}"
+        + (f", {config.record_file}" if config.record_file else "")
+        + f"; node logs in {out / 'logs'}"
     )
     rtf = figures["real_time_factor"]
     world = f"physics, real-time factor {rtf:.2f}" if math.isfinite(rtf) else args.world
@@ -454,8 +473,10 @@ def cell_config(
     args: argparse.Namespace, ports: Path, calibration: Path, coordinator: dict[str, ParamValue] | None = None
 ) -> CellConfig:
     """The cell of these options, its virtual ports in ``ports`` and the finger calibrated in ``calibration``."""
+    record = getattr(args, "record", False)
     return config_from_args(
         args,
+        record_file=str(Path(args.output_dir) / RECORDING) if record else "",
         tactile_port=str(ports / "ttyUSB0"),
         pg70_port=str(ports / "ttyUSB1"),
         finger_id=FINGER_ID,
@@ -470,7 +491,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--trials", type=int, default=20, help="grasp trials (default 20, as in the deliverable)")
     parser.add_argument("--max-regrasps", type=int, default=5, help="re-grasps allowed per trial")
     # The cell's own settings, named as the parameters they set (remodel_bringup.cell.CellConfig).
-    add_config_options(parser, skip=("tactile_port", "pg70_port", "finger_id", "calibration_file"))
+    add_config_options(parser, skip=("tactile_port", "pg70_port", "finger_id", "calibration_file", "record_file"))
+    parser.add_argument(
+        "--record", action=argparse.BooleanOptionalAction, default=True,
+        help=f"record every topic of the run to OUTPUT_DIR/{RECORDING}, an MCAP bag (default: record)",
+    )  # fmt: skip
     parser.add_argument("--calibration-poses", type=int, default=300, help="poses for the tactile calibration")
     parser.add_argument("--trial-timeout-s", type=float, default=120.0, help="give a trial up after this long")
     return parser

@@ -25,6 +25,8 @@ NODES = (
     ("sim_serial", "sim_arm", "sim_serial.sim_arm_node"),
     ("sim_serial", "sim_world", "sim_serial.sim_world_node"),
     ("sim_serial", "sim_camera_node", "sim_serial.sim_camera_node"),
+    ("remodel_bringup", "cell_markers_node", "remodel_bringup.cell_markers_node"),
+    ("remodel_bringup", "bag_recorder", "remodel_bringup.bag_recorder"),
 )
 
 

@@ -209,6 +209,10 @@ class BagWriter:
         record.bytes += len(data)
 
     @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
     def message_count(self) -> int:
         return sum(r.count for r in self.topics.values())
 

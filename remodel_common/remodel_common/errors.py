@@ -31,3 +31,7 @@ class RealtimeError(RemodelError):
 
 class BagError(RemodelError):
     """A recording could not be written or read, or a message type has no definition to record it with."""
+
+
+class LifecycleError(RemodelError):
+    """A managed node refused or did not finish a lifecycle transition, or offers no lifecycle."""

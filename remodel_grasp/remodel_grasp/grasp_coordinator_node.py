@@ -39,6 +39,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -48,11 +50,13 @@ from rclpy.task import Future
 from remodel_common.errors import ConfigurationError
 from remodel_common.frames import transform
 from remodel_common.pad_line import line_offset_angle
+from remodel_common.qos import LATCHED
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_common.ros_conversions import pose_from_transform
 from remodel_common.topics import first_order_topic, wire_estimate_topic
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from remodel_msgs.action import ExecuteTrajectory, GraspCable
@@ -71,6 +75,7 @@ from .grasp_sequence import (
 )
 from .planning.panda_model import ARM_JOINTS, DEFAULT_SCENE, FINGER_JOINTS, READY_CONFIGURATION, PandaModel, load_scene
 from .planning.planner import JointPlanner, PlannerOptions
+from .planning.robot_description import MESH_URIS, WORLD_FRAME, robot_description_urdf
 from .planning.ros_conversions import to_msg
 from .planning.trajectory import JointTrajectory
 from .regrasp_policy import (
@@ -169,6 +174,12 @@ class CoordinatorConfig:
     scene_file: str = param("", "Collision scene YAML; empty: the shipped scene")
     tcp_offset_m: float = param(-0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1)
     home_positions: tuple[float, ...] = param(tuple(float(v) for v in READY_CONFIGURATION), "Home (safe) pose, rad")
+    robot_description_mesh_uri: str = param(
+        "package",
+        "Mesh URIs of the robot_description published: package:// (a full install) or file:// (this machine)",
+        choices=MESH_URIS,
+    )
+    path_samples: int = param(60, "TCP poses per planned motion on planned_path (RViz, Foxglove)", 2, 1000)
 
 
 PARAMS = param_specs(CoordinatorConfig)
@@ -197,6 +208,12 @@ class GraspCoordinatorNode(Node):
             self.config.approach_scale,
         )
         self.home = np.asarray(self.config.home_positions, dtype=float)
+        # The planner's robot for robot_state_publisher / RViz / Foxglove, and each motion's TCP path.
+        self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
+        self.description_pub.publish(
+            String(data=robot_description_urdf(self.config.tcp_offset_m, self.config.robot_description_mesh_uri))
+        )
+        self.path_pub = self.create_publisher(Path, "planned_path", LATCHED)
         if len(self.config.marker_on_finger_xyz) != 3 or len(self.config.marker_on_finger_rpy) != 3:
             raise ConfigurationError("marker_on_finger_xyz", "it and marker_on_finger_rpy need 3 values each")
         self.transform_marker_to_finger = transform(
@@ -313,6 +330,7 @@ class GraspCoordinatorNode(Node):
             raise GraspAbortedError(
                 R.MOTION_FAILED, "arm/execute_trajectory is not available: is the arm controller running?"
             )
+        self.publish_path(trajectory)
         sent = self.arm.send_goal_async(ExecuteTrajectory.Goal(trajectory=to_msg(trajectory)))
         await self.wait_for(sent.done, 10.0)
         handle = sent.result()
@@ -334,6 +352,19 @@ class GraspCoordinatorNode(Node):
         # until joint_states shows the final point; if it never does, the arm's own check will say why.
         final = trajectory.positions[-1]
         await self.wait_for(lambda: self.q is not None and float(np.max(np.abs(self.q - final))) < 1e-3, 1.0)
+
+    def publish_path(self, trajectory: JointTrajectory) -> None:
+        """The TCP's path along ``trajectory`` on planned_path (world frame), ``path_samples`` poses."""
+        path = Path()
+        path.header.frame_id = WORLD_FRAME
+        path.header.stamp = self.get_clock().now().to_msg()
+        count = len(trajectory.positions)
+        for index in np.unique(np.linspace(0, count - 1, min(self.config.path_samples, count)).round().astype(int)):
+            pose = PoseStamped()
+            pose.header = path.header
+            pose.pose = pose_from_transform(self.panda.tcp_pose(trajectory.positions[index]).homogeneous)
+            path.poses.append(pose)
+        self.path_pub.publish(path)
 
     async def _cancel_motion(self, handle: Any) -> None:
         cancel = handle.cancel_goal_async()

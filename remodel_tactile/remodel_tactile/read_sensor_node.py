@@ -17,6 +17,12 @@ Publishes, for every chosen finger on port /dev/ttyUSBX with ID FXXX
 Service ``~/zero_offset`` (std_srvs/Trigger) re-computes every offset.
 Each port is polled from its own thread, so the executor stays free for
 parameters, services and timers.
+
+A lifecycle node (remodel_common.lifecycle): ``configure`` scans the ports and identifies the
+fingers (the topics appear), ``activate`` starts polling, ``deactivate`` stops it, ``cleanup``
+closes the ports and removes the topics. With ``managed:=true`` it waits for a lifecycle manager
+(``ros2 lifecycle set /read_sensor_node configure``); by default it does both steps itself at
+start-up.
 """
 
 from __future__ import annotations
@@ -32,10 +38,12 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
-from remodel_common.errors import ConfigurationError, SerialLinkError
+from remodel_common.errors import ConfigurationError, RemodelError, SerialLinkError
+from remodel_common.lifecycle import ManagedDriver, managed_param
 from remodel_common.ros_cli import (
     apply_realtime_priority,
     declare_config,
@@ -115,6 +123,7 @@ class ReadSensorConfig:
         "Ask on the terminal which fingers to use when several are found (only when stdin is a terminal)",
     )
     realtime_priority: int = realtime_priority_param()
+    managed: bool = managed_param()
 
 
 PARAMS = param_specs(ReadSensorConfig)
@@ -179,6 +188,14 @@ class _FingerChannel:
         # constructing two messages with their headers at 500 Hz per finger is measurable here.
         self._messages = {flag: self._new_message(flag) for flag in (False, True)}
 
+    def destroy(self, node: Node) -> None:
+        """Remove this finger's topics (cleanup)."""
+        publishers = [self.raw_pub, self.pub]
+        if self.algorithm1 is not None:
+            publishers += [self.algorithm1.first_pub, self.algorithm1.second_pub, self.algorithm1.centroids_pub]
+        for publisher in publishers:
+            node.destroy_publisher(publisher)
+
     def _new_message(self, offset_removed: bool) -> TactileSensorData:
         msg = TactileSensorData()
         msg.header.frame_id = self.frame_id
@@ -222,16 +239,22 @@ class _PortWorker:
         self.protocol = channels[0].finger.mode
         self.next_seq = first_seq
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=f"tactile {port}", daemon=True)
+        self._thread: threading.Thread | None = None
 
     def start(self) -> None:
+        """Poll from a new thread (again after a stop: activate after deactivate)."""
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"tactile {self.port}", daemon=True)
         self._thread.start()
 
     def stop(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=2.0)
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
         if self.link is not None:
+            self.next_seq = self.link.next_seq
             self.link.close()
+        self.connected = False
 
     def _connect(self) -> TactileLink:
         config = self.config
@@ -336,8 +359,9 @@ class _PortWorker:
                 channel.published += 1
 
 
-class ReadSensorNode(Node):
-    """See the module docstring. Raises NoFingerFoundError / FingerSelectionError / ConfigurationError at start-up."""
+class ReadSensorNode(ManagedDriver):
+    """See the module docstring. Unmanaged, raises NoFingerFoundError / FingerSelectionError / ConfigurationError
+    at start-up; managed, a failed configure says why in the log and leaves the node unconfigured."""
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("read_sensor_node", **kwargs)  # type: ignore[arg-type]
@@ -348,6 +372,59 @@ class ReadSensorNode(Node):
         legacy_id = self.config.legacy_finger_id
         if len(legacy_id) != proto.FINGER_ID_SIZE or not legacy_id.isascii():
             raise ConfigurationError("legacy_finger_id", f"'{legacy_id}' is not 4 ASCII characters such as F000")
+        self.workers: list[_PortWorker] = []
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.zero_srv = self.create_service(Trigger, "~/zero_offset", self._on_zero)
+        self._last_diag: tuple[float, dict[int, int]] = (time.monotonic(), {})
+        self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
+        self.context.on_shutdown(self._stop_workers)
+        if self.config.managed:
+            self.get_logger().info("managed: waiting for configure (ros2 lifecycle set /read_sensor_node configure)")
+        else:
+            self.bring_up()
+
+    # -- lifecycle -----------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self._open_fingers()
+        except RemodelError as exc:
+            self._close_fingers()
+            return self.failed(exc)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._last_diag = (time.monotonic(), {id(c): c.published for c in self.channels})
+        for worker in self.workers:
+            worker.start()
+        try:
+            apply_realtime_priority(self, self.config.realtime_priority)  # after the threads exist
+        except RemodelError as exc:
+            self._stop_workers()
+            return self.failed(exc)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_workers()
+        self.get_logger().info("inactive: polling stopped")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close_fingers()
+        self.get_logger().info("cleaned up: ports closed, topics removed")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close_fingers()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _close_fingers(self) -> None:
+        self._stop_workers()
+        for channel in self.channels:
+            channel.destroy(self)
+        self.workers = []
+
+    def _open_fingers(self) -> None:
+        """Scan the ports, choose the fingers, make their topics and pollers (not started)."""
         ports = candidate_ports(self.config.port_patterns, self.config.ports)
         if not ports:
             raise NoFingerFoundError(
@@ -359,7 +436,6 @@ class ReadSensorNode(Node):
         ask = ask_on_terminal if self.config.interactive and sys.stdin.isatty() else None
         chosen = select_fingers(found, list(self.config.fingers), ask)
         prefix = self.config.frame_id_prefix
-        self.workers: list[_PortWorker] = []
         for port in dict.fromkeys(f.port for f in chosen):
             channels = [
                 _FingerChannel(
@@ -386,14 +462,6 @@ class ReadSensorNode(Node):
                     f"carries for {len(worker.channels)} finger(s) ({capacity:.0f} Hz): expect lost replies; "
                     "lower rate_hz or put the fingers on separate ports"
                 )
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.zero_srv = self.create_service(Trigger, "~/zero_offset", self._on_zero)
-        self._last_diag = (time.monotonic(), {id(c): 0 for w in self.workers for c in w.channels})
-        self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
-        self.context.on_shutdown(self._stop_workers)
-        for worker in self.workers:
-            worker.start()
-        apply_realtime_priority(self, self.config.realtime_priority)  # after the threads exist
 
     def _scan(self, ports: list[str]) -> tuple[list[FoundFinger], dict[str, int]]:
         """Scan, and scan again the ports that failed while a wanted finger is missing (a damaged reply
@@ -460,7 +528,10 @@ class ReadSensorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         """One status per port (its link's counters: a damaged frame names no finger) and one per finger
-        (its rate and its own lost replies and index gaps); summing a key over all statuses counts once."""
+        (its rate and its own lost replies and index gaps); summing a key over all statuses counts once.
+        Only while active: an inactive driver polls nothing, so it has nothing to report."""
+        if self.lifecycle_state != "active":
+            return
         now = time.monotonic()
         then, counts = self._last_diag
         elapsed = max(now - then, 1e-6)

@@ -26,6 +26,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
+from remodel_common.fast_lane import FastLane
 from remodel_common.ros_cli import (
     apply_realtime_priority,
     declare_config,
@@ -47,7 +48,6 @@ from remodel_msgs.msg import (
 
 from . import learned_fit
 from .algorithm1_topics import QUIET, Algorithm1Topics
-from .fast_lane import FastLane
 from .gripper_diameter import GripperDiameter, GripperDiameterOptions, GripperReading
 from .learned_fit import LearnedWireEstimator
 from .refined_fit import RefinedWireEstimator, load_calibration_file, warm_up

@@ -4,24 +4,30 @@ from __future__ import annotations
 
 import ast
 import importlib
+import threading
 import tomllib
 from pathlib import Path
 
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.node import Node
 from remodel_bringup.cell import (
     CellConfig,
+    bring_up_drivers,
     cell_nodes,
     config_fields,
     config_from_strings,
     default_text,
+    managed_drivers,
     start_cell,
     yaml_value,
 )
 from remodel_bringup.errors import BringupError
 from remodel_bringup.grasp_demo import build_parser, cell_config
+from remodel_common.lifecycle import ManagedDriver
 from sim_serial.synthetic import BACKGROUNDS
 
 from tests.conftest import REPO
@@ -129,7 +135,7 @@ class RecordingGroup:
 
 
 def test_start_cell_starts_the_world_first_and_the_rest_once_its_ports_exist(tmp_path):
-    config = CellConfig(tactile_port=str(tmp_path / "t0"), pg70_port=str(tmp_path / "t1"))
+    config = CellConfig(tactile_port=str(tmp_path / "t0"), pg70_port=str(tmp_path / "t1"), managed_drivers=False)
     group = RecordingGroup([config.tactile_port, config.pg70_port])
     start_cell(group, config)  # type: ignore[arg-type]
     assert [s[0] for s in group.started] == [n.name for n in cell_nodes(config)]
@@ -137,3 +143,51 @@ def test_start_cell_starts_the_world_first_and_the_rest_once_its_ports_exist(tmp
     assert world_args[0] == "--ros-args" and f"tactile_port:={yaml_value(config.tactile_port)}" in world_args
     with pytest.raises(BringupError, match="did not appear"):
         start_cell(RecordingGroup([]), CellConfig(tactile_port=str(tmp_path / "none")), ports_timeout_s=0.2)  # type: ignore[arg-type]
+
+
+class _Driver(ManagedDriver):
+    """A managed node that notes each transition (and can refuse to configure)."""
+
+    def __init__(self, name: str, journal: list[str], context: Context, fail: bool = False) -> None:
+        super().__init__(name, context=context)
+        self.journal, self.fail = journal, fail
+
+    def on_configure(self, state):  # type: ignore[no-untyped-def]
+        if self.fail:
+            return self.failed(BringupError("no device on the port"))
+        self.journal.append(f"{self.get_name()} configure")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):  # type: ignore[no-untyped-def]
+        self.journal.append(f"{self.get_name()} activate")
+        return TransitionCallbackReturn.SUCCESS
+
+
+def test_the_drivers_are_started_managed_and_brought_up_in_order(tmp_path):
+    nodes = cell_nodes(CellConfig())
+    assert managed_drivers(nodes) == ["read_sensor_node", "pg70_node"]
+    assert managed_drivers(cell_nodes(CellConfig(managed_drivers=False))) == []
+    context = Context()
+    rclpy.init(context=context)
+    journal: list[str] = []
+    drivers = [_Driver("read_sensor_node", journal, context), _Driver("pg70_node", journal, context)]
+    executor = MultiThreadedExecutor(context=context)
+    for driver in drivers:
+        executor.add_node(driver)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        bring_up_drivers(RecordingGroup([]), ["read_sensor_node", "pg70_node"], timeout_s=10.0)  # type: ignore[arg-type]
+        assert journal == ["read_sensor_node configure", "read_sensor_node activate", "pg70_node configure",
+                           "pg70_node activate"]  # fmt: skip
+        assert [d.lifecycle_state for d in drivers] == ["active", "active"]
+        broken = _Driver("broken_driver", journal, context, fail=True)
+        executor.add_node(broken)
+        with pytest.raises(BringupError, match="bringing broken_driver up: broken_driver refused to configure"):
+            bring_up_drivers(RecordingGroup([]), ["broken_driver"], timeout_s=10.0)  # type: ignore[arg-type]
+        assert broken.lifecycle_state == "unconfigured"
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for driver in drivers:
+            driver.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import tempfile
 import time
 from collections.abc import Iterator
@@ -24,8 +25,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from remodel_bringup.cell import start_cell
-from remodel_bringup.grasp_demo import FINGER_ID, build_parser, cell_config
+from remodel_bringup.grasp_demo import FINGER_ID, RECORDING, build_parser, cell_config
 from remodel_bringup.launcher import ProcessGroup
+from remodel_common.topics import tactile_topic
 from remodel_grasp.grasp_client import GraspClient, GraspClientError, GraspReport
 from remodel_grasp.grasp_geometry import grasp_errors
 from remodel_grasp.regrasp_policy import Outcome
@@ -35,8 +37,8 @@ from sim_serial.calibration_rig import calibrate_device_fingers
 from std_msgs.msg import UInt8
 
 from remodel_msgs.action import GraspCable
-from remodel_msgs.msg import GripperState, WireContact
-from tests.conftest import set_parameters_through_service, spin_until
+from remodel_msgs.msg import CableDetection, GripperState, WireContact
+from tests.conftest import REPO, set_parameters_through_service, spin_until
 
 R = GraspCable.Result
 LID_SCENE = """
@@ -50,10 +52,13 @@ class Cell:
     """The running pipeline and a client node in this process."""
 
     def __init__(self, tmp: Path) -> None:
-        self.args: argparse.Namespace = build_parser().parse_args(["--seed", "3", "--calibration-poses", "60"])
+        self.args: argparse.Namespace = build_parser().parse_args(
+            ["--seed", "3", "--calibration-poses", "60", "--output-dir", str(tmp)]
+        )
         self.tmp = tmp
         self.calibration = tmp / "calibration.json"
         save_calibration_file(self.calibration, calibrate_device_fingers([FINGER_ID], self.args.seed, 60))
+        self.started = time.monotonic()
         self.group = ProcessGroup(tmp / "logs")
         self.ports = tmp / "dev"
         self.ports.mkdir()
@@ -71,6 +76,13 @@ class Cell:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.client = GraspClient(self.node, self.executor)
+        # The tests give the coordinator 4 s to see the cable: wait until the camera chain runs (the
+        # detector loads its network and compiles its kernels first, longer on a busy machine).
+        detections: list[CableDetection] = []
+        self.node.create_subscription(CableDetection, "cable_detection", detections.append, 10)
+        if not self.spin_until(lambda: bool(detections), 120.0):
+            self.group.check_alive()
+            pytest.fail("dlo_detector_node published no cable_detection within 120 s")
 
     def spin_until(self, condition, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
         return spin_until(self.executor, condition, timeout_s)
@@ -232,3 +244,63 @@ def test_planning_failure_ends_with_its_code(cell):
     assert "lid_over_the_cable" in result.message or "collide" in result.message
     assert cell.gripper_open()
     assert np.isnan(result.first_pos_err_mm)
+
+
+def test_the_run_is_recorded_in_a_bag_that_an_independent_reader_opens(cell):
+    """Last in this module: it stops the recorder, which has recorded every test above."""
+    reader_module = pytest.importorskip("rosbags.highlevel", reason="rosbags (the independent reader) is not installed")
+    started_ns = time.time_ns() - int((time.monotonic() - cell.started) * 1e9)
+    cell.group.stop_node("bag_recorder")
+    bag = cell.tmp / RECORDING
+    tactile = "/" + tactile_topic(cell_config(cell.args, cell.ports, cell.calibration).tactile_port, FINGER_ID, False)
+    expected = {
+        tactile: "remodel_msgs/msg/TactileSensorData",
+        "/wire_estimate_F001": "remodel_msgs/msg/WireEstimate",
+        "/first_order_params_F001": "remodel_msgs/msg/FirstOrderParams",
+        "/gripper/state": "remodel_msgs/msg/GripperState",
+        "/joint_states": "sensor_msgs/msg/JointState",
+        "/image": "sensor_msgs/msg/Image",
+        "/cable_detection": "remodel_msgs/msg/CableDetection",
+        "/camera_pose": "geometry_msgs/msg/PoseStamped",
+        "/clock": "rosgraph_msgs/msg/Clock",
+        "/sim/world_truth": "remodel_msgs/msg/WireContact",
+        "/robot_description": "std_msgs/msg/String",
+        "/planned_path": "nav_msgs/msg/Path",
+        "/cell_markers": "visualization_msgs/msg/MarkerArray",
+    }
+    with reader_module.AnyReader([bag]) as reader:
+        found = {c.topic: c for c in reader.connections}
+        for topic, type_name in expected.items():
+            assert topic in found, f"{topic} was not recorded; the bag has {sorted(found)}"
+            assert found[topic].msgtype == type_name and found[topic].msgcount > 0, topic
+        assert not any("/_action/" in topic for topic in found)  # hidden topics stay out, as with rosbag2
+        stamps = []
+        estimates = 0
+        namespaces: set[str] = set()
+        for connection, stamp_ns, raw in reader.messages():
+            stamps.append(stamp_ns)
+            if connection.topic == "/wire_estimate_F001":
+                estimate = reader.deserialize(raw, connection.msgtype)
+                estimates += 1
+                assert estimate.finger_id == FINGER_ID
+            elif connection.topic == "/cell_markers":
+                markers = reader.deserialize(raw, connection.msgtype).markers
+                namespaces |= {m.ns for m in markers}
+                assert all(m.header.frame_id == "world" for m in markers)
+            elif connection.topic == "/robot_description":
+                urdf = reader.deserialize(raw, connection.msgtype).data
+                assert "grasp_tcp" in urdf and "tactile_pad" in urdf
+        assert stamps == sorted(stamps)
+        assert started_ns <= stamps[0] and stamps[-1] <= time.time_ns()
+        assert estimates == found["/wire_estimate_F001"].msgcount
+        # Frames arrived all through the run (the poll is 500 Hz; under the whole cell on 2 cores, far fewer).
+        seconds = (stamps[-1] - stamps[0]) * 1e-9
+        assert found[tactile].msgcount >= 20 * seconds
+    # Over the grasps, every piece of the 3-D view was drawn.
+    assert {"scene", "cable", "grasp_frame", "tcp_path", f"pad_{FINGER_ID}"} <= namespaces
+    # The shipped RViz and Foxglove views name only topics that the cell published.
+    for view in (REPO / "remodel_bringup" / "config").glob("cell.*"):
+        named = set(re.findall(r"(?:Value: |\"(?:topic|imageTopic|value)\": \")(/[A-Za-z0-9_/]+)", view.read_text()))
+        named |= set(re.findall(r"\"(/[A-Za-z0-9_/]+)\": \{\"visible", view.read_text()))
+        assert named, f"{view.name} names no topic"
+        assert named <= set(found), f"{view.name} names topics the cell does not publish: {sorted(named - set(found))}"

@@ -418,3 +418,40 @@ def test_pg70_node_references_again_when_the_first_reference_was_lost(ros_contex
     finally:
         rig.destroy()
         device.stop()
+
+
+def test_pg70_node_managed_configures_activates_refuses_when_inactive_and_closes(ros_context, executor, port_dir):
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    port = str(port_dir / "ttyUSB1")
+    absent = PG70NodeRig(ros_context, executor, port, managed=True, reply_timeout_s=0.05, retries=0)
+    try:
+        assert absent.node.lifecycle_state == "unconfigured"
+        assert absent.node.trigger_configure() == TransitionCallbackReturn.FAILURE  # nothing on the port yet
+        assert "configure again" in str(absent.node.transition_error)
+        assert absent.node.lifecycle_state == "unconfigured"
+    finally:
+        absent.destroy()
+    device = VirtualPG70(port, physics=PG70Physics(position_mm=60.0, target_mm=60.0))
+    device.start()
+    rig = PG70NodeRig(ros_context, executor, port, managed=True, state_rate_hz=50.0)
+    try:
+        spin_until(executor, lambda: False, 0.3)
+        assert rig.states == []  # unconfigured: no state published
+        assert rig.node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert rig.node.driver is not None and rig.node.lifecycle_state == "inactive"
+        refused = rig.call(rig.move, GripperMove.Request(position_mm=30.0))
+        assert not refused.success and "inactive" in refused.message
+        assert rig.node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert spin_until(executor, lambda: rig.states and rig.states[-1].referenced, 10)
+        assert rig.call(rig.move, GripperMove.Request(position_mm=30.0, speed_mm_s=60.0)).success
+        assert rig.node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        spin_until(executor, lambda: False, 0.2)
+        count = len(rig.states)
+        spin_until(executor, lambda: False, 0.4)
+        assert len(rig.states) == count  # no polls while inactive
+        assert rig.node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+        assert rig.node.driver is None and rig.node.lifecycle_state == "unconfigured"
+    finally:
+        rig.destroy()
+        device.stop()

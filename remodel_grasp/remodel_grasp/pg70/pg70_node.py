@@ -8,6 +8,13 @@ the module if it is not yet, publishes its state on ``gripper/state``
 module has accepted it; watch ``position_reached`` / ``move_end`` on the
 state topic. Every reply's CRC is checked; an unplugged port is reported and
 reopened.
+
+A lifecycle node (remodel_common.lifecycle): ``configure`` opens the port and identifies the
+module (managed, a module that does not answer fails the transition, saying why), ``activate``
+starts the state polls and accepts commands, ``deactivate`` stops both (a command is refused,
+saying so), ``cleanup`` closes the port. With ``managed:=true`` it waits for a lifecycle manager;
+by default it does both steps itself at start-up and, as before, keeps trying to reach a module that
+is not there yet.
 """
 
 from __future__ import annotations
@@ -16,8 +23,10 @@ import sys
 import time
 from dataclasses import dataclass
 
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
+from rclpy.timer import Timer
 from remodel_common.errors import SerialLinkError
+from remodel_common.lifecycle import ManagedDriver, managed_param
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_common.serial_transport import open_serial_port
 
@@ -52,12 +61,13 @@ class PG70NodeConfig:
     retries: int = param(3, "Resends of a command whose reply was lost or corrupt", 0, 10)
     reconnect_period_s: float = param(1.0, "Retry period while the port is closed, s", 0.05, 60.0, writable=True)
     frame_id: str = param("pg70", "frame_id of the state messages")
+    managed: bool = managed_param()
 
 
 PARAMS = param_specs(PG70NodeConfig)
 
 
-class PG70Node(Node):
+class PG70Node(ManagedDriver):
     """The ROS shell around :class:`~remodel_grasp.pg70.driver.PG70Driver`."""
 
     def __init__(self, **kwargs: object) -> None:
@@ -74,11 +84,46 @@ class PG70Node(Node):
         self.create_service(GripperMove, "gripper/move", self._on_move)
         for name, action in (("reference", "reference"), ("stop", "stop"), ("acknowledge", "acknowledge")):
             self.create_service(GripperTrigger, f"gripper/{name}", self._trigger_handler(action))
-        self.create_timer(1.0 / self.config.state_rate_hz, self._on_timer)
-        self._on_timer()
+        self._timer: Timer | None = None
         self.get_logger().info(
             f"PG70 module {self.config.module_id} on {self.config.port} at {self.config.baudrate} baud"
         )
+        if self.config.managed:
+            self.get_logger().info("managed: waiting for configure (ros2 lifecycle set /pg70_node configure)")
+        else:
+            self.bring_up()
+
+    # -- lifecycle -----------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._next_connect_s = 0.0
+        why = self._connect()
+        if why is not None and self.config.managed:
+            return self.failed(GripperError(f"{why}; check the port and the module id, then configure again"))
+        return TransitionCallbackReturn.SUCCESS  # unmanaged: the state timer keeps trying, as it always has
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._timer = self.create_timer(1.0 / self.config.state_rate_hz, self._on_timer)
+        self._on_timer()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        self.get_logger().info("inactive: no state polls, commands refused")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.driver is not None:
+            self.driver.close()
+        self.driver = None
+        self.state.connected = False
+        self.get_logger().info(f"cleaned up: {self.config.port} closed")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.on_deactivate(state)
+        return self.on_cleanup(state)
 
     # -- connection ----------------------------------------------------------------
 
@@ -86,10 +131,11 @@ class PG70Node(Node):
         """A writable parameter was set: each request and each (re)connect reads the config."""
         self.config = config
 
-    def _connect(self) -> None:
+    def _connect(self) -> str | None:
+        """Open the port and identify the module; why not, or None once connected (or not yet due)."""
         now = time.monotonic()
         if now < self._next_connect_s:
-            return
+            return None
         self._next_connect_s = now + self.config.reconnect_period_s
         try:
             transport = open_serial_port(self.config.port, self.config.baudrate)
@@ -97,7 +143,7 @@ class PG70Node(Node):
             self.get_logger().warning(
                 f"{exc}; retrying every {self.config.reconnect_period_s} s", throttle_duration_sec=10.0
             )
-            return
+            return str(exc)
         driver = PG70Driver(
             transport,
             time.monotonic,
@@ -109,17 +155,16 @@ class PG70Node(Node):
             reply = driver.read_state(STATE_ALL)
         except GripperError as exc:
             driver.close()
-            self.get_logger().warning(
-                f"{self.config.port}: no PG70 module {self.config.module_id} answers ({exc})",
-                throttle_duration_sec=10.0,
-            )
-            return
+            why = f"{self.config.port}: no PG70 module {self.config.module_id} answers ({exc})"
+            self.get_logger().warning(why, throttle_duration_sec=10.0)
+            return why
         self.driver = driver
         self.reconnects += 1
         self._next_reference_s = 0.0
         self.get_logger().info(f"{self.config.port}: PG70 connected, opening {reply.position_mm:.2f} mm")
         self._fill_state(reply)
         self._reference_if_needed()
+        return None
 
     def _reference_if_needed(self) -> None:
         """With reference_on_start, reference a module that is not referenced, is not moving (referencing)
@@ -196,6 +241,12 @@ class PG70Node(Node):
     # -- services ------------------------------------------------------------------------
     def _command(self, call: object, response: GripperMove.Response | GripperTrigger.Response) -> None:
         """Run one driver call and fill ``success``, ``message`` and ``state`` of the response."""
+        if self._timer is None:
+            response.success = False
+            response.message = "pg70_node is inactive: ros2 lifecycle set /pg70_node activate"
+            response.state = self.state
+            self.get_logger().warning(response.message, throttle_duration_sec=5.0)
+            return
         if self.driver is None:
             response.success, response.message = False, f"PG70 not connected on {self.config.port}"
             response.state = self.state

@@ -39,7 +39,7 @@ class FastLane:
 
     def __init__(self, node: Node) -> None:
         self._node = node
-        self._subs: list[tuple[Any, type, Callable[[Any], None]]] = []
+        self._subs: list[tuple[Any, type, Callable[[Any], None], bool]] = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -51,10 +51,15 @@ class FastLane:
             except (AttributeError, TypeError, RuntimeError) as exc:
                 node.get_logger().warning(f"fast lane unavailable ({exc}); using the executor")
 
-    def add(self, msg_type: type, topic: str, qos: QoSProfile, callback: Callable[[Any], None]) -> None:
-        """Subscribe ``callback`` to ``topic``, served by the lane's thread (or, failing that, the executor)."""
+    def add(
+        self, msg_type: type, topic: str, qos: QoSProfile, callback: Callable[[Any], None], raw: bool = False
+    ) -> None:
+        """Subscribe ``callback`` to ``topic``, served by the lane's thread (or, failing that, the executor).
+
+        ``raw``: the callback gets the message's serialized bytes (CDR), not the message.
+        """
         if self._wake is None:
-            self._fallback(msg_type, topic, qos, callback)
+            self._fallback(msg_type, topic, qos, callback, raw)
             return
         check_is_valid_msg_type(msg_type)
         try:
@@ -62,10 +67,10 @@ class FastLane:
                 handle = _rclpy.Subscription(self._node.handle, msg_type, topic, qos.get_c_qos_profile())
         except (AttributeError, TypeError) as exc:
             self._node.get_logger().warning(f"fast lane cannot subscribe to {topic} ({exc}); using the executor")
-            self._fallback(msg_type, topic, qos, callback)
+            self._fallback(msg_type, topic, qos, callback, raw)
             return
         with self._lock:
-            self._subs.append((handle, msg_type, callback))
+            self._subs.append((handle, msg_type, callback, raw))
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="fast lane", daemon=True)
             self._thread.start()
@@ -74,14 +79,16 @@ class FastLane:
             atexit.register(self.stop)
         self._wake.trigger_guard_condition()  # rebuild the wait set with the new subscription
 
-    def _fallback(self, msg_type: type, topic: str, qos: QoSProfile, callback: Callable[[Any], None]) -> None:
+    def _fallback(
+        self, msg_type: type, topic: str, qos: QoSProfile, callback: Callable[[Any], None], raw: bool
+    ) -> None:
         self.fallbacks += 1
-        self._node.create_subscription(msg_type, topic, callback, qos)
+        self._node.create_subscription(msg_type, topic, callback, qos, raw=raw)
 
     def _run(self) -> None:
         context = self._node.context
         wait_set = None
-        members: list[tuple[Any, type, Callable[[Any], None]]] = []
+        members: list[tuple[Any, type, Callable[[Any], None], bool]] = []
         while not self._stop.is_set() and context.ok():
             with self._lock:
                 if len(members) != len(self._subs):
@@ -89,7 +96,7 @@ class FastLane:
                     wait_set = _rclpy.WaitSet(len(members), 1, 0, 0, 0, 0, context.handle)
             assert wait_set is not None
             wait_set.clear_entities()
-            for handle, _, _ in members:
+            for handle, _, _, _ in members:
                 wait_set.add_subscription(handle)
             wait_set.add_guard_condition(self._wake)
             try:
@@ -99,11 +106,11 @@ class FastLane:
                     return
                 raise
             ready = wait_set.get_ready_entities("subscription")
-            for handle, msg_type, callback in members:
+            for handle, msg_type, callback, raw in members:
                 if handle.pointer not in ready:
                     continue
                 while not self._stop.is_set():
-                    taken = handle.take_message(msg_type, False)
+                    taken = handle.take_message(msg_type, raw)
                     if taken is None:
                         break
                     callback(taken[0])
@@ -119,6 +126,6 @@ class FastLane:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         with self._lock:
-            for handle, _, _ in self._subs:
+            for handle, _, _, _ in self._subs:
                 handle.destroy_when_not_in_use()
             self._subs.clear()
