@@ -50,7 +50,9 @@ KEYS = {
 
 def experiment(name: str, trials: int, seed: int, extra: list[str], output_dir: Path) -> dict[str, float]:
     out = output_dir / name  # the CSV, plots and node logs of each run stay there
-    args = build_parser().parse_args(["--trials", str(trials), "--seed", str(seed), "--output-dir", str(out), *extra])
+    args = build_parser().parse_args(
+        ["--trials", str(trials), "--seed", str(seed), "--output-dir", str(out), "--no-record", *extra]
+    )
     figures = run(args)
     result = {key: round(figures[source], 4) for key, source in KEYS.items()}
     for stage in ("first", "final"):

@@ -189,6 +189,52 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
 
 
 @dataclass(frozen=True)
+class RealCellNode:
+    """A node of the real cell (real_cell.launch.py), with the topics it is remapped to."""
+
+    node: CellNode
+    remappings: tuple[tuple[str, str], ...] = ()
+
+
+def real_cell_nodes(
+    tactile_port: str = "/dev/ttyUSB0",
+    pg70_port: str = "/dev/ttyUSB1",
+    calibration_file: str = "",
+    finger_id: str = "F001",
+    camera_image: str = "/camera/image_raw",
+    camera_info: str = "/camera/camera_info",
+    controller_action: str = "/panda_arm_controller/follow_joint_trajectory",
+) -> list[RealCellNode]:
+    """The suite's nodes on real hardware: the fingers and the PG70 on their ports (managed, brought up in
+    order), the estimators, vision on the camera driver's topics, the coordinator, and the bridge to the
+    Panda's joint trajectory controller (franka_ros2, started beside it with the camera driver)."""
+    return [
+        RealCellNode(CellNode("read_sensor_node", "remodel_tactile", "read_sensor_node",
+                              "remodel_tactile.read_sensor_node",
+                              {"ports": [tactile_port], "port_patterns": [""], "fingers": [finger_id],
+                               "managed": True})),
+        RealCellNode(CellNode("wire_params_node", "remodel_tactile", "wire_params_node",
+                              "remodel_tactile.wire_params_node", {"calibration_file": calibration_file})),
+        RealCellNode(CellNode("pg70_node", "remodel_grasp", "pg70_node", "remodel_grasp.pg70.pg70_node",
+                              {"port": pg70_port, "managed": True})),
+        RealCellNode(CellNode("dlo_detector_node", "remodel_vision", "dlo_detector_node",
+                              "remodel_vision.dlo_detector_node", {}),
+                     (("image", camera_image), ("camera_info", camera_info))),
+        RealCellNode(CellNode("camera_pose_node", "remodel_vision", "camera_pose_node",
+                              "remodel_vision.camera_pose_node", {}),
+                     (("image", camera_image), ("camera_info", camera_info))),
+        RealCellNode(CellNode("trajectory_bridge_node", "remodel_grasp", "trajectory_bridge_node",
+                              "remodel_grasp.trajectory_bridge_node", {"controller_action": controller_action})),
+        RealCellNode(CellNode("grasp_coordinator_node", "remodel_grasp", "grasp_coordinator_node",
+                              "remodel_grasp.grasp_coordinator_node",
+                              {"finger_id": finger_id, "publish_robot_description": False})),
+        RealCellNode(CellNode("cell_markers_node", "remodel_bringup", "cell_markers_node",
+                              "remodel_bringup.cell_markers_node", {"finger_id": finger_id}),
+                     (("camera_info", camera_info),)),
+    ]  # fmt: skip
+
+
+@dataclass(frozen=True)
 class ViewerNode:
     """A node of a full ROS install that the launch file starts beside the cell to show it (none on the pip route)."""
 

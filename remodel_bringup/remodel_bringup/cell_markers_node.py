@@ -58,7 +58,7 @@ class CellMarkersConfig:
     """cell_markers_node's parameters, typed (``cell_markers_node --help`` lists them)."""
 
     finger_id: str = param("F001", "The sensing finger whose pad is drawn")
-    rate_hz: float = param(5.0, "Marker updates a second", 0.1, 60.0)
+    rate_hz: float = param(2.0, "Marker updates a second", 0.1, 60.0)
     scene_file: str = param("", "Collision scene YAML drawn as obstacles; empty: the shipped scene")
     tcp_offset_m: float = param(-0.0125, "Pad centre from panda_hand_tcp along the approach, m (as the coordinator)",
                                 -0.1, 0.1)  # fmt: skip
@@ -84,6 +84,7 @@ class CellMarkersNode(Node):
         super().__init__("cell_markers_node", **kwargs)
         self.config = declare_config(self, CellMarkersConfig)
         self.scene = load_scene(self.config.scene_file or DEFAULT_SCENE)
+        self._scene_markers = [self._scene_marker(index, obj) for index, obj in enumerate(self.scene)]
         self.panda = PandaModel(tcp_offset_m=self.config.tcp_offset_m)  # kinematics only: no scene needed
         self.camera_matrix: np.ndarray | None = None
         self.transform_camera_to_world: np.ndarray | None = None
@@ -174,20 +175,25 @@ class CellMarkersNode(Node):
         marker.lifetime = Duration(sec=0)
         return marker
 
+    def _scene_marker(self, index: int, obj: Any) -> Marker:
+        kind = Marker.CUBE if obj.shape == "box" else Marker.CYLINDER
+        marker = self._marker("scene", index, kind)
+        marker.pose = pose_from_transform(obj.transform_object_to_world)
+        if obj.shape == "box":
+            marker.scale.x, marker.scale.y, marker.scale.z = (float(v) for v in obj.size_m)
+        else:
+            radius, length = obj.size_m
+            marker.scale.x = marker.scale.y = 2.0 * float(radius)
+            marker.scale.z = float(length)
+        marker.color = _colour(0.6, 0.6, 0.65, 0.5)
+        return marker
+
     def markers(self) -> MarkerArray:
         """Every piece whose inputs have arrived."""
         out = MarkerArray()
-        for index, obj in enumerate(self.scene):
-            kind = Marker.CUBE if obj.shape == "box" else Marker.CYLINDER
-            marker = self._marker("scene", index, kind)
-            marker.pose = pose_from_transform(obj.transform_object_to_world)
-            if obj.shape == "box":
-                marker.scale.x, marker.scale.y, marker.scale.z = (float(v) for v in obj.size_m)
-            else:
-                radius, length = obj.size_m
-                marker.scale.x = marker.scale.y = 2.0 * float(radius)
-                marker.scale.z = float(length)
-            marker.color = _colour(0.6, 0.6, 0.65, 0.5)
+        stamp = self.get_clock().now().to_msg()
+        for marker in self._scene_markers:  # built once: the scene does not move
+            marker.header.stamp = stamp
             out.markers.append(marker)
         detection = self.detection
         if (detection is not None and detection.cable_found and self.camera_matrix is not None

@@ -174,6 +174,9 @@ class CoordinatorConfig:
     scene_file: str = param("", "Collision scene YAML; empty: the shipped scene")
     tcp_offset_m: float = param(-0.0125, "Pad centre from panda_hand_tcp along the approach, m", -0.1, 0.1)
     home_positions: tuple[float, ...] = param(tuple(float(v) for v in READY_CONFIGURATION), "Home (safe) pose, rad")
+    publish_robot_description: bool = param(
+        True, "Publish the planner's URDF on robot_description (off where the robot's own bring-up publishes one)"
+    )
     robot_description_mesh_uri: str = param(
         "package",
         "Mesh URIs of the robot_description published: package:// (a full install) or file:// (this machine)",
@@ -209,10 +212,11 @@ class GraspCoordinatorNode(Node):
         )
         self.home = np.asarray(self.config.home_positions, dtype=float)
         # The planner's robot for robot_state_publisher / RViz / Foxglove, and each motion's TCP path.
-        self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
-        self.description_pub.publish(
-            String(data=robot_description_urdf(self.config.tcp_offset_m, self.config.robot_description_mesh_uri))
-        )
+        if self.config.publish_robot_description:
+            self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
+            self.description_pub.publish(
+                String(data=robot_description_urdf(self.config.tcp_offset_m, self.config.robot_description_mesh_uri))
+            )
         self.path_pub = self.create_publisher(Path, "planned_path", LATCHED)
         if len(self.config.marker_on_finger_xyz) != 3 or len(self.config.marker_on_finger_rpy) != 3:
             raise ConfigurationError("marker_on_finger_xyz", "it and marker_on_finger_rpy need 3 values each")

@@ -23,7 +23,7 @@ from .grasp_geometry import grasp_errors, offset_along
 from .planning.ik import IKSolution, solve_grasp_ik, solve_ik
 from .planning.panda_model import PandaModel
 from .planning.planner import JointPlanner, PlannedPath, cartesian_segment
-from .planning.trajectory import JointTrajectory, time_parametrize
+from .planning.trajectory import JointTrajectory, SmoothingOptions, jerk_limited_parametrize
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -162,15 +162,28 @@ class MotionPlanner:
         self.velocity_scale = velocity_scale
         self.acceleration_scale = acceleration_scale
         self.approach_scale = approach_scale
+        self.sample_period_s = 0.02  # of the trajectories sent to the arm (tests sample at the Panda's 1 kHz)
 
-    def _parametrize(self, waypoints: FloatArray, scale: float) -> JointTrajectory:
-        return time_parametrize(
+    def _parametrize(self, waypoints: FloatArray, scale: float, blend: bool = True) -> JointTrajectory:
+        """Jerk-limited, within the Panda's limits (planning.trajectory); with ``blend``, through inner
+        waypoints without stopping where the blend stays inside the joint limits and collision-free."""
+        options = SmoothingOptions(
+            velocity_scale=min(self.velocity_scale, scale),
+            acceleration_scale=min(self.acceleration_scale, scale),
+            sample_period_s=self.sample_period_s,
+        )
+        panda = self.panda
+
+        def valid(path: FloatArray, resolution_rad: float) -> bool:
+            return all(panda.within_limits(q) for q in path) and panda.path_valid(path, resolution_rad)
+
+        return jerk_limited_parametrize(
             waypoints,
-            self.panda.joint_names,
-            self.panda.velocity_limits,
-            self.panda.acceleration_limits,
-            min(self.velocity_scale, scale),
-            min(self.acceleration_scale, scale),
+            panda.joint_names,
+            panda.velocity_limits,
+            panda.acceleration_limits,
+            options=options,
+            is_path_valid=valid if blend else None,
         )
 
     def to_configuration(self, q_start: FloatArray, q_goal: FloatArray) -> PlannedMotion:
@@ -191,7 +204,9 @@ class MotionPlanner:
         """The TCP along a straight line to the pose (approach and retreat), slowly."""
         target = pin.SE3(transform_tcp_to_world[:3, :3], transform_tcp_to_world[:3, 3])
         waypoints = cartesian_segment(self.panda, q_start, target)
-        return PlannedMotion(self._parametrize(waypoints, self.approach_scale), waypoints[-1], None, None)
+        # At rest at every waypoint, on the checked straight joint segments: the last centimetres to the cable
+        # stay on the line (blending them there gave more re-grasps in the physical cell: BENCHMARKS).
+        return PlannedMotion(self._parametrize(waypoints, self.approach_scale, blend=False), waypoints[-1], None, None)
 
     def tcp(self, q: FloatArray) -> FloatArray:
         """transform_tcp_to_world at ``q``."""

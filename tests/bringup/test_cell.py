@@ -22,6 +22,7 @@ from remodel_bringup.cell import (
     config_from_strings,
     default_text,
     managed_drivers,
+    real_cell_nodes,
     start_cell,
     yaml_value,
 )
@@ -35,7 +36,10 @@ from tests.conftest import REPO
 CONFIG = CellConfig(coordinator={"search_offsets_mm": [6.0], "detection_timeout_s": 4.0})
 
 
-@pytest.mark.parametrize("node", cell_nodes(CONFIG), ids=lambda n: n.name)
+ALL_NODES = cell_nodes(CONFIG) + [r.node for r in real_cell_nodes()]
+
+
+@pytest.mark.parametrize("node", ALL_NODES, ids=lambda n: n.name)
 def test_every_parameter_the_cell_sets_is_one_its_node_declares_with_that_type(node):
     specs = {spec.name: spec for spec in importlib.import_module(node.module).PARAMS}
     for name, value in node.parameters.items():
@@ -49,7 +53,7 @@ def test_every_parameter_the_cell_sets_is_one_its_node_declares_with_that_type(n
             assert value in specs[name].choices
 
 
-@pytest.mark.parametrize("node", cell_nodes(CONFIG), ids=lambda n: n.name)
+@pytest.mark.parametrize("node", ALL_NODES, ids=lambda n: n.name)
 def test_every_node_is_an_executable_of_its_package_and_the_module_the_launcher_runs(node):
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
     assert scripts[node.executable] == f"{node.module}:main"
@@ -191,3 +195,20 @@ def test_the_drivers_are_started_managed_and_brought_up_in_order(tmp_path):
         for driver in drivers:
             driver.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_the_real_cell_launch_is_made_from_its_description():
+    source = (REPO / "remodel_bringup" / "launch" / "real_cell.launch.py").read_text()
+    tree = ast.parse(source)
+    imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module ==
+                "remodel_bringup.cell" for alias in node.names}  # fmt: skip
+    assert {"real_cell_nodes", "managed_drivers"} <= imported
+    literals = [kw for call in ast.walk(tree) if isinstance(call, ast.Call) for kw in call.keywords
+                if kw.arg == "package" and isinstance(kw.value, ast.Constant)]  # fmt: skip
+    assert not literals
+    real = {r.node.name: r for r in real_cell_nodes(tactile_port="/dev/ttyACM3", camera_image="/cam/image")}
+    assert managed_drivers([r.node for r in real.values()]) == ["read_sensor_node", "pg70_node"]
+    assert real["read_sensor_node"].node.parameters["ports"] == ["/dev/ttyACM3"]
+    assert ("image", "/cam/image") in real["dlo_detector_node"].remappings
+    assert real["grasp_coordinator_node"].node.parameters["publish_robot_description"] is False
+    assert "sim_world" not in real and "sim_arm" not in real and "trajectory_bridge_node" in real

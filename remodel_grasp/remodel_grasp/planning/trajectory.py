@@ -1,10 +1,17 @@
-"""Time parametrisation of joint paths within the Panda's velocity and acceleration limits.
+"""Time parametrisation of joint paths within the Panda's limits.
 
-Each straight segment between waypoints gets a synchronised trapezoidal
-profile (all joints start and stop together) that rests at the waypoints. The
-arm so follows exactly the segments that were collision-checked: blending the
-corners would leave them. Segments are short and few after simplification, so
-the stops cost little time.
+:func:`jerk_limited_parametrize` (what the coordinator uses): jerk-limited segments from the ruckig
+library, within the Panda's published position, velocity, acceleration and jerk limits, with the
+acceleration continuous everywhere (libfranka refuses steps) and the arm passing through inner
+waypoints without stopping where that stays collision-free. A segment between two waypoints that are
+both passed at rest is one jerk-limited profile of the path parameter along the straight joint-space
+segment that the planner checked (its limits those of the joint that binds), so it stays on it
+exactly; where the arm keeps moving through a waypoint, all joints get their own profiles (ruckig,
+time-synchronised), which leave that segment a little, so every such segment is checked again
+(``is_path_valid``) and a waypoint whose blend collides is passed at rest instead.
+
+:func:`time_parametrize` (the older one, kept for comparison in bench/planning.py): synchronised
+trapezoids, at rest at every waypoint, with steps in the acceleration.
 
 A :class:`JointTrajectory` here is plain numpy; ``remodel_grasp.planning.ros_conversions``
 turns it into a ``trajectory_msgs/JointTrajectory``.
@@ -13,11 +20,13 @@ turns it into a ``trajectory_msgs/JointTrajectory``.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+from ruckig import InputParameter, Result, Ruckig
+from ruckig import Trajectory as RuckigTrajectory
 
 from remodel_grasp.errors import TrajectoryError
 
@@ -114,9 +123,189 @@ def time_parametrize(
     )
 
 
+# Franka Emika Panda, "Robot and interface specifications" (Franka Control Interface documentation):
+# the joint jerk limits, rad/s^3, which libfranka enforces (the velocity and acceleration limits are
+# the URDF's and PANDA_ACCELERATION_LIMITS_RAD_S2 of panda_model).
+PANDA_JERK_LIMITS_RAD_S3 = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
+CONTROLLER_PERIOD_S = 0.001  # the Panda's 1 kHz control loop
+
+
+@dataclass(frozen=True)
+class SmoothingOptions:
+    """How :func:`jerk_limited_parametrize` shapes a trajectory."""
+
+    velocity_scale: float = 1.0  # of the velocity limits, in (0, 1]
+    acceleration_scale: float = 1.0  # of the acceleration limits, in (0, 1]
+    jerk_scale: float = 0.1  # of the jerk limits: the published ones are the hardware's edge
+    sample_period_s: float = 0.02  # spacing of the samples sent to the arm
+    blend_fraction: float = 0.7  # inner waypoints are passed at up to this fraction of the slower neighbour's speed
+    check_resolution_rad: float = 0.01  # collision checks between samples of a blended segment, at most this apart
+
+
+@dataclass
+class _Segment:
+    """One segment's motion: joint-space ruckig profiles, or (``straight``) one profile of s in [0, 1]."""
+
+    start: FloatArray
+    end: FloatArray
+    trajectory: RuckigTrajectory = field(repr=False)
+    straight: bool = False
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.trajectory.duration)
+
+    def at_time(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Positions, velocities and accelerations at ``t`` after the segment's start."""
+        p, v, a = self.trajectory.at_time(t)
+        if not self.straight:
+            return np.asarray(p), np.asarray(v), np.asarray(a)
+        delta = self.end - self.start
+        return self.start + delta * p[0], delta * v[0], delta * a[0]
+
+
+def _rest_to_rest_speed(delta: FloatArray, v_max: FloatArray, a_max: FloatArray) -> FloatArray:
+    """Each joint's mean speed over a rest-to-rest trapezoid of this segment (rad/s)."""
+    _, _, duration = _segment_profile(np.abs(delta), v_max, a_max)
+    return np.abs(delta) / duration if duration > 0 else np.zeros_like(delta)
+
+
+def _waypoint_velocities(waypoints: FloatArray, v_max: FloatArray, a_max: FloatArray, fraction: float) -> FloatArray:
+    """A velocity at each waypoint: zero at the ends and where a joint turns back, else along the motion,
+    at ``fraction`` of the slower neighbouring segment's mean speed (a joint never speeds past it)."""
+    velocities = np.zeros_like(waypoints)
+    for i in range(1, len(waypoints) - 1):
+        before, after = waypoints[i] - waypoints[i - 1], waypoints[i + 1] - waypoints[i]
+        speed = np.minimum(_rest_to_rest_speed(before, v_max, a_max), _rest_to_rest_speed(after, v_max, a_max))
+        same_way = np.sign(before) == np.sign(after)
+        velocities[i] = np.where(same_way, np.sign(after) * fraction * speed, 0.0)
+    return velocities
+
+
+def _ruckig(
+    start: FloatArray, end: FloatArray, v_start: FloatArray, v_end: FloatArray, limits: tuple[FloatArray, ...]
+) -> RuckigTrajectory | None:
+    """The time-optimal jerk-limited motion from (start, v_start, 0) to (end, v_end, 0); None if ruckig has none."""
+    v_max, a_max, j_max = limits
+    dof = len(start)
+    inp = InputParameter(dof)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = start, v_start, np.zeros(dof)
+    inp.target_position, inp.target_velocity, inp.target_acceleration = end, v_end, np.zeros(dof)
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = v_max, a_max, j_max
+    trajectory = RuckigTrajectory(dof)
+    result = Ruckig(dof).calculate(inp, trajectory)
+    return trajectory if result in (Result.Working, Result.Finished) else None
+
+
+def _segment(
+    start: FloatArray, end: FloatArray, v_start: FloatArray, v_end: FloatArray, limits: tuple[FloatArray, ...]
+) -> _Segment | None:
+    """The segment's motion (module docstring); None if ruckig finds none."""
+    if not np.any(v_start) and not np.any(v_end):
+        # At rest at both ends: s from 0 to 1 along the straight segment, with the binding joint's limits.
+        distance = np.abs(end - start)
+        moving = distance > 1e-12
+        s_limits = tuple(np.array([float(np.min(limit[moving] / distance[moving]))]) for limit in limits)
+        path = _ruckig(np.zeros(1), np.ones(1), np.zeros(1), np.zeros(1), s_limits)
+        return None if path is None else _Segment(start, end, path, straight=True)
+    trajectory = _ruckig(start, end, v_start, v_end, limits)
+    return None if trajectory is None else _Segment(start, end, trajectory)
+
+
+def _sample_segment(segment: _Segment, period_s: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Times (after the segment's start) and states at every ``period_s`` and at its end."""
+    duration = segment.duration_s
+    times = np.append(np.arange(period_s, duration, period_s), duration) if duration > 0 else np.zeros(0)
+    states = [segment.at_time(float(t)) for t in times]
+    dof = len(segment.start)
+    q = np.array([s[0] for s in states]).reshape(len(times), dof)
+    v = np.array([s[1] for s in states]).reshape(len(times), dof)
+    a = np.array([s[2] for s in states]).reshape(len(times), dof)
+    return times, q, v, a
+
+
+def jerk_limited_parametrize(
+    waypoints: FloatArray,
+    joint_names: Sequence[str],
+    velocity_limits: FloatArray,
+    acceleration_limits: FloatArray,
+    jerk_limits: FloatArray = PANDA_JERK_LIMITS_RAD_S3,
+    options: SmoothingOptions = SmoothingOptions(),
+    is_path_valid: Callable[[FloatArray, float], bool] | None = None,
+) -> JointTrajectory:
+    """A jerk-limited trajectory through ``waypoints`` (rows, rad), at rest at both ends (module docstring).
+
+    ``is_path_valid(samples, resolution_rad)``: whether the straight pieces between consecutive
+    configurations are collision-free (PandaModel.path_valid); without it, every inner waypoint is passed
+    at rest (the segments then are exactly the straight ones given). TrajectoryError if ruckig finds no
+    motion for a segment, even at rest.
+    """
+    waypoints = np.asarray(waypoints, dtype=float)
+    if waypoints.ndim != 2 or waypoints.shape[0] < 1 or waypoints.shape[1] != len(joint_names):
+        raise TrajectoryError(f"waypoints of shape {waypoints.shape} do not match {len(joint_names)} joints")
+    for name in ("velocity_scale", "acceleration_scale", "jerk_scale", "blend_fraction"):
+        value = getattr(options, name)
+        if not 0.0 < value <= 1.0:
+            raise TrajectoryError(f"{name} = {value} is outside (0, 1]")
+    if not 0.0 < options.sample_period_s <= 0.1:
+        raise TrajectoryError(f"sample_period_s = {options.sample_period_s} is outside (0, 0.1] s")
+    # Drop repeated waypoints: a zero-length segment has no motion to shape.
+    keep = [0] + [i for i in range(1, len(waypoints)) if np.max(np.abs(waypoints[i] - waypoints[i - 1])) > 1e-9]
+    waypoints = waypoints[keep]
+    dof = waypoints.shape[1]
+    limits = (
+        np.asarray(velocity_limits, dtype=float) * options.velocity_scale,
+        np.asarray(acceleration_limits, dtype=float) * options.acceleration_scale,
+        np.asarray(jerk_limits, dtype=float) * options.jerk_scale,
+    )
+    velocities = (
+        _waypoint_velocities(waypoints, limits[0], limits[1], options.blend_fraction)
+        if is_path_valid is not None
+        else np.zeros_like(waypoints)
+    )
+    segments: list[_Segment | None] = [None] * (len(waypoints) - 1)
+    for _ in range(len(waypoints) + 1):  # each pass can only bring more waypoints to rest
+        changed = False
+        for k in range(len(waypoints) - 1):
+            if segments[k] is not None:
+                continue
+            segment = _segment(waypoints[k], waypoints[k + 1], velocities[k], velocities[k + 1], limits)
+            if segment is None and (np.any(velocities[k]) or np.any(velocities[k + 1])):
+                velocities[k] = velocities[k + 1] = 0.0
+                segments[max(k - 1, 0)] = segments[min(k + 1, len(segments) - 1)] = None
+                segment = _segment(waypoints[k], waypoints[k + 1], velocities[k], velocities[k + 1], limits)
+                changed = True
+            if segment is None:
+                raise TrajectoryError(f"no jerk-limited motion from waypoint {k} to {k + 1}, even at rest")
+            segments[k] = segment
+            if not segment.straight and is_path_valid is not None:
+                _, q, _, _ = _sample_segment(segment, options.sample_period_s)
+                if not is_path_valid(np.vstack([waypoints[k], q]), options.check_resolution_rad):
+                    # Pass both of its waypoints at rest: the segment is then the straight, checked one.
+                    velocities[k] = velocities[k + 1] = 0.0
+                    for j in (k - 1, k, k + 1):
+                        if 0 <= j < len(segments):
+                            segments[j] = None
+                    changed = True
+        if not changed and all(s is not None for s in segments):
+            break
+    times, positions, vels, accs = [0.0], [waypoints[0]], [np.zeros(dof)], [np.zeros(dof)]
+    offset = 0.0
+    for segment in segments:
+        assert segment is not None
+        t, q, v, a = _sample_segment(segment, options.sample_period_s)
+        times += list(offset + t)
+        positions += list(q)
+        vels += list(v)
+        accs += list(a)
+        offset += segment.duration_s
+    return JointTrajectory(tuple(joint_names), np.asarray(times), np.asarray(positions), np.asarray(vels),
+                           np.asarray(accs))  # fmt: skip
+
+
 @dataclass(frozen=True)
 class LimitViolation:
-    kind: str  # "position", "velocity", "acceleration", "time", or "inconsistent" (positions disagree with velocities)
+    kind: str  # "position", "velocity", "acceleration", "jerk", "time", or "inconsistent" (samples disagree)
     joint: str
     index: int  # sample index
     value: float
@@ -130,11 +319,14 @@ def check_limits(
     velocity_limits: FloatArray,
     acceleration_limits: FloatArray,
     tolerance: float = 1e-6,
+    jerk_limits: FloatArray | None = None,
 ) -> list[LimitViolation]:
     """Every sample at which a trajectory breaks a limit (empty when it keeps them all).
 
     Accelerations are those the samples imply (finite differences of the velocities), so a
-    trajectory whose given accelerations lie cannot pass.
+    trajectory whose given accelerations lie cannot pass. With ``jerk_limits``, the jerk is the change
+    of the given accelerations between samples (which must then agree with the velocities): sampled at
+    the controller's 1 kHz, a step in the acceleration breaks any jerk limit a real arm has.
     """
     found: list[LimitViolation] = []
     names = trajectory.joint_names
@@ -165,4 +357,16 @@ def check_limits(
         bad = (mean_v < low - margin) | (mean_v > high + margin)
         for i, j in zip(*np.nonzero(bad), strict=True):
             found.append(LimitViolation("inconsistent", names[j], int(i) + 1, float(mean_v[i, j]), float(high[i, j])))
+        if jerk_limits is not None:
+            a = trajectory.accelerations
+            jerk = np.diff(a, axis=0) / np.diff(t)[:, None]
+            for j, name in enumerate(names):
+                for i in np.flatnonzero(np.abs(jerk[:, j]) > jerk_limits[j] * (1 + 1e-3) + tolerance):
+                    found.append(LimitViolation("jerk", name, int(i) + 1, float(jerk[i, j]), float(jerk_limits[j])))
+            # The given accelerations must be the velocities' (a lie would hide a step).
+            mean_a = np.diff(v, axis=0) / np.diff(t)[:, None]
+            slack = jerk_limits * np.diff(t)[:, None] + 1e-6
+            off = (mean_a < np.minimum(a[:-1], a[1:]) - slack) | (mean_a > np.maximum(a[:-1], a[1:]) + slack)
+            for i, j in zip(*np.nonzero(off), strict=True):
+                found.append(LimitViolation("inconsistent", names[j], int(i) + 1, float(mean_a[i, j]), float(a[i, j])))
     return found
