@@ -21,15 +21,11 @@ tests/bringup/test_cell.py checks what can be checked here: the description
 it is made from.
 """
 
-import lifecycle_msgs.msg
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchContext, LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
-from launch.events import matches_action
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
-from launch_ros.event_handlers import OnStateTransition
-from launch_ros.events.lifecycle import ChangeState
 from remodel_bringup.cell import (
     cell_nodes,
     config_fields,
@@ -38,36 +34,7 @@ from remodel_bringup.cell import (
     managed_drivers,
     viewer_nodes,
 )
-
-
-def _transition(node: LifecycleNode, transition_id: int) -> EmitEvent:
-    return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id))
-
-
-def _bring_up_in_order(drivers: list[LifecycleNode]) -> list:  # type: ignore[type-arg]
-    """configure the first driver; activate each once inactive; configure the next once one is active."""
-    configure = lifecycle_msgs.msg.Transition.TRANSITION_CONFIGURE
-    activate = lifecycle_msgs.msg.Transition.TRANSITION_ACTIVATE
-    actions: list = [_transition(drivers[0], configure)] if drivers else []  # type: ignore[type-arg]
-    for index, driver in enumerate(drivers):
-        actions.append(
-            RegisterEventHandler(
-                OnStateTransition(
-                    target_lifecycle_node=driver, goal_state="inactive", entities=[_transition(driver, activate)]
-                )
-            )
-        )
-        if index + 1 < len(drivers):
-            actions.append(
-                RegisterEventHandler(
-                    OnStateTransition(
-                        target_lifecycle_node=driver,
-                        goal_state="active",
-                        entities=[_transition(drivers[index + 1], configure)],
-                    )
-                )
-            )
-    return actions  # fmt: skip
+from remodel_bringup.launch_lifecycle import bring_up_in_order
 
 
 def _cell(context: LaunchContext) -> list:  # type: ignore[type-arg]
@@ -85,7 +52,7 @@ def _cell(context: LaunchContext) -> list:  # type: ignore[type-arg]
         else:
             nodes.append(Node(package=node.package, executable=node.executable, name=node.name,
                               parameters=[dict(node.parameters)]))  # fmt: skip
-    nodes += _bring_up_in_order([drivers[name] for name in managed])
+    nodes += bring_up_in_order([drivers[name] for name in managed])
     rviz = LaunchConfiguration("rviz").perform(context).lower() in ("true", "1", "yes")
     share = get_package_share_directory("remodel_bringup")
     nodes += [

@@ -13,15 +13,12 @@ FollowJointTrajectory action (``controller_action``). The robot's own bring-up p
 robot_description and /tf, so the coordinator does not.
 """
 
-import lifecycle_msgs.msg
 from launch import LaunchContext, LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
-from launch.events import matches_action
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
-from launch_ros.event_handlers import OnStateTransition
-from launch_ros.events.lifecycle import ChangeState
 from remodel_bringup.cell import managed_drivers, real_cell_nodes
+from remodel_bringup.launch_lifecycle import bring_up_in_order
 
 ARGUMENTS = {
     "tactile_port": ("/dev/ttyUSB0", "serial port of the tactile fingers"),
@@ -32,10 +29,6 @@ ARGUMENTS = {
     "camera_info": ("/camera/camera_info", "the camera driver's camera_info topic"),
     "controller_action": ("/panda_arm_controller/follow_joint_trajectory", "the arm controller's action"),
 }
-
-
-def _transition(node: LifecycleNode, transition_id: int) -> EmitEvent:
-    return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id))
 
 
 def _cell(context: LaunchContext) -> list:  # type: ignore[type-arg]
@@ -53,22 +46,7 @@ def _cell(context: LaunchContext) -> list:  # type: ignore[type-arg]
             actions.append(drivers[-1])
         else:
             actions.append(Node(**common))
-    configure = lifecycle_msgs.msg.Transition.TRANSITION_CONFIGURE
-    activate = lifecycle_msgs.msg.Transition.TRANSITION_ACTIVATE
-    if drivers:
-        actions.append(_transition(drivers[0], configure))
-    for index, driver in enumerate(drivers):
-        actions.append(
-            RegisterEventHandler(
-                OnStateTransition(
-                    target_lifecycle_node=driver, goal_state="inactive", entities=[_transition(driver, activate)]
-                )
-            )
-        )
-        if index + 1 < len(drivers):
-            actions.append(RegisterEventHandler(OnStateTransition(
-                target_lifecycle_node=driver, goal_state="active",
-                entities=[_transition(drivers[index + 1], configure)])))  # fmt: skip
+    actions += bring_up_in_order(drivers)
     return actions
 
 

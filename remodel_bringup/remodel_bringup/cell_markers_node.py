@@ -13,17 +13,22 @@ Publishes ``cell_markers`` (visualization_msgs/MarkerArray) at ``rate_hz``, one 
 
 A piece whose inputs have not arrived yet is left out; the robot itself comes from
 ``robot_description`` (the coordinator's, drawn by robot_state_publisher on a full install).
+
+Where tf2_msgs is installed (a full ROS install; not the pip route), it also broadcasts on ``/tf``
+the frames that robot_state_publisher does not know: ``camera`` (from ``camera_pose``) and
+``grasp_frame`` (from ``grasp_pose_world``), both in ``world``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -51,6 +56,12 @@ from .cell_markers import (
 )
 
 CELL_SIZE_M = 0.0035  # a cube per photo-reflector cell, a little under the 5 mm pitch
+CAMERA_FRAME = "camera"
+GRASP_FRAME = "grasp_frame"
+
+TFMessage: Any = None
+with contextlib.suppress(ImportError):  # a full ROS install; tf2_msgs is not on the pip route
+    from tf2_msgs.msg import TFMessage  # type: ignore[import-not-found, no-redef, unused-ignore]
 
 
 @dataclass(frozen=True)
@@ -88,6 +99,7 @@ class CellMarkersNode(Node):
         self.panda = PandaModel(tcp_offset_m=self.config.tcp_offset_m)  # kinematics only: no scene needed
         self.camera_matrix: np.ndarray | None = None
         self.transform_camera_to_world: np.ndarray | None = None
+        self._camera_pose: PoseStamped | None = None
         self.detection: CableDetection | None = None
         self.grasp_world: PoseStamped | None = None
         self.path: Path | None = None
@@ -97,6 +109,7 @@ class CellMarkersNode(Node):
         self._latest: dict[str, bytes] = {}
         self.tactile_topic = ""
         self.publisher = self.create_publisher(MarkerArray, "cell_markers", 10)
+        self.tf_publisher = self.create_publisher(TFMessage, "/tf", 10) if TFMessage is not None else None
         self.create_subscription(CameraInfo, "camera_info", self._on_info, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, "camera_pose", self._on_camera_pose, LATCHED)
         self.create_subscription(CableDetection, "cable_detection", self._keep("detection"), 10)
@@ -127,6 +140,7 @@ class CellMarkersNode(Node):
         self.camera_matrix = np.asarray(msg.k, dtype=float).reshape(3, 3)
 
     def _on_camera_pose(self, msg: PoseStamped) -> None:
+        self._camera_pose = msg
         self.transform_camera_to_world = transform_from(msg.pose)
 
     def _keep_bytes(self, name: str) -> Any:
@@ -245,8 +259,28 @@ class CellMarkersNode(Node):
                 out.markers.append(line)
         return out
 
+    def transforms(self) -> list[TransformStamped]:
+        """The camera and the grasp frame in the world, for /tf (what has arrived of them)."""
+        out = []
+        stamp = self.get_clock().now().to_msg()
+        poses = [(CAMERA_FRAME, self._camera_pose), (GRASP_FRAME, self.grasp_world)]
+        for child, pose in poses:
+            if pose is None:
+                continue
+            t = TransformStamped()
+            t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, WORLD_FRAME, child
+            p, q = pose.pose.position, pose.pose.orientation
+            t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = p.x, p.y, p.z
+            t.transform.rotation = q
+            out.append(t)
+        return out
+
     def publish_markers(self) -> None:
         self.publisher.publish(self.markers())
+        if self.tf_publisher is not None:
+            transforms = self.transforms()
+            if transforms:
+                self.tf_publisher.publish(TFMessage(transforms=transforms))
 
     def destroy_node(self) -> None:
         self.lane.stop()

@@ -54,6 +54,7 @@ from remodel_msgs.msg import FirstOrderParams, TactileSensorData, WireContact, W
 from .cell import CellConfig, ParamValue, add_config_options, cell_nodes, config_from_args, start_cell
 from .errors import BringupError
 from .launcher import ProcessGroup
+from .render_cell_view import render as render_cell_view
 
 # The deliverable's Figure 25: mean and standard deviation over its 20 trials.
 DELIVERABLE = {
@@ -446,6 +447,8 @@ def run(args: argparse.Namespace) -> dict[str, float]:
         finally:
             rclpy.try_shutdown(context=context)
     pictures.draw(out)
+    if config.record_file:  # the RViz / Foxglove views of the run, drawn from its recording
+        render_cell_view(Path(config.record_file), out / "cell_view.png")
     figures = summary(trials)
     figures["wall_s"] = time.monotonic() - wall_start
     figures["real_time_factor"] = real_time_factor
@@ -460,7 +463,7 @@ def run(args: argparse.Namespace) -> dict[str, float]:
         _plots(trials, out)
     print(
         f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}, {out / 'trial.gif'}"
-        + (f", {config.record_file}" if config.record_file else "")
+        + (f", {config.record_file}, {out / 'cell_view.png'}" if config.record_file else "")
         + f"; node logs in {out / 'logs'}"
     )
     rtf = figures["real_time_factor"]

@@ -20,6 +20,7 @@ NODES = (
     ("remodel_vision", "camera_pose_node", "remodel_vision.camera_pose_node"),
     ("remodel_grasp", "pg70_node", "remodel_grasp.pg70.pg70_node"),
     ("remodel_grasp", "grasp_coordinator_node", "remodel_grasp.grasp_coordinator_node"),
+    ("remodel_grasp", "trajectory_bridge_node", "remodel_grasp.trajectory_bridge_node"),
     ("sim_serial", "tactile_device", "sim_serial.tactile_device"),
     ("sim_serial", "pg70_device", "sim_serial.pg70_device"),
     ("sim_serial", "sim_arm", "sim_serial.sim_arm_node"),

@@ -103,15 +103,22 @@ def change_state(node: Node, executor: Executor | None, target: str, transition:
             f"it can: {', '.join(name for name, _ in available) or 'nothing'}"
         )
     transition_id = next(i for name, i in available if name == transition)
-    client = node.create_client(ChangeState, f"{target}/change_state")
+    request = ChangeState.Request(transition=Transition(id=transition_id))
+    remaining_s = max(deadline - time.monotonic(), 1.0)
+    if not _ask(node, executor, ChangeState, f"{target}/change_state", remaining_s, request).success:
+        raise LifecycleError(f"{target} refused to {transition}; its log says why")
+
+
+def _ask(node: Node, executor: Executor | None, srv_type: Any, name: str, timeout_s: float, request: Any = None) -> Any:
+    """One request (default: an empty one) to the lifecycle service ``name``, and its response."""
+    client = node.create_client(srv_type, name)
     try:
         if not _wait(executor, _ServiceReady(client), timeout_s):
-            raise LifecycleError(f"{target} offers no lifecycle (no {target}/change_state service)")
-        future = client.call_async(ChangeState.Request(transition=Transition(id=transition_id)))
-        if not _wait(executor, future, max(deadline - time.monotonic(), 1.0)):
-            raise LifecycleError(f"{target}: {transition} did not finish within {timeout_s:g} s")
-        if not future.result().success:
-            raise LifecycleError(f"{target} refused to {transition}; its log says why")
+            raise LifecycleError(f"{name.rsplit('/', 1)[0]} offers no lifecycle (no {name} service)")
+        future = client.call_async(request if request is not None else srv_type.Request())
+        if not _wait(executor, future, timeout_s):
+            raise LifecycleError(f"{name} did not answer within {timeout_s:g} s")
+        return future.result()
     finally:
         node.destroy_client(client)
 
@@ -120,31 +127,14 @@ def available_transitions(
     node: Node, executor: Executor | None, target: str, timeout_s: float = 10.0
 ) -> list[tuple[str, int]]:
     """The transitions ``target`` can make from its present state: (name of :data:`TRANSITIONS`, id)."""
-    client = node.create_client(GetAvailableTransitions, f"{target}/get_available_transitions")
-    try:
-        if not _wait(executor, _ServiceReady(client), timeout_s):
-            raise LifecycleError(f"{target} offers no lifecycle (no {target}/get_available_transitions service)")
-        future = client.call_async(GetAvailableTransitions.Request())
-        if not _wait(executor, future, timeout_s):
-            raise LifecycleError(f"{target}: get_available_transitions did not answer within {timeout_s:g} s")
-        ids = {t.transition.id for t in future.result().available_transitions}
-        return [(name, i) for name, choices in TRANSITIONS.items() for i in choices if i in ids]
-    finally:
-        node.destroy_client(client)
+    response = _ask(node, executor, GetAvailableTransitions, f"{target}/get_available_transitions", timeout_s)
+    ids = {t.transition.id for t in response.available_transitions}
+    return [(name, i) for name, choices in TRANSITIONS.items() for i in choices if i in ids]
 
 
 def get_state(node: Node, executor: Executor | None, target: str, timeout_s: float = 10.0) -> str:
     """``target``'s present lifecycle state, by label."""
-    client = node.create_client(GetState, f"{target}/get_state")
-    try:
-        if not _wait(executor, _ServiceReady(client), timeout_s):
-            raise LifecycleError(f"{target} offers no lifecycle (no {target}/get_state service)")
-        future = client.call_async(GetState.Request())
-        if not _wait(executor, future, timeout_s):
-            raise LifecycleError(f"{target}: get_state did not answer within {timeout_s:g} s")
-        return str(future.result().current_state.label)
-    finally:
-        node.destroy_client(client)
+    return str(_ask(node, executor, GetState, f"{target}/get_state", timeout_s).current_state.label)
 
 
 class _ServiceReady:

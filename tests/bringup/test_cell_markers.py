@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import array
+import importlib.util
 import math
 
 import numpy as np
@@ -119,6 +120,34 @@ def test_the_node_draws_each_piece_once_its_inputs_arrive(ros_context, executor)
         np.testing.assert_allclose(centre, tcp, atol=1e-6)  # the pad is drawn where the arm holds it
         assert markers[("pad_F001", 1)].type == Marker.LINE_STRIP
         assert len(markers[("tcp_path", 0)].points) == 2
+        # The frames robot_state_publisher does not know, as /tf would carry them.
+        frames = {t.child_frame_id: t for t in node.transforms()}
+        assert set(frames) == {"camera", "grasp_frame"} and frames["camera"].header.frame_id == "world"
+        assert frames["camera"].transform.translation.z == pytest.approx(1.0)
+        assert frames["grasp_frame"].transform.translation.x == pytest.approx(0.5)
+    finally:
+        node.destroy_node()
+        talker.destroy_node()
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("tf2_msgs") is None,
+    reason="tf2_msgs is not installed (pip route): /tf is published only on a full ROS 2 install",
+)
+def test_the_camera_and_grasp_frames_go_out_on_tf(ros_context, executor):
+    from tf2_msgs.msg import TFMessage  # type: ignore[import-not-found]
+
+    node = CellMarkersNode(context=ros_context)
+    talker = Node("talker", context=ros_context)
+    got: list = []
+    talker.create_subscription(TFMessage, "/tf", got.append, 10)
+    talker.create_publisher(PoseStamped, "camera_pose", LATCHED).publish(
+        PoseStamped(pose=pose_from_transform(CAMERA_TO_WORLD))
+    )
+    for n in (node, talker):
+        executor.add_node(n)
+    try:
+        assert spin_until(executor, lambda: any(t.child_frame_id == "camera" for m in got for t in m.transforms), 10)
     finally:
         node.destroy_node()
         talker.destroy_node()
