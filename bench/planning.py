@@ -24,11 +24,17 @@ import time
 
 import numpy as np
 import pinocchio as pin
+from remodel_common.progress import ProgressBar
 from remodel_grasp.errors import PlanningError
 from remodel_grasp.planning.ik import solve_grasp_ik
 from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION, PandaModel, load_scene
 from remodel_grasp.planning.planner import JointPlanner, PlannerOptions, cartesian_segment
-from remodel_grasp.planning.trajectory import check_limits, time_parametrize
+from remodel_grasp.planning.trajectory import (
+    PANDA_JERK_LIMITS_RAD_S3,
+    SmoothingOptions,
+    check_limits,
+    jerk_limited_parametrize,
+)
 
 CABLE_END_A = np.array([0.55, -0.23, 0.40])
 CABLE_END_B = np.array([0.55, 0.23, 0.40])
@@ -75,7 +81,9 @@ def main() -> None:
     total_ms, ik_ms, plan_ms, param_ms, approach_ms, lengths, durations = [], [], [], [], [], [], []
     planners: dict[str, int] = {}
     q_current = READY_CONFIGURATION.copy()
-    for _ in range(args.targets):
+    bar = ProgressBar("grasp targets", args.targets)
+    for k in range(args.targets):
+        bar.update(k)
         grasp = grasp_target(rng)
         pre_grasp = grasp * pin.SE3(np.eye(3), np.array([0.0, 0.0, -PRE_GRASP_M]))
         t0 = time.perf_counter()
@@ -90,8 +98,14 @@ def main() -> None:
         except PlanningError:
             continue
         t2 = time.perf_counter()
-        trajectory = time_parametrize(
-            path.waypoints, ARM_JOINTS, panda.velocity_limits, panda.acceleration_limits, 0.5, 0.5
+        # As the coordinator sends them: jerk-limited within Franka's limits (issue 17).
+        trajectory = jerk_limited_parametrize(
+            path.waypoints,
+            ARM_JOINTS,
+            panda.velocity_limits,
+            panda.acceleration_limits,
+            options=SmoothingOptions(velocity_scale=0.5, acceleration_scale=0.5),
+            is_path_valid=panda.path_valid,
         )
         t3 = time.perf_counter()
         plan_ok += 1
@@ -105,7 +119,12 @@ def main() -> None:
         colliding += not panda.path_valid(path.waypoints, check)
         limit_breaks += bool(
             check_limits(
-                trajectory, panda.lower_limits, panda.upper_limits, panda.velocity_limits, panda.acceleration_limits
+                trajectory,
+                panda.lower_limits,
+                panda.upper_limits,
+                panda.velocity_limits,
+                panda.acceleration_limits,
+                jerk_limits=PANDA_JERK_LIMITS_RAD_S3,
             )
         )
         twin = grasp * pin.SE3(pin.utils.rotate("z", np.pi), np.zeros(3)) if solution.flipped else grasp
@@ -122,7 +141,10 @@ def main() -> None:
     ompl_ms, ompl_ok, ompl_colliding, ompl_tries = [], 0, 0, 0
     ompl_failures: list[str] = []
     down_along_y = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-    for _ in range(args.hard_moves):
+    bar.update(args.targets)
+    bar = ProgressBar("moves around a support", args.hard_moves)
+    for k in range(args.hard_moves):
+        bar.update(k)
         side = rng.choice([-1.0, 1.0])
         y_in, y_out = side * (0.17 + rng.uniform(0, 0.02)), side * (0.33 + rng.uniform(0, 0.02))
         z = rng.uniform(0.10, 0.16)
@@ -144,6 +166,7 @@ def main() -> None:
         ompl_ok += 1
         ompl_colliding += not panda.path_valid(path.waypoints, check)
 
+    bar.update(args.hard_moves)
     n = args.targets
     figures = {
         "targets": n,

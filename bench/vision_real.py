@@ -24,6 +24,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from remodel_common.progress import ProgressBar
 from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import NoCableError
@@ -158,7 +159,9 @@ def main() -> None:
         samples = loader(args.data, args.split)
         ious, dices, instance_ious, centreline_px = [], [], [], []
         colours = np.zeros((2, 2), np.int64)
-        for sample in samples:
+        bar = ProgressBar(name, len(samples))
+        for index, sample in enumerate(samples):
+            bar.update(index)
             image, truth = sample.image_rgb(), sample.mask()
             predicted, cables, split_ms = timed_chain(segmenter, image)
             if image.shape[:2] == (480, 640):
@@ -184,6 +187,7 @@ def main() -> None:
                         best = float(d.mean())
                 if best is not None:
                     centreline_px.append(best)
+        bar.update(len(samples))
         results[f"iou_{name}"] = round(float(np.mean(ious)), 4)
         results[f"dice_{name}"] = round(float(np.mean(dices)), 4)
         results[f"images_{name}"] = len(samples)

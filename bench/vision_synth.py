@@ -30,6 +30,7 @@ import time
 
 import cv2
 import numpy as np
+from remodel_common.progress import ProgressBar
 from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.cable_model import GraspFrameImage, grasp_frame_in_image
 from remodel_vision.errors import NoCableError
@@ -67,7 +68,9 @@ def nearest_grasp_frame(cables: list[DetectedCable], truth_px: np.ndarray) -> Gr
 def grasp_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegmenter) -> dict[str, float]:
     spec = SceneSpec(cables=1, background="drip", diameter_m=(0.003, 0.008))
     px, mm, deg, missed = [], [], [], 0
+    bar = ProgressBar("grasp scenes", scenes)
     for k in range(scenes):
+        bar.update(k)
         scene = render_scene(spec, rng)
         try:
             cables = detect_cables(segmenter.mask(scene.image))
@@ -83,6 +86,7 @@ def grasp_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegmente
         deg.append(math.degrees(math.acos(cos)))
         if (k + 1) % 50 == 0:
             print(f"  grasp: {k + 1}/{scenes} scenes", flush=True)
+    bar.update(scenes)
     return {
         "grasp_scenes": scenes,
         "grasp_missed": missed,
@@ -100,7 +104,9 @@ def stereo_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegment
     transform = stereo_camera_above(0.12, spec.distance_m)
     rig = StereoRig(spec.camera, spec.camera, transform)
     mono_mm, stereo_mm, failed = [], [], 0
-    for _ in range(scenes):
+    bar = ProgressBar("stereo scenes", scenes)
+    for k in range(scenes):
+        bar.update(k)
         left, right = render_stereo_pair(spec, rng, transform)
         try:
             cables = detect_cables(segmenter.mask(left.image))
@@ -121,6 +127,7 @@ def stereo_errors(scenes: int, rng: np.random.Generator, segmenter: CableSegment
             break
         else:
             failed += 1
+    bar.update(scenes)
     return {
         "stereo_scenes": scenes,
         "stereo_failed": failed,
@@ -139,7 +146,9 @@ def camera_pose_errors(estimates: int, arm_poses: int, frames: int, rng: np.rand
     guess[:3, :3] = camera_to_world[:3, :3] @ rotation([0.12, -0.08, 0.1])
     t_err, r_err, frame_t, frame_r, avg_t, avg_r, missed = [], [], [], [], [], [], 0
     corners_3d = marker_object_points(spec.marker_size_m)
-    for _ in range(estimates):
+    bar = ProgressBar("camera pose estimates", estimates)
+    for k in range(estimates):
+        bar.update(k)
         per_frame, world_points, pixels = [], [], []
         for _ in range(arm_poses):
             marker_to_camera = marker_transform(rng, spec.distance_m)  # the arm puts the finger here
@@ -168,6 +177,7 @@ def camera_pose_errors(estimates: int, arm_poses: int, frames: int, rng: np.rand
         te, re = transform_error(joint, camera_to_world)
         t_err.append(te)
         r_err.append(re)
+    bar.update(estimates)
     return {
         "camera_pose_estimates": estimates,
         "camera_pose_frames_each": arm_poses * frames,

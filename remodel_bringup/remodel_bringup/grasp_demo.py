@@ -429,7 +429,9 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     calibration = out / "tactile_calibration.json"
     save_calibration_file(
         calibration,
-        calibrate_device_fingers([FINGER_ID], args.seed, args.calibration_poses, finger_model=args.finger_model),
+        calibrate_device_fingers(
+            [FINGER_ID], args.seed, args.calibration_poses, finger_model=args.finger_model, progress=True
+        ),
     )
     args.port_dir = tempfile.mkdtemp(prefix="remodel_grasp_demo_")
     config = cell_config(args, Path(args.port_dir), calibration)

@@ -17,12 +17,13 @@ import argparse
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from remodel_common.errors import RemodelError
+from remodel_common.progress import ProgressBar
 from remodel_common.serial_transport import open_serial_port
 from remodel_tactile.link import TactileLink
 from remodel_tactile.offset import OffsetEstimator
@@ -65,8 +66,10 @@ def record_frames(
     poses: Sequence[WireContact],
     offset_samples: int = 50,
     frames_per_pose: int = 1,
+    on_pose: Callable[[int], None] | None = None,
 ) -> np.ndarray:
-    """Offset-removed frames (volts), ``frames_per_pose`` averaged per pose, read through ``link``."""
+    """Offset-removed frames (volts), ``frames_per_pose`` averaged per pose, read through ``link``;
+    ``on_pose(k)`` after the k-th pose (progress)."""
     finger = next(f for f in link.fingers if f.finger_id == finger_id)
     device.set_contact(NO_CONTACT, finger_id)
     offset = OffsetEstimator(offset_samples, finger.info.cell_count)
@@ -83,6 +86,8 @@ def record_frames(
                 assert removed is not None
                 acc.append(removed)
         frames[k] = np.mean(acc, axis=0)
+        if on_pose is not None:
+            on_pose(k + 1)
     device.set_contact(NO_CONTACT, finger_id)
     return frames
 
@@ -100,9 +105,10 @@ class RigOptions:
 
 
 def record_device_fingers(
-    finger_ids: Sequence[str], options: RigOptions
+    finger_ids: Sequence[str], options: RigOptions, progress: bool = False
 ) -> dict[str, tuple[list[WireContact], np.ndarray]]:
-    """Run the rig on a virtual device: per finger, the poses and their offset-removed frames (volts)."""
+    """Run the rig on a virtual device: per finger, the poses and their offset-removed frames (volts).
+    ``progress``: a bar with the time left on stderr, per finger."""
     rng = np.random.default_rng(options.pose_seed)
     with tempfile.TemporaryDirectory(prefix="remodel_rig_", dir=options.port_dir) as tmp:
         port = str(Path(tmp) / "ttyUSB0")
@@ -114,7 +120,9 @@ def record_device_fingers(
                 result = {}
                 for finger_id in finger_ids:
                     poses = random_poses(options.pose_count, rng)
-                    result[finger_id] = (poses, record_frames(device, link, finger_id, poses))
+                    bar = ProgressBar(f"rig: pressing {finger_id}", len(poses)) if progress else None
+                    on_pose = bar.update if bar is not None else None
+                    result[finger_id] = (poses, record_frames(device, link, finger_id, poses, on_pose=on_pose))
                 return result
             finally:
                 link.close()
@@ -131,9 +139,11 @@ def calibrate_device_fingers(
     pose_seed: int = 1,
     port_dir: str | None = None,
     finger_model: str = "profile",
+    progress: bool = False,
 ) -> dict[str, RefinedCalibration]:
-    """The rig's recordings (:func:`record_device_fingers`), each calibrated."""
-    recorded = record_device_fingers(finger_ids, RigOptions(seed, pose_count, pose_seed, finger_model, port_dir))
+    """The rig's recordings (:func:`record_device_fingers`), each calibrated (``progress``: bars on stderr)."""
+    options = RigOptions(seed, pose_count, pose_seed, finger_model, port_dir)
+    recorded = record_device_fingers(finger_ids, options, progress)
     return {fid: calibrate_finger(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
 
 
@@ -180,12 +190,14 @@ def main(argv: list[str] | None = None) -> int:
             calibrations = {args.finger_ids[0]: calibrate_recording(args.recording)}
         else:
             options = RigOptions(seed=args.seed, pose_count=args.poses, finger_model=args.finger_model)
-            recorded = record_device_fingers(args.finger_ids, options)
+            recorded = record_device_fingers(args.finger_ids, options, progress=True)
             if args.write_recording:
                 poses, frames = recorded[args.finger_ids[0]]
                 table = [[p.offset_mm, p.angle_rad, p.diameter_mm, p.force_n] for p in poses]
                 write_recording(args.write_recording, frames, table)
                 print(f"wrote {len(poses)} frames to {args.write_recording}")
+            if args.output:
+                print(f"fitting the calibration of {', '.join(recorded)}", file=sys.stderr, flush=True)
             calibrations = (
                 {fid: calibrate_finger(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
                 if args.output
