@@ -15,7 +15,6 @@ a recording that is cut off by a kill has no index and is not readable.
 from __future__ import annotations
 
 import functools
-import importlib
 import re
 import sys
 import threading
@@ -25,7 +24,7 @@ from typing import Any
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from remodel_common.bag import BagWriter, QosOffer, split_type_name
+from remodel_common.bag import BagWriter, QosOffer, message_type
 from remodel_common.errors import BagError, ConfigurationError
 from remodel_common.fast_lane import FastLane
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
@@ -58,11 +57,6 @@ PARAMS = param_specs(BagRecorderConfig)
 def is_hidden(topic: str) -> bool:
     """A hidden topic (a name part starting with ``_``), as rclpy and rosbag2 define it."""
     return any(part.startswith("_") for part in topic.split("/") if part)
-
-
-def _message_class(type_name: str) -> Any:
-    package, kind, name = split_type_name(type_name)
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
 def _policy_name(policy: Any) -> str:
@@ -131,9 +125,9 @@ class BagRecorderNode(Node):
 
     def _subscribe(self, topic: str, type_name: str, publishers: list[Any]) -> None:
         try:
-            message_class = _message_class(type_name)
-        except (ImportError, AttributeError, BagError) as exc:
-            self._skip(topic, f"its type {type_name} cannot be imported here ({exc})")
+            message_class = message_type(type_name)
+        except BagError as exc:
+            self._skip(topic, str(exc))
             return
         offers = [
             QosOffer(

@@ -16,6 +16,7 @@ No ROS here: this module is plain Python over the ``mcap`` package, tested direc
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import sys
@@ -23,6 +24,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -57,6 +59,15 @@ def split_type_name(type_name: str) -> tuple[str, str, str]:
     if len(parts) == 2 and all(parts):
         return parts[0], "msg", parts[1]
     raise BagError(f"'{type_name}' is not a ROS interface type name (pkg/msg/Type)")
+
+
+def message_type(type_name: str) -> Any:
+    """The Python class of ``pkg/msg/Type``; BagError if it cannot be imported here."""
+    package, kind, name = split_type_name(type_name)
+    try:
+        return getattr(importlib.import_module(f"{package}.{kind}"), name)
+    except (ImportError, AttributeError) as exc:
+        raise BagError(f"the type {type_name} cannot be imported here: {exc}") from exc
 
 
 def _definition_text(package: str, name: str, search_paths: Sequence[Path]) -> str:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import math
 import sys
 import threading
@@ -40,8 +39,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from remodel_common.bag import BagMessage, TopicRecord, bag_topics, read_bag, split_type_name
-from remodel_common.errors import RemodelError
+from remodel_common.bag import BagMessage, TopicRecord, bag_topics, message_type, read_bag
+from remodel_common.errors import BagError, RemodelError
 from remodel_common.ros_cli import BackgroundSpinner, wait_until
 from remodel_common.topics import parse_tactile_topic, wire_estimate_topic
 
@@ -78,11 +77,10 @@ def due_s(stamp_ns: int, first_ns: int, rate: float) -> float:
 
 
 def _message_class(type_name: str) -> Any:
-    package, kind, name = split_type_name(type_name)
     try:
-        return getattr(importlib.import_module(f"{package}.{kind}"), name)
-    except (ImportError, AttributeError) as exc:
-        raise ReplayError(f"the recorded type {type_name} cannot be imported here: {exc}") from exc
+        return message_type(type_name)
+    except BagError as exc:
+        raise ReplayError(f"cannot replay: {exc}") from exc
 
 
 @dataclass
