@@ -103,7 +103,9 @@ def test_the_node_draws_each_piece_once_its_inputs_arrive(ros_context, executor)
             for publisher, msg in pubs.values():
                 publisher.publish(msg)
             node._discover()
-            return bool(got) and {"cable", "grasp_frame", "tcp_path", "pad_F001"} <= {m.ns for m in got[-1].markers}
+            # Every piece, the pad's cells included (its tactile topic is found by discovery, later).
+            drawn = {(m.ns, m.id) for m in got[-1].markers} if got else set()
+            return {("cable", 0), ("grasp_frame", 0), ("tcp_path", 0), ("pad_F001", 0), ("pad_F001", 1)} <= drawn
 
         assert spin_until(executor, all_drawn, 10)
         markers = {(m.ns, m.id): m for m in got[-1].markers}
