@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from remodel_common.progress import ProgressBar
 from remodel_common.ros_cli import wait_until
 from remodel_common.serial_transport import open_serial_port
 from remodel_grasp.errors import GripperTimeoutError
@@ -60,11 +61,14 @@ def main() -> None:
             assert wait_until(lambda: driver.read_state().status & smp.Status.REFERENCED, 10.0)
 
             state_times: list[float] = []
+            bar = ProgressBar("pg70_protocol", args.roundtrips + 200 + 4 * args.reads)
             t_start = time.perf_counter()
-            for _ in range(args.roundtrips):
+            for k in range(args.roundtrips):
                 t0 = time.perf_counter()
                 driver.read_state(STATE_ALL)
                 state_times.append(time.perf_counter() - t0)
+                if k % 100 == 0:  # drawn between round trips, outside the timed calls
+                    bar.update(k, "state round trips")
             elapsed = time.perf_counter() - t_start
             frames_per_s = 2 * args.roundtrips / elapsed
             move_times: list[float] = []
@@ -72,13 +76,15 @@ def main() -> None:
                 t0 = time.perf_counter()
                 driver.move_position(30.0 + (k % 2) * 5.0, 80.0, 320.0)
                 move_times.append(time.perf_counter() - t0)
+            bar.update(args.roundtrips + 200, "moves done; reads under corruption")
             driver.stop()
 
             # Corruption: park at several openings, read each many times, compare with the truth.
             sent_before, corrupted_before = device.stats.requests, device.messages_corrupted
             crc_before = driver.decoder.stats.crc_errors
             accepted = wrong = timeouts = 0
-            for opening in (10.0, 22.5, 47.25, 65.0):
+            for stage, opening in enumerate((10.0, 22.5, 47.25, 65.0)):
+                bar.update(args.roundtrips + 200 + stage * args.reads, f"reads at {opening} mm")
                 device.faults.corrupt_byte_prob = 0.0
                 driver.move_position(opening, 80.0, 320.0)
                 assert wait_until(lambda: driver.read_state().status & smp.Status.POSITION_REACHED, 5.0)
@@ -93,6 +99,7 @@ def main() -> None:
                     accepted += 1
                     wrong += state != truth
             device.faults.corrupt_byte_prob = 0.0
+            bar.update(args.roundtrips + 200 + 4 * args.reads)
             corrupt_replies = device.messages_corrupted - corrupted_before
             replies_sent = device.stats.requests - sent_before
             crc_errors = driver.decoder.stats.crc_errors - crc_before

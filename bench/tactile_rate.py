@@ -42,6 +42,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from remodel_bringup.launcher import ProcessGroup
 from remodel_common.errors import RealtimeError
 from remodel_common.fast_lane import FastLane
+from remodel_common.progress import ProgressBar
 from remodel_common.realtime import set_realtime_priority
 from remodel_common.ros_cli import wait_until
 
@@ -162,7 +163,10 @@ def run_config(
             procs = {"tactile_device": device, "read_sensor_node": reader, "wire_params_node": fitter}
             cpu0 = {name: cpu_seconds(p.process.pid) for name, p in procs.items()}
             t0 = time.monotonic()
-            spin_for(seconds)
+            bar = ProgressBar(f"measuring {fingers} finger(s) at {rate_hz:g} Hz", max(round(seconds), 1))
+            while (now := time.monotonic()) < t0 + seconds:
+                spin_for(1.0 if now + 1.0 < t0 + seconds else t0 + seconds - now)
+                bar.update(round(time.monotonic() - t0))
             t1 = time.monotonic()
             probe.counting = False
             elapsed = t1 - t0

@@ -43,6 +43,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from remodel_bringup.launcher import NodeProcess, ProcessGroup
 from remodel_common.fast_lane import FastLane
+from remodel_common.progress import ProgressBar
 from remodel_common.ros_cli import wait_until
 from remodel_common.topics import tactile_topic
 from remodel_tactile.protocol import VOLTS_PER_COUNT
@@ -151,7 +152,9 @@ class Soak:
     # -- 1. start-ups ------------------------------------------------------------------------------------
     def startups(self, rng: np.random.Generator) -> tuple[int, list[float]]:
         good, times = 0, []
+        bar = ProgressBar("start-ups", self.args.startups)
         for k in range(self.args.startups):
+            bar.update(k)
             self.board.faults.corrupt_byte_prob = 0.5
             threading.Timer(float(rng.uniform(0.1, 0.6)), self._clean_board).start()
             started = time.monotonic()
@@ -162,6 +165,7 @@ class Soak:
                 times.append(time.monotonic() - started)
             self.group.stop_node(f"read_sensor_startup_{k}")
             print(f"  start-up {k + 1}/{self.args.startups}: {'every finger' if found else 'FAILED'}")
+        bar.update(self.args.startups)
         return good, times
 
     def _clean_board(self) -> None:
@@ -205,7 +209,12 @@ class Soak:
         next_move, target = t0, 20.0
         pending = None
         referenced_once = False
+        bar = ProgressBar(f"soak, {args.minutes:g} min under faults", max(round(duration), 1))
+        shown_s = -1
         while (now := time.monotonic()) < t0 + duration:
+            if int(now - t0) != shown_s:  # redrawn once a second, not at every spin
+                shown_s = int(now - t0)
+                bar.update(shown_s)
             if replug_at and now >= replug_at[0]:
                 replug_at.pop(0)
                 self.board.unplug()
@@ -248,6 +257,7 @@ class Soak:
             del self.probe.states[:]
             self.executor.spin_once(timeout_sec=0.01)
         elapsed = time.monotonic() - t0
+        bar.update(round(duration))
         self.faults_on(False)
         self.spin_for(3.0)
         self.group.check_alive()

@@ -21,6 +21,7 @@ import platform
 import time
 
 import numpy as np
+from remodel_common.progress import ProgressBar
 from remodel_tactile.learned_fit import LearnedWireEstimator
 from remodel_tactile.protocol import counts_to_volts
 from remodel_tactile.refined_fit import RefinedWireEstimator, calibrate_finger
@@ -66,12 +67,14 @@ def main() -> None:
     args = parser.parse_args()
 
     start = time.monotonic()
+    stages = ProgressBar("wire_accuracy", 5)
     options = RigOptions(seed=args.seed, pose_count=args.calibration_poses, pose_seed=1, finger_model=args.finger)
     rig_contacts, rig_frames = record_device_fingers(["F001"], options)["F001"]
     # As tactile_calibrate: the refined estimator's constants and the learned response, from the same frames.
     calibration = calibrate_finger(rig_frames, known_contacts(rig_contacts))
     assert calibration.learned is not None
     calibration_s = time.monotonic() - start
+    stages.update(1, "calibrated; drawing frames")
     # The same finger as the rig's device: finger index 0 of a device with this seed.
     physics: FingerModel = (
         FingerPhysics(seed=args.seed * 1009, silicone=SiliconeModel(noise_fraction=0.01))
@@ -85,6 +88,7 @@ def main() -> None:
     frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in truth], dtype=np.float64)
     near_frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in near], dtype=np.float64)
 
+    stages.update(2, "Algorithm 1 and refined fits")
     seed_est = SeedWireEstimator()
     refined_est = RefinedWireEstimator(calibration)
     refined_est.estimate(frames[0])  # compile outside the timing
@@ -111,6 +115,7 @@ def main() -> None:
             for attr in ("offset_mm", "angle_rad")
         )
 
+    stages.update(3, "near-goal fits")
     near_seed_off, near_seed_ang = near_errors(seed_est.estimate)
     near_ref_off, near_ref_ang = near_errors(refined_est.estimate)
     seed_off, seed_ang = errors(seed_fits, "offset_mm"), errors(seed_fits, "angle_rad")
@@ -131,6 +136,7 @@ def main() -> None:
         )
         return offset_err, angle_err, inside
 
+    stages.update(4, "learned fits and timing")
     learn_off, learn_ang, learn_inside = learned_errors(frames, truth)
     near_learn_off, near_learn_ang, near_learn_inside = learned_errors(near_frames, near)
     # wire_params_node has Algorithm 1's fit of each frame already: time the learned estimate given it.
@@ -158,6 +164,7 @@ def main() -> None:
             np.nanmean(ref_ang[sel]),
         )
 
+    stages.update(5, "done")
     print(
         f"wire accuracy, finger model '{args.finger}': {args.contacts} contacts, diameters {DIAMETERS_MM} mm, "
         f"offsets +-8 mm, angles +-0.5 rad; both estimators calibrated on {args.calibration_poses} rig poses "
