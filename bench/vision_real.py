@@ -1,7 +1,7 @@
 """Cable vision on real photographs: segmentation quality, instances, centreline, and time per frame.
 
 Per dataset of ``--data`` (laid out like ../shared/datasets), on the
-validation split (never trained on) or ``--split all``:
+validation and test splits (never trained on; the test split chooses nothing) or ``--split all``:
 semantic IoU and DICE of the network's mask, averaged over images; on
 cables_dataset also the instance IoU (each annotated cable matched to its best
 predicted cable) and the mean distance in pixels from the predicted
@@ -11,7 +11,7 @@ of each side's pixels have the cable's colour; the time per frame at 640x480, sp
 into network, superpixel graph and splines (median over --timing-passes
 passes of the 640x480 frames). Prints a summary, then one JSON line.
 
-    python bench/vision_real.py --data ../shared/datasets [--split val|all] [--overlays out/overlays]
+    python bench/vision_real.py --data ../shared/datasets [--split val test] [--weights W] [--overlays out/overlays]
 """
 
 from __future__ import annotations
@@ -135,7 +135,21 @@ def timed_chain(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", default="../shared/datasets")
-    parser.add_argument("--split", default="val", choices=("val", "all"))
+    parser.add_argument(
+        "--split",
+        nargs="+",
+        default=["val", "test"],
+        choices=("val", "test", "held_out", "all"),
+        help="splits to score (default val test; JSON keys end in the split's name). val chose; test is reported "
+        "only; held_out is both, the validation split before the test split existed",
+    )
+    parser.add_argument(
+        "--sets",
+        nargs="+",
+        default=["cables_dataset", "cables_segmentation_real"],
+        choices=("cables_dataset", "cables_segmentation_real"),
+        help="datasets to score (default both); e.g. the set a leave-one-dataset-out network never saw, --split all",
+    )
     parser.add_argument("--timing-passes", type=int, default=4, help="passes over the 640x480 frames for the time")
     parser.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="network weights (default: the shipped ones)")
     parser.add_argument(
@@ -155,11 +169,12 @@ def main() -> None:
     results: dict[str, float] = {}
     frame_ms: list[tuple[float, float, float]] = []
     timing_images: list[np.ndarray] = []
-    for name, loader in (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real)):
-        samples = loader(args.data, args.split)
+    loaders = {"cables_dataset": cables_dataset, "cables_segmentation_real": segmentation_real}
+    for split, (name, loader) in [(sp, item) for sp in args.split for item in loaders.items() if item[0] in args.sets]:
+        samples = loader(args.data, split)
         ious, dices, instance_ious, centreline_px = [], [], [], []
         colours = np.zeros((2, 2), np.int64)
-        bar = ProgressBar(name, len(samples))
+        bar = ProgressBar(f"{name} {split}", len(samples))
         for index, sample in enumerate(samples):
             bar.update(index)
             image, truth = sample.image_rgb(), sample.mask()
@@ -188,33 +203,33 @@ def main() -> None:
                 if best is not None:
                     centreline_px.append(best)
         bar.update(len(samples))
-        results[f"iou_{name}"] = round(float(np.mean(ious)), 4)
-        results[f"dice_{name}"] = round(float(np.mean(dices)), 4)
-        results[f"images_{name}"] = len(samples)
-        print(f"{name} ({args.split}, {len(samples)} images): IoU {np.mean(ious):.3f}, DICE {np.mean(dices):.3f}")
+        results[f"iou_{name}_{split}"] = round(float(np.mean(ious)), 4)
+        results[f"dice_{name}_{split}"] = round(float(np.mean(dices)), 4)
+        results[f"images_{name}_{split}"] = len(samples)
+        print(f"{name} ({split}, {len(samples)} images): IoU {np.mean(ious):.3f}, DICE {np.mean(dices):.3f}")
         if name == "cables_dataset":
-            results["instance_iou_cables_dataset"] = round(float(np.mean(instance_ious)), 4)
-            results["centreline_px_cables_dataset"] = round(float(np.mean(centreline_px)), 3)
+            results[f"instance_iou_cables_dataset_{split}"] = round(float(np.mean(instance_ious)), 4)
+            results[f"centreline_px_cables_dataset_{split}"] = round(float(np.mean(centreline_px)), 3)
             print(
                 f"  instance IoU {np.mean(instance_ious):.3f} over {len(instance_ious)} annotated cables; "
                 f"centreline to annotated spline {np.mean(centreline_px):.2f} px (matched cables)"
             )
             predicted_only, annotated_only = colours[0, 0] / colours[0, 1], colours[1, 0] / colours[1, 1]
-            results["cable_coloured_predicted_only_cables_dataset"] = round(float(predicted_only), 3)
-            results["cable_coloured_annotated_only_cables_dataset"] = round(float(annotated_only), 3)
+            results[f"cable_coloured_predicted_only_cables_dataset_{split}"] = round(float(predicted_only), 3)
+            results[f"cable_coloured_annotated_only_cables_dataset_{split}"] = round(float(annotated_only), 3)
             print(
                 f"  where they disagree, pixels with the cable's colour: {predicted_only:.0%} of "
                 f"{colours[0, 1]} predicted only, {annotated_only:.0%} of {colours[1, 1]} annotated only"
             )
-            moved_only, exact_only = colour_test_control()
+            moved_only, exact_only = colour_test_control()  # the same every split: it reads no dataset
             results["colour_test_control_moved_only"] = round(moved_only, 3)
             results["colour_test_control_exact_only"] = round(exact_only, 3)
             print(
                 f"  (the same test where the mask is right, synthetic renders against their mask moved 2 px: "
                 f"{moved_only:.0%} of the moved-only pixels, {exact_only:.0%} of the exact-only)"
             )
-            agreement, width = annotation_agreement(args.data, args.split)
-            results["annotation_agreement_iou_cables_dataset"] = round(agreement, 4)
+            agreement, width = annotation_agreement(args.data, split)
+            results[f"annotation_agreement_iou_cables_dataset_{split}"] = round(agreement, 4)
             print(
                 f"  the dataset's own splines drawn {width} px wide score IoU {agreement:.3f} against its masks "
                 "(how far its two annotations of the same cables agree)"

@@ -4,7 +4,9 @@ Layout (see that folder's README): ``cables_dataset/{simple,hard}/NNNNN.jpg``
 with ``NNNNN_mask_all.png``, ``NNNNN_mask_K.png`` and ``NNNNN.txt`` (spline
 control points per cable); ``cables_segmentation_real/{images,masks}/NAME.jpeg``
 (.jpg, .jpeg or .png, masks stored as JPEG: threshold at 127). The split is by file name: every third image
-(sorted) is validation and is never trained on. No rclpy here.
+(sorted) is held out and never trained on; the held-out images alternate between ``val`` (for choosing
+stage counts, thresholds, architectures) and ``test`` (which no choice looks at: report it, never tune on
+it). ``held_out`` is both, the validation split of sessions before the test split existed. No rclpy here.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from .errors import DatasetError, InvalidValueError
 
 CABLES_DATASET = "cables_dataset"
 SEGMENTATION_REAL = "cables_segmentation_real"
-SPLITS = ("train", "val", "all")
+SPLITS = ("train", "val", "test", "held_out", "all")
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 
@@ -73,7 +75,12 @@ def _split(samples: list[Sample], split: str) -> list[Sample]:
     ordered = sorted(samples, key=lambda s: s.name)
     if split == "all":
         return ordered
-    return [s for k, s in enumerate(ordered) if (k % 3 == 2) == (split == "val")]
+    if split == "train":
+        return [s for k, s in enumerate(ordered) if k % 3 != 2]
+    held_out = [s for k, s in enumerate(ordered) if k % 3 == 2]
+    if split == "held_out":
+        return held_out
+    return [s for k, s in enumerate(held_out) if (k % 2 == 1) == (split == "test")]
 
 
 def cables_dataset(root: str | Path, split: str = "all") -> list[Sample]:
