@@ -34,3 +34,7 @@ class TrajectoryRejectedError(SimSerialError):
     def __init__(self, error_code: int, message: str) -> None:
         super().__init__(message)
         self.error_code = error_code
+
+
+class BackgroundsError(SimSerialError):
+    """Photographic backgrounds could not be fetched or read; the message says what to do."""
