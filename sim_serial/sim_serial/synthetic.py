@@ -29,6 +29,9 @@ ImageRGB = npt.NDArray[np.uint8]
 
 DEFAULT_CAMERA = PinholeCamera(fx=600.0, fy=600.0, cx=320.0, cy=240.0, width=640, height=480)
 BACKGROUNDS = ("drip", "texture", "pattern", "plain")
+PHOTO = "photo"  # a crop of a photograph passed to render_scene (training only: see sim_serial.backgrounds)
+CABLE_LOOKS = ("flat", "shaded")
+DISTRACTORS = ("profile", "panel_edge", "din_rail", "text", "stroke", "tool")
 
 
 @dataclass(frozen=True)
@@ -50,12 +53,28 @@ class SceneSpec:
     marker: bool = False
     marker_id: int = 7
     marker_size_m: float = 0.04
+    # Domain randomisation for training (issue 15); the defaults draw nothing more, so that scenes of
+    # earlier specs stay as they were for a given seed.
+    cable_look: str = "flat"  # "shaded": a lit cylinder with a highlight, grey and black cables more often
+    distractors: tuple[int, int] = (0, 0)  # hard negatives behind the cables (profiles, rails, text...)
+    shadow_fraction: float = 0.0  # chance that a cable casts a soft shadow on the background
+    bundle_fraction: float = 0.0  # chance that a cable comes as a bundle of 2 to 4 with ties
+    camera_effects: bool = False  # white balance, glare, vignetting, motion blur, JPEG
 
     def __post_init__(self) -> None:
-        if self.background not in BACKGROUNDS:
-            raise InvalidValueError(f"background must be one of {BACKGROUNDS}, got {self.background!r}")
+        if self.background not in (*BACKGROUNDS, PHOTO):
+            raise InvalidValueError(f"background must be one of {(*BACKGROUNDS, PHOTO)}, got {self.background!r}")
+        if self.cable_look not in CABLE_LOOKS:
+            raise InvalidValueError(f"cable_look must be one of {CABLE_LOOKS}, got {self.cable_look!r}")
         if self.cables < 1:
             raise InvalidValueError("a scene needs at least one cable")
+        if not 0 <= self.distractors[0] <= self.distractors[1]:
+            raise InvalidValueError(
+                f"distractors must be a range (low, high) with 0 <= low <= high: {self.distractors}"
+            )
+        for name in ("shadow_fraction", "bundle_fraction", "loose_end_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise InvalidValueError(f"{name} is a probability, between 0 and 1: {getattr(self, name)}")
 
 
 @dataclass
@@ -116,6 +135,140 @@ def _background(kind: str, height: int, width: int, rng: np.random.Generator) ->
     return img
 
 
+def photo_background(photos: Sequence[ImageRGB], height: int, width: int, rng: np.random.Generator) -> ImageRGB:
+    """A random crop of one of ``photos`` (any size, RGB) at a random scale, maybe mirrored or defocused."""
+    if not photos:
+        raise InvalidValueError("background 'photo' needs photographs: pass backgrounds= (sim_serial.backgrounds)")
+    photo = photos[int(rng.integers(len(photos)))]
+    ph, pw = photo.shape[:2]
+    fraction = rng.uniform(0.25, 1.0)  # of the largest crop with the image's aspect
+    ch = max(int(min(ph, pw * height / width) * fraction), 8)
+    cw = max(int(ch * width / height), 8)
+    y0, x0 = int(rng.integers(0, ph - ch + 1)), int(rng.integers(0, pw - cw + 1))
+    crop = np.asarray(cv2.resize(photo[y0 : y0 + ch, x0 : x0 + cw], (width, height)), dtype=np.uint8)
+    if rng.random() < 0.5:
+        crop = crop[:, ::-1]
+    if rng.random() < 0.25:  # the background out of focus behind the cable
+        crop = np.asarray(cv2.GaussianBlur(crop, (0, 0), rng.uniform(1.0, 4.0)), dtype=np.uint8)
+    return np.ascontiguousarray(crop)
+
+
+def _random_colour(rng: np.random.Generator, neutral_chance: float) -> tuple[float, float, float]:
+    """A colour: with ``neutral_chance`` a grey from black to white (most cables are), else any hue."""
+    if rng.random() < neutral_chance:
+        value = rng.uniform(10, 235)
+        tint = rng.uniform(-12, 12, 3)
+        return tuple(float(c) for c in np.clip(value + tint, 0, 255))  # type: ignore[return-value]
+    return tuple(float(c) for c in rng.uniform(0, 255, 3))  # type: ignore[return-value]
+
+
+def _line_across(
+    height: int, width: int, rng: np.random.Generator, axis_aligned: float
+) -> tuple[FloatArray, FloatArray]:
+    """A point and a unit direction of a straight line through the image (mostly near-horizontal or vertical)."""
+    point = rng.uniform((0, 0), (width, height))
+    if rng.random() < axis_aligned:
+        angle = rng.choice([0.0, math.pi / 2]) + rng.normal(0, 0.08)
+    else:
+        angle = rng.uniform(0, math.pi)
+    return point, np.array([math.cos(angle), math.sin(angle)])
+
+
+def _band(height: int, width: int, point: FloatArray, direction: FloatArray) -> FloatArray:
+    """Signed distance (pixels) of every pixel from the line through ``point`` along ``direction``."""
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float64)
+    return np.asarray((xx - point[0]) * -direction[1] + (yy - point[1]) * direction[0], dtype=np.float64)
+
+
+def _draw_distractor(image: ImageRGB, kind: str, rng: np.random.Generator) -> None:
+    """One hard negative, drawn in place: things in cells and on desks that a cable detector mistakes for cables."""
+    height, width = image.shape[:2]
+    if kind == "profile":  # an aluminium extrusion: a metallic band with slot grooves and bright edges
+        point, direction = _line_across(height, width, rng, 0.8)
+        half = rng.uniform(10, 35)
+        across = _band(height, width, point, direction)
+        inside = np.abs(across) <= half
+        base = rng.uniform(120, 215)
+        shade = base + 35 * np.cos(across / half * math.pi / 2) * rng.uniform(-1, 1)
+        shade -= rng.uniform(60, 110) * (np.abs(np.abs(across) - half * rng.uniform(0.15, 0.4)) < rng.uniform(1, 3))
+        shade += 40 * (np.abs(np.abs(across) - half) < 1.5)
+        image[inside] = np.clip(shade[inside, None] * rng.uniform(0.95, 1.05, 3), 0, 255).astype(np.uint8)
+    elif kind == "panel_edge":  # a panel or table top in front of the wall: one straight step edge
+        point, direction = _line_across(height, width, rng, 0.7)
+        side = _band(height, width, point, direction) > 0
+        image[side] = np.asarray(_random_colour(rng, 0.6), dtype=np.uint8)
+        edge = np.abs(_band(height, width, point, direction)) < rng.uniform(0.5, 2.5)
+        image[edge] = np.clip(image[edge].astype(np.float64) + rng.uniform(-80, 80), 0, 255).astype(np.uint8)
+    elif kind == "din_rail":  # a DIN rail with a row of terminal blocks and their screws
+        horizontal = rng.random() < 0.7
+        along, across_size = (width, height) if horizontal else (height, width)
+        centre = rng.uniform(0.1, 0.9) * across_size
+        rail = int(rng.uniform(14, 30))
+        block_w, block_h = int(rng.uniform(6, 14)), int(rail * rng.uniform(1.6, 3.0))
+        start, stop = sorted(rng.uniform(0, along, 2))
+        canvas = image if horizontal else np.ascontiguousarray(image.transpose(1, 0, 2))
+        rail_colour = tuple(float(c) for c in np.full(3, rng.uniform(150, 220)))
+        cv2.rectangle(canvas, (0, int(centre - rail / 2)), (along, int(centre + rail / 2)), rail_colour, -1)
+        for x in range(0, along, int(rng.uniform(20, 40))):  # the rail's slots
+            cv2.rectangle(canvas, (x, int(centre - 2)), (x + 8, int(centre + 2)), (60, 60, 60), -1)
+        colour = _random_colour(rng, 0.5)
+        for x in np.arange(start, stop, block_w + 1):
+            top = int(centre - block_h / 2)
+            cv2.rectangle(canvas, (int(x), top), (int(x) + block_w, top + block_h), colour, -1)
+            cv2.circle(canvas, (int(x) + block_w // 2, top + block_h // 5), max(block_w // 3, 1), (90, 90, 90), -1)
+        if not horizontal:
+            image[:] = canvas.transpose(1, 0, 2)
+    elif kind == "text":  # printed labels and notes
+        letters = "ABCDEFGHKLMNPRSTUVXYZ0123456789-+/"
+        for _ in range(int(rng.integers(1, 5))):
+            text = "".join(rng.choice(list(letters), int(rng.integers(2, 10))))
+            origin = (int(rng.integers(0, width - 40)), int(rng.integers(20, height)))
+            font = int(rng.choice([cv2.FONT_HERSHEY_SIMPLEX, cv2.FONT_HERSHEY_DUPLEX, cv2.FONT_HERSHEY_PLAIN]))
+            thickness = int(rng.integers(1, 4))
+            cv2.putText(image, text, origin, font, rng.uniform(0.5, 2.5), _random_colour(rng, 0.7), thickness)
+    elif kind == "stroke":  # a short painted brush stroke, wide and tapering, with a dry-brush edge
+        steps = int(rng.integers(6, 20))
+        start = rng.uniform((0, 0), (width, height))
+        turns = np.cumsum(rng.normal(0, 0.15, steps)) + rng.uniform(0, 2 * math.pi)
+        pts = start + np.cumsum(np.column_stack((np.cos(turns), np.sin(turns))) * rng.uniform(4, 10), axis=0)
+        colour = _random_colour(rng, 0.3)
+        widest = rng.uniform(6, 26)
+        for k in range(steps - 1):
+            w = max(int(widest * math.sin(math.pi * (k + 1) / steps)), 1)
+            a, b = tuple(int(v) for v in pts[k]), tuple(int(v) for v in pts[k + 1])
+            cv2.line(image, a, b, colour, w, cv2.LINE_AA)
+    else:  # "tool": a screwdriver or pliers on the bench: a handle and a metal shaft
+        centre = rng.uniform((0, 0), (width, height))
+        angle = rng.uniform(0, 2 * math.pi)
+        direction = np.array([math.cos(angle), math.sin(angle)])
+        handle = rng.uniform(40, 90)
+        shaft = rng.uniform(40, 120)
+        grip_end = centre + direction * handle
+        cv2.line(
+            image,
+            tuple(int(v) for v in centre),
+            tuple(int(v) for v in grip_end),
+            _random_colour(rng, 0.2),
+            int(rng.uniform(12, 24)),
+        )
+        tip = grip_end + direction * shaft
+        grey = tuple(float(v) for v in np.full(3, rng.uniform(120, 210)))
+        cv2.line(
+            image,
+            tuple(int(v) for v in grip_end),
+            tuple(int(v) for v in tip),
+            grey,
+            int(rng.uniform(3, 7)),
+            cv2.LINE_AA,
+        )
+
+
+def add_distractors(image: ImageRGB, count: int, rng: np.random.Generator) -> None:
+    """Draw ``count`` hard negatives (:data:`DISTRACTORS`, chosen at random) on ``image`` in place."""
+    for _ in range(count):
+        _draw_distractor(image, str(rng.choice(DISTRACTORS)), rng)
+
+
 def _cable_points(spec: SceneSpec, index: int, rng: np.random.Generator) -> FloatArray:
     """3D samples of one cable from its left support to its right one (camera frame, metres)."""
     half = spec.span_m / 2
@@ -161,6 +314,109 @@ def _draw_cable(
         hl = np.round(highlight * 16).astype(np.int32)
         light = tuple(float(c) for c in np.clip(colour * 0.5 + 140, 0, 255))
         cv2.polylines(image, [hl], False, light, max(int(width_px * 0.2), 1), cv2.LINE_AA, shift=4)
+
+
+def _distance_to_polyline(shape: tuple[int, int], polyline: FloatArray) -> npt.NDArray[np.float32]:
+    """Euclidean distance (pixels) of every pixel from the polyline (a 1 px line, then a distance transform)."""
+    canvas = np.full(shape, 255, np.uint8)
+    cv2.polylines(canvas, [np.round(polyline * 16).astype(np.int32)], False, 0, 1, cv2.LINE_8, shift=4)
+    return np.asarray(cv2.distanceTransform(canvas, cv2.DIST_L2, 5), dtype=np.float32)
+
+
+def _draw_cable_shaded(
+    image: ImageRGB,
+    mask: npt.NDArray[np.uint8],
+    polyline: FloatArray,
+    width_px: float,
+    colour: tuple[float, float, float],
+    rng: np.random.Generator,
+) -> None:
+    """A cable as a lit cylinder: darker toward its edges, a highlight toward the light, anti-aliased edges."""
+    half = max(width_px / 2, 0.5)
+    distance = _distance_to_polyline(mask.shape, polyline)
+    r = np.clip(distance / half, 0.0, 1.0)
+    lit = rng.uniform(0.25, 0.5) + rng.uniform(0.5, 0.75) * np.sqrt(1.0 - r**2)
+    pixels = np.asarray(colour, dtype=np.float32) * lit[..., None]
+    light_dir = rng.uniform(0, 2 * math.pi)
+    shifted = polyline + half * 0.45 * np.array([math.cos(light_dir), math.sin(light_dir)])
+    sheen = rng.uniform(0.0, 0.9) if width_px >= 3 else 0.0
+    if sheen > 0:
+        highlight = np.exp(-((_distance_to_polyline(mask.shape, shifted) / (0.2 * half + 0.5)) ** 2))
+        pixels += (sheen * 230 * highlight)[..., None]
+    if width_px >= 6 and rng.random() < 0.2:  # a tracer stripe along the sheath
+        stripe = (r > 0.15) & (r < 0.45)
+        pixels[stripe] = np.asarray(_random_colour(rng, 0.2), dtype=np.float32) * lit[stripe, None]
+    alpha = np.clip(half + 0.5 - distance, 0.0, 1.0)[..., None]
+    blended = image.astype(np.float32) * (1 - alpha) + np.clip(pixels, 0, 255) * alpha
+    image[:] = np.clip(blended, 0, 255).astype(np.uint8)
+    mask[distance <= half] = 255
+
+
+def _draw_shadow(image: ImageRGB, polyline: FloatArray, width_px: float, rng: np.random.Generator) -> None:
+    """The soft shadow a cable casts on the surface behind it, offset from the cable; not part of any mask."""
+    offset = rng.uniform(3, 22, 2) * rng.choice([-1, 1], 2)
+    shadow = np.zeros(image.shape[:2], np.float32)
+    pts = np.round((polyline + offset) * 16).astype(np.int32)
+    cv2.polylines(shadow, [pts], False, 1.0, max(round(width_px * rng.uniform(0.8, 1.5)), 1), cv2.LINE_AA, shift=4)
+    shadow = np.asarray(cv2.GaussianBlur(shadow, (0, 0), rng.uniform(1.5, 6.0)), dtype=np.float32)
+    image[:] = np.clip(image * (1 - rng.uniform(0.25, 0.6) * shadow[..., None]), 0, 255).astype(np.uint8)
+
+
+def _bundle_members(points: FloatArray, diameter_m: float, rng: np.random.Generator) -> list[FloatArray]:
+    """1 to 3 more cables that run beside ``points`` as a loose bundle (camera frame, metres)."""
+    members = []
+    t = np.linspace(0, 1, len(points))
+    for k in range(1, int(rng.integers(2, 5))):
+        spread = diameter_m * 1.05 * k * (1 + 0.3 * np.sin(2 * math.pi * rng.uniform(0.5, 2) * t + rng.uniform(0, 6)))
+        member = points.copy()
+        member[:, 1] += spread
+        member[:, 2] += rng.uniform(-1, 1) * diameter_m * 0.5
+        members.append(member)
+    return members
+
+
+def _draw_ties(
+    image: ImageRGB, mask: npt.NDArray[np.uint8], polylines: list[FloatArray], width_px: float, rng: np.random.Generator
+) -> None:
+    """Zip ties around a bundle: short bands across it; they lie on the cables, so they are in the mask."""
+    first, last = polylines[0], polylines[-1]
+    count = min(len(first), len(last))
+    colour = (20.0, 20.0, 20.0) if rng.random() < 0.6 else (235.0, 235.0, 230.0)
+    for k in rng.integers(count // 8, max(count - count // 8, count // 8 + 1), int(rng.integers(1, 5))):
+        a, b = first[int(k)], last[int(k)]
+        direction = (b - a) / max(float(np.hypot(*(b - a))), 1e-6)
+        a, b = a - direction * width_px, b + direction * width_px
+        thickness = max(int(width_px * rng.uniform(0.4, 0.8)), 2)
+        pa, pb = tuple(int(v) for v in a), tuple(int(v) for v in b)
+        cv2.line(image, pa, pb, colour, thickness, cv2.LINE_AA)
+        cv2.line(mask, pa, pb, 255, thickness, cv2.LINE_8)
+
+
+def _camera_effects(image: FloatArray, rng: np.random.Generator) -> ImageRGB:
+    """White balance, glare, vignetting, motion blur and JPEG, as a real camera adds them."""
+    height, width = image.shape[:2]
+    image = image * rng.uniform(0.8, 1.2, 3)
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float64)
+    for _ in range(int(rng.integers(0, 3))):  # specular glare: bright soft blobs
+        cx, cy = rng.uniform(0, width), rng.uniform(0, height)
+        sx, sy = rng.uniform(8, 80, 2)
+        image += rng.uniform(60, 220) * np.exp(-(((xx - cx) / sx) ** 2 + ((yy - cy) / sy) ** 2))[..., None]
+    if rng.random() < 0.5:
+        r2 = ((xx - width / 2) ** 2 + (yy - height / 2) ** 2) / ((width / 2) ** 2 + (height / 2) ** 2)
+        image *= (1 - rng.uniform(0.1, 0.45) * r2)[..., None]
+    if rng.random() < 0.2:
+        length = int(rng.integers(3, 10))
+        kernel = np.zeros((length, length), np.float32)
+        kernel[length // 2] = 1.0 / length
+        rotation = cv2.getRotationMatrix2D((length / 2 - 0.5, length / 2 - 0.5), float(rng.uniform(0, 180)), 1.0)
+        kernel = np.asarray(cv2.warpAffine(kernel, rotation, (length, length)), dtype=np.float32)
+        image = np.asarray(cv2.filter2D(image, -1, kernel / max(float(kernel.sum()), 1e-6)), dtype=np.float64)
+    out = np.clip(image, 0, 255).astype(np.uint8)
+    if rng.random() < 0.7:
+        ok, encoded = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(35, 96))])
+        if ok:
+            out = np.asarray(cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED), dtype=np.uint8)
+    return out
 
 
 def marker_transform(rng: np.random.Generator, distance_m: float) -> FloatArray:
@@ -243,6 +499,37 @@ def point_on_cable_at_pixel(polyline_px: FloatArray, points_m: FloatArray, pixel
     return np.asarray(points_m[k] + t[k] * (points_m[k + 1] - points_m[k]), dtype=np.float64)
 
 
+def _scene_background(spec: SceneSpec, rng: np.random.Generator, backgrounds: Sequence[ImageRGB]) -> ImageRGB:
+    cam = spec.camera
+    if spec.background == PHOTO:
+        image = photo_background(backgrounds, cam.height, cam.width, rng)
+    else:
+        image = np.clip(_background(spec.background, cam.height, cam.width, rng), 0, 255).astype(np.uint8)
+    if spec.distractors[1] > 0:
+        add_distractors(image, int(rng.integers(spec.distractors[0], spec.distractors[1] + 1)), rng)
+    return image
+
+
+def _finish(image8: ImageRGB, spec: SceneSpec, rng: np.random.Generator) -> ImageRGB:
+    """Lighting gradient, blur and sensor noise (and, if asked, the camera's own effects) over a drawn scene."""
+    cam = spec.camera
+    image = image8.astype(np.float64)
+    yy, xx = np.mgrid[0 : cam.height, 0 : cam.width]
+    direction = rng.uniform(0, 2 * math.pi)
+    gradient = (xx * math.cos(direction) + yy * math.sin(direction)) / max(cam.width, cam.height)
+    image *= rng.uniform(0.7, 1.15) + rng.uniform(-0.25, 0.25) * gradient[..., None]
+    sigma = rng.uniform(*spec.blur_sigma_px)
+    if sigma > 0.1:
+        image = np.asarray(cv2.GaussianBlur(image, (0, 0), sigma), dtype=np.float64)
+    image += rng.normal(0, rng.uniform(*spec.noise_std), image.shape)
+    return _camera_effects(image, rng) if spec.camera_effects else np.clip(image, 0, 255).astype(np.uint8)
+
+
+def render_empty_scene(spec: SceneSpec, rng: np.random.Generator, backgrounds: Sequence[ImageRGB] = ()) -> ImageRGB:
+    """A frame of ``spec``'s background, distractors and camera with no cable at all (a hard negative)."""
+    return _finish(_scene_background(spec, rng, backgrounds), spec, rng)
+
+
 def render_scene(
     spec: SceneSpec,
     rng: np.random.Generator,
@@ -250,18 +537,19 @@ def render_scene(
     cable_points_camera_m: Sequence[FloatArray] | None = None,
     cable_diameters_m: Sequence[float] | None = None,
     draw_marker: bool = True,
+    backgrounds: Sequence[ImageRGB] = (),
 ) -> Scene:
     """Render one scene of ``spec`` with ``rng``; the marker at the given pose, or a random one.
 
     ``cable_points_camera_m`` (one (N, 3) array per cable, camera frame) replaces the random cables, as
     a simulated world does; ``cable_diameters_m`` gives their diameters. ``draw_marker`` False leaves a
     marker out of this frame (out of view, or turned away) while keeping ``spec.marker``'s bookkeeping.
+    ``backgrounds`` are the photographs that background "photo" crops from.
     """
     cam = spec.camera
-    image = _background(spec.background, cam.height, cam.width, rng).astype(np.float64)
+    image8 = _scene_background(spec, rng, backgrounds)
     transform = corners = None
     masks, centrelines, points3d, diameters = [], [], [], []
-    image8 = np.clip(image, 0, 255).astype(np.uint8)
     count = spec.cables if cable_points_camera_m is None else len(cable_points_camera_m)
     for index in range(count):
         if cable_points_camera_m is None:
@@ -270,16 +558,31 @@ def render_scene(
         else:
             points = np.asarray(cable_points_camera_m[index], dtype=np.float64)
             diameter = float(cable_diameters_m[index]) if cable_diameters_m else float(np.mean(spec.diameter_m))
-        polyline = cam.project(points)
-        mask = np.zeros((cam.height, cam.width), np.uint8)
+        bundle = [points]
+        if spec.bundle_fraction > 0 and rng.random() < spec.bundle_fraction:
+            bundle += _bundle_members(points, diameter, rng)
+        polylines = [cam.project(member) for member in bundle]
         colour = rng.uniform(0, 255, 3)
         depth = float(np.median(points[:, 2]))
-        _draw_cable(image8, mask, polyline, cam.fx * diameter / depth, colour)
-        visible = _longest_visible_run(polyline, cam)  # s spans the cable as the image shows it
-        masks.append(mask > 0)
-        centrelines.append(polyline[visible])
-        points3d.append(points[visible])
-        diameters.append(diameter)
+        width_px = cam.fx * diameter / depth
+        for k, (member, polyline) in enumerate(zip(bundle, polylines, strict=True)):
+            mask = np.zeros((cam.height, cam.width), np.uint8)
+            if spec.shadow_fraction > 0 and rng.random() < spec.shadow_fraction:
+                _draw_shadow(image8, polyline, width_px, rng)
+            if spec.cable_look == "shaded":
+                shared = (float(colour[0]), float(colour[1]), float(colour[2]))  # a bundle: often one colour
+                look = _random_colour(rng, 0.55) if k == 0 or rng.random() < 0.5 else shared
+                colour = np.asarray(look, dtype=np.float64)
+                _draw_cable_shaded(image8, mask, polyline, width_px * rng.uniform(0.9, 1.1), look, rng)
+            else:
+                _draw_cable(image8, mask, polyline, width_px, colour)
+            if k == len(bundle) - 1 and len(bundle) > 1:
+                _draw_ties(image8, mask, polylines, width_px, rng)
+            visible = _longest_visible_run(polyline, cam)  # s spans the cable as the image shows it
+            masks.append(mask > 0)
+            centrelines.append(polyline[visible])
+            points3d.append(member[visible])
+            diameters.append(diameter)
     if spec.marker and draw_marker:  # the finger is in front of the cables and the background
         transform = (
             marker_transform(rng, spec.distance_m)
@@ -293,20 +596,12 @@ def render_scene(
     for k in range(len(masks) - 1):
         for later in masks[k + 1 :]:
             masks[k] &= ~later
-    image = image8.astype(np.float64)
-    yy, xx = np.mgrid[0 : cam.height, 0 : cam.width]
-    direction = rng.uniform(0, 2 * math.pi)
-    gradient = (xx * math.cos(direction) + yy * math.sin(direction)) / max(cam.width, cam.height)
-    image *= rng.uniform(0.7, 1.15) + rng.uniform(-0.25, 0.25) * gradient[..., None]
-    sigma = rng.uniform(*spec.blur_sigma_px)
-    if sigma > 0.1:
-        image = np.asarray(cv2.GaussianBlur(image, (0, 0), sigma), dtype=np.float64)
-    image += rng.normal(0, rng.uniform(*spec.noise_std), image.shape)
+    final = _finish(image8, spec, rng)
     spline = fit_cable_spline(centrelines[0], smoothing_px=0.2)
     grasp = grasp_frame_in_image(spline)
     grasp_point = point_on_cable_at_pixel(centrelines[0], points3d[0], grasp.origin_px)
     return Scene(
-        image=np.clip(image, 0, 255).astype(np.uint8),
+        image=final,
         masks=masks,
         centrelines_px=centrelines,
         points_camera_m=points3d,

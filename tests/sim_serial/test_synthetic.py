@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from remodel_vision.cable_model import fit_cable_spline, grasp_frame_in_image
 from remodel_vision.marker_pose import marker_object_points
-from sim_serial.synthetic import BACKGROUNDS, SceneSpec, render_scene
+from sim_serial.synthetic import (
+    BACKGROUNDS,
+    DISTRACTORS,
+    SceneSpec,
+    _draw_distractor,
+    render_empty_scene,
+    render_scene,
+)
 
 
 @pytest.mark.parametrize("background", BACKGROUNDS)
@@ -47,3 +56,73 @@ def test_invalid_specs_are_refused():
         SceneSpec(background="fog")
     with pytest.raises(ValueError, match="cable"):
         SceneSpec(cables=0)
+    with pytest.raises(ValueError, match="cable_look"):
+        SceneSpec(cable_look="glossy")
+    with pytest.raises(ValueError, match="distractors"):
+        SceneSpec(distractors=(3, 1))
+    with pytest.raises(ValueError, match="shadow_fraction"):
+        SceneSpec(shadow_fraction=1.5)
+
+
+RANDOMISED = SceneSpec(
+    cables=2,
+    cable_look="shaded",
+    distractors=(2, 4),
+    shadow_fraction=1.0,
+    bundle_fraction=1.0,
+    camera_effects=True,
+    diameter_m=(0.004, 0.01),
+)
+
+
+def test_randomised_scenes_keep_their_truth_consistent():
+    """Bundles, shading, shadows, distractors and camera effects: every cable still has its own exclusive mask
+    along its centreline, and a bundle adds cables to the truth."""
+    scene = render_scene(RANDOMISED, np.random.default_rng(2))
+    cam = scene.camera
+    assert len(scene.masks) > RANDOMISED.cables  # each cable came as a bundle of 2 to 4
+    assert len(scene.masks) == len(scene.centrelines_px) == len(scene.points_camera_m) == len(scene.diameters_m)
+    for k, mask in enumerate(scene.masks):
+        assert not any(np.any(mask & other) for other in scene.masks[k + 1 :])
+        line = scene.centrelines_px[k]
+        on_mask = mask[np.rint(line[:, 1]).astype(int), np.rint(line[:, 0]).astype(int)]
+        assert on_mask.mean() > 0.5  # bundle members run close together and hide parts of each other
+    assert scene.image.shape == (cam.height, cam.width, 3) and scene.image.dtype == np.uint8
+
+
+def test_a_thick_shaded_cable_has_a_mask_as_wide_as_its_diameter_and_a_lit_core():
+    spec = SceneSpec(cable_look="shaded", diameter_m=(0.03, 0.03), background="plain", blur_sigma_px=(0, 0))
+    spec = replace(spec, noise_std=(0.0, 0.0), sag_m=(0.0, 0.0))
+    scene = render_scene(spec, np.random.default_rng(8))
+    width_px = scene.camera.fx * 0.03 / float(np.median(scene.points_camera_m[0][:, 2]))
+    # Mask area over the visible centreline length is the stroke's width.
+    line = scene.centrelines_px[0]
+    length = float(np.sum(np.hypot(*np.diff(line, axis=0).T)))
+    assert scene.masks[0].sum() / length == pytest.approx(width_px, rel=0.15)
+    # Across the cable at mid-span: brighter at the core than at the rim (a lit cylinder, not a flat band).
+    x, y = np.rint(line[len(line) // 2]).astype(int)
+    column = scene.image[:, x].astype(float).mean(axis=1)
+    rows = np.flatnonzero(scene.masks[0][:, x])
+    rim = (column[rows[0]] + column[rows[-1]]) / 2
+    assert column[rows[len(rows) // 2 - 2 : len(rows) // 2 + 3]].max() > rim + 10
+
+
+def test_each_distractor_draws_something_and_empty_scenes_have_no_cable():
+    image = np.full((240, 320, 3), 128, np.uint8)
+    for kind in DISTRACTORS:
+        before = image.copy()
+        _draw_distractor(image, kind, np.random.default_rng(5))
+        assert np.any(image != before), kind
+    empty = render_empty_scene(replace(RANDOMISED, background="photo"), np.random.default_rng(1), [image])
+    assert empty.shape == (480, 640, 3) and empty.dtype == np.uint8
+
+
+def test_photo_backgrounds_come_from_the_photographs_given():
+    photo = np.zeros((300, 500, 3), np.uint8)
+    photo[..., 1] = 200  # all green
+    spec = SceneSpec(background="photo", blur_sigma_px=(0, 0), noise_std=(0, 0))
+    scene = render_scene(spec, np.random.default_rng(3), backgrounds=[photo])
+    background = scene.image[~scene.mask_all].astype(float)
+    assert background[:, 1].mean() > 3 * background[:, 0].mean() + 50  # green behind the cable
+    with pytest.raises(ValueError, match="photographs"):
+        render_scene(spec, np.random.default_rng(3))
