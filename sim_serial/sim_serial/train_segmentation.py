@@ -30,7 +30,7 @@ import os
 import platform
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -52,8 +52,9 @@ from remodel_vision.segmentation import (
 )
 from torch.nn import functional
 
-from .errors import InvalidValueError
-from .synthetic import SceneSpec, render_scene
+from .backgrounds import default_cache_dir, fetch_backgrounds, load_backgrounds
+from .errors import BackgroundsError, InvalidValueError
+from .synthetic import PHOTO, SceneSpec, render_empty_scene, render_scene
 
 WIDTHS = (16, 24, 48, 64, 96)
 CROP = (160, 120)  # (width, height) in network positions: twice that in pixels for a full-resolution network
@@ -79,9 +80,59 @@ def _at_input_size(image: np.ndarray, mask: np.ndarray, full_resolution: bool) -
     return image, soft
 
 
-def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool = False, progress: bool = True) -> Pool:
-    """``count`` scenes at the network's input size (a progress bar on stderr unless ``progress`` is false)."""
-    specs = [
+SCENE_SETS = ("classic", "randomised")
+EMPTY_SCENE_FRACTION = 0.08  # of the randomised pool: backgrounds and hard negatives with no cable at all
+
+
+def randomised_specs(photos: bool) -> list[SceneSpec]:
+    """Domain-randomised scenes (issue 15): cables 1.5 to 40 px wide, shaded, bundled, shadowed, over
+    photographs and procedural backgrounds with hard negatives, through a camera with glare and JPEG."""
+    common = {
+        "cable_look": "shaded",
+        "shadow_fraction": 0.4,
+        "camera_effects": True,
+        "blur_sigma_px": (0.0, 1.5),
+        "noise_std": (0.0, 10.0),
+    }
+    backgrounds = (
+        [PHOTO, PHOTO, "drip", "texture", "pattern", "plain"] if photos else ["drip", "texture", "pattern", "plain"]
+    )
+    specs = []
+    for k, background in enumerate(backgrounds):
+        thick = k % 2 == 1  # every other spec draws thick cables (15 to 40 px), which the network used to miss
+        specs.append(
+            SceneSpec(
+                cables=(1, 2, 3, 2, 4, 1)[k % 6],
+                background=background,
+                diameter_m=(0.012, 0.04) if thick else (0.0015, 0.014),
+                curl_m=(0.0, 0.14),
+                loose_end_fraction=0.5,
+                distractors=(1, 5),
+                bundle_fraction=0.0 if thick else 0.3,
+                marker=background == "drip",
+                **common,  # type: ignore[arg-type]
+            )
+        )
+    return specs
+
+
+def synthetic_pool(
+    count: int,
+    rng: np.random.Generator,
+    full_resolution: bool = False,
+    progress: bool = True,
+    scenes: str = "classic",
+    photos: list[np.ndarray] | None = None,
+) -> Pool:
+    """``count`` scenes at the network's input size (a progress bar on stderr unless ``progress`` is false).
+
+    ``scenes`` "classic" draws the five specs of the first shipped weights; "randomised" draws those for
+    a third of the pool and :func:`randomised_specs` (over ``photos`` where given) for the rest, with
+    :data:`EMPTY_SCENE_FRACTION` of empty frames.
+    """
+    if scenes not in SCENE_SETS:
+        raise InvalidValueError(f"scenes must be one of {SCENE_SETS}, got {scenes!r}")
+    classic = [
         SceneSpec(cables=1, background="drip", marker=True),
         SceneSpec(cables=3, background="drip", diameter_m=(0.004, 0.012), curl_m=(0.0, 0.12), loose_end_fraction=0.6),
         SceneSpec(cables=2, background="texture", diameter_m=(0.003, 0.012), curl_m=(0.0, 0.08)),
@@ -90,13 +141,20 @@ def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool =
         ),
         SceneSpec(cables=5, background="plain", diameter_m=(0.005, 0.014), curl_m=(0.0, 0.1), loose_end_fraction=0.5),
     ]
+    specs = classic if scenes == "classic" else classic + randomised_specs(bool(photos)) * 2
     pool: Pool = []
     bar = ProgressBar("rendering synthetic scenes", count) if progress else None
     k = 0
     while len(pool) < count:
         k += 1
+        spec = specs[k % len(specs)]
+        if scenes == "randomised" and rng.random() < EMPTY_SCENE_FRACTION:
+            image = render_empty_scene(replace(spec, distractors=(2, 7)), rng, photos or ())
+            empty = np.zeros(image.shape[:2], bool)
+            pool.append((*_at_input_size(image, empty, full_resolution), True))
+            continue
         try:
-            scene = render_scene(specs[k % len(specs)], rng)
+            scene = render_scene(spec, rng, backgrounds=photos or ())
         except ValueError:
             continue  # a loose, curled cable left the frame: draw another scene
         pool.append((*_at_input_size(scene.image, scene.mask_all, full_resolution), True))
@@ -105,32 +163,71 @@ def synthetic_pool(count: int, rng: np.random.Generator, full_resolution: bool =
     return pool
 
 
+REAL_SETS = ("cables_dataset", "cables_segmentation_real")
+
+
 def real_pool(
-    root: str, full_resolution: bool = False, no_mirror: tuple[str, ...] = NO_MIRROR_DEFAULT
+    root: str,
+    full_resolution: bool = False,
+    no_mirror: tuple[str, ...] = NO_MIRROR_DEFAULT,
+    sets: tuple[str, ...] = REAL_SETS,
 ) -> tuple[Pool, dict[str, list[str]]]:
-    """The training split of both real datasets at the network's input size, and the names used (and held out).
+    """The training split of the real datasets named in ``sets`` at the network's input size, and the names
+    used (and held out). Leaving a set out trains without any of its images (leave-one-dataset-out).
 
     Crops of the datasets named in ``no_mirror`` are never flipped left-right (see NO_MIRROR_DEFAULT).
     """
+    unknown = set(sets) - set(REAL_SETS)
+    if unknown or not sets:
+        raise InvalidValueError(f"real sets must be some of {REAL_SETS}, got {sorted(sets)}")
     pool: Pool = []
     record: dict[str, list[str]] = {}
-    for name, loader in (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real)):
+    loaders = (("cables_dataset", cables_dataset), ("cables_segmentation_real", segmentation_real))
+    for name, loader in loaders:
+        if name not in sets:
+            record[f"{name}_never_trained_on"] = ["all of it"]
+            continue
         train = loader(root, "train")
         record[f"{name}_train"] = [s.name for s in train]
         record[f"{name}_validation_never_trained_on"] = [s.name for s in loader(root, "val")]
+        record[f"{name}_test_never_trained_on"] = [s.name for s in loader(root, "test")]
         for sample in train:
             pool.append((*_at_input_size(sample.image_rgb(), sample.mask(), full_resolution), name not in no_mirror))
     return pool, record
 
 
+AUGMENTATIONS = ("classic", "strong")
+
+
+def _strong_photometric(img: np.ndarray, msk: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Another camera on the same scene: rotation, white balance, gamma, grey, blur, noise (float image in 0..1)."""
+    if rng.random() < 0.25:  # the camera rolled: cables at other angles (the mask follows)
+        height, width = msk.shape
+        rotation = cv2.getRotationMatrix2D((width / 2, height / 2), float(rng.uniform(-25, 25)), 1.0)
+        img = cv2.warpAffine(img, rotation, (width, height), borderMode=cv2.BORDER_REFLECT_101)
+        msk = cv2.warpAffine(msk, rotation, (width, height), borderMode=cv2.BORDER_REFLECT_101)
+    img = img * rng.uniform(0.85, 1.15, 3).astype(np.float32)
+    img = np.clip(img, 0, 1) ** rng.uniform(0.7, 1.4)
+    if rng.random() < 0.1:  # grey cameras
+        img = np.repeat(img.mean(axis=2, keepdims=True), 3, axis=2)
+    if rng.random() < 0.25:
+        img = cv2.GaussianBlur(img, (0, 0), float(rng.uniform(0.5, 1.5)))
+    if rng.random() < 0.3:
+        img = img + rng.normal(0, rng.uniform(0.01, 0.05), img.shape).astype(np.float32)
+    return np.asarray(img, dtype=np.float32), np.asarray(msk, dtype=np.float32)
+
+
 def augment_batch(
-    pool: Pool, count: int, rng: np.random.Generator, crop: tuple[int, int] = CROP
+    pool: Pool, count: int, rng: np.random.Generator, crop: tuple[int, int] = CROP, augment: str = "classic"
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``count`` random ``crop``-sized (width, height) crops with flips, scale and colour jitter, normalised.
 
     Crops keep about the network's own scale (0.8 to 1.25): cables must look as
-    wide in training as at inference, or the predicted width is off.
+    wide in training as at inference, or the predicted width is off. ``augment``
+    "strong" adds rotations and camera changes (:func:`_strong_photometric`).
     """
+    if augment not in AUGMENTATIONS:
+        raise InvalidValueError(f"augment must be one of {AUGMENTATIONS}, got {augment!r}")
     xs, ys = [], []
     for _ in range(count):
         image, mask, mirror_ok = pool[int(rng.integers(len(pool)))]
@@ -155,6 +252,9 @@ def augment_batch(
         img = img.astype(np.float32) / 255.0
         img = img[..., rng.permutation(3)] if rng.random() < 0.5 else img  # cables come in every colour
         img = np.clip((img - 0.5) * rng.uniform(0.7, 1.3) + 0.5 + rng.uniform(-0.15, 0.15), 0, 1)
+        if augment == "strong":
+            img, msk = _strong_photometric(img, np.ascontiguousarray(msk), rng)
+            img = np.clip(img, 0, 1)
         xs.append(((img - MEAN) / STD).transpose(2, 0, 1))
         ys.append(np.clip(msk, 0.0, 1.0)[None].astype(np.float32))
     return torch.from_numpy(np.ascontiguousarray(np.stack(xs))), torch.from_numpy(np.ascontiguousarray(np.stack(ys)))
@@ -260,10 +360,19 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     else:
         net = CableNet(tuple(args.widths), args.full_resolution)
     crop = (CROP[0] * 2, CROP[1] * 2) if net.full_resolution else CROP
-    synthetic = synthetic_pool(args.synthetic, rng, net.full_resolution, progress=job.leader)
+    photos: list[np.ndarray] = []
+    if args.photo_backgrounds:
+        folder = fetch_backgrounds(None if args.photo_backgrounds == "fetch" else Path(args.photo_backgrounds))
+        photos = load_backgrounds(folder)
+        sources = json.loads((folder / "SOURCES.json").read_text())
+        data_record["photo_backgrounds"] = {"images": len(photos), "packages": sources["packages"]}
+    data_record.update(scenes=args.scenes, augment=args.augment)
+    synthetic = synthetic_pool(
+        args.synthetic, rng, net.full_resolution, progress=job.leader, scenes=args.scenes, photos=photos
+    )
     real: Pool | None = None
     if args.real_data:
-        real, names = real_pool(args.real_data, net.full_resolution, tuple(args.no_mirror))
+        real, names = real_pool(args.real_data, net.full_resolution, tuple(args.no_mirror), tuple(args.real_sets))
         data_record.update(real_data=str(args.real_data), never_mirrored=list(args.no_mirror), **names)
     # channels-last runs the convolutions about 1.5 times faster on the CPU (oneDNN).
     net = net.to(device=job.device, memory_format=torch.channels_last)  # type: ignore[call-overload]
@@ -284,11 +393,11 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     for step in range(args.iterations):
         if real is not None:
             half = max(min(round(args.batch * args.real_fraction), args.batch - 1), 1)
-            xs, ys = augment_batch(synthetic, args.batch - half, rng, crop)
-            xr, yr = augment_batch(real, half, rng, crop)
+            xs, ys = augment_batch(synthetic, args.batch - half, rng, crop, args.augment)
+            xr, yr = augment_batch(real, half, rng, crop, args.augment)
             x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
         else:
-            x, y = augment_batch(synthetic, args.batch, rng, crop)
+            x, y = augment_batch(synthetic, args.batch, rng, crop, args.augment)
         x, y = x.to(job.device), y.to(job.device)
         # bfloat16 autocast: the convolutions in bfloat16 (AMX), the weights and the loss in float32.
         with torch.autocast(device_type, dtype=torch.bfloat16, enabled=dtype == torch.bfloat16):
@@ -361,6 +470,33 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--real-data", default="", help="folder laid out like ../shared/datasets (train split used)")
     parser.add_argument("--synthetic", type=int, default=400, help="synthetic scenes in the pool (default 400)")
+    parser.add_argument(
+        "--real-sets",
+        nargs="+",
+        choices=REAL_SETS,
+        default=list(REAL_SETS),
+        help="which real datasets under --real-data to train on (default both; name one to leave the other out)",
+    )
+    parser.add_argument(
+        "--scenes",
+        choices=SCENE_SETS,
+        default="classic",
+        help="synthetic scenes: classic (the first shipped weights' five kinds) or randomised (issue 15: thick, "
+        "shaded, bundled cables, hard negatives, photographs, camera effects, empty frames); default classic",
+    )
+    parser.add_argument(
+        "--augment",
+        choices=AUGMENTATIONS,
+        default="classic",
+        help="crop augmentation: classic (flips, scale, colour) or strong (adds rotation, white balance, gamma, "
+        "grey, blur, noise); default classic",
+    )
+    parser.add_argument(
+        "--photo-backgrounds",
+        default="",
+        help="photographs behind randomised scenes: 'fetch' (download Debian's wallpaper packages once into "
+        f"{default_cache_dir()}, SHA-256 checked) or a folder fetched before; default none",
+    )
     parser.add_argument("--iterations", type=int, default=2000)
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--lr", type=float, default=3e-3)
@@ -418,7 +554,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--init-weights {args.init_weights}: no such file")
     try:
         record = train(args)
-    except (DatasetError, WeightsError, InvalidValueError) as exc:
+    except (DatasetError, WeightsError, InvalidValueError, BackgroundsError) as exc:
         print(f"[train_segmentation] error: {exc}", file=sys.stderr)
         return 1
     if not record:  # not rank 0 of a torchrun job: rank 0 reports

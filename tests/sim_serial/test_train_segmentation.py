@@ -40,3 +40,44 @@ def test_two_processes_under_torchrun_train_one_model(tmp_path):
     first, second = record["parameter_abs_sum_per_process"]
     assert first == pytest.approx(second, rel=1e-9)
     assert done.stdout.count("wrote d.pt") == 1  # rank 0 reports, rank 1 stays quiet
+
+
+def test_randomised_pool_holds_empty_frames_and_photographs(tmp_path):
+    import numpy as np
+    from sim_serial.train_segmentation import augment_batch, synthetic_pool
+
+    photo = np.zeros((300, 400, 3), np.uint8)
+    photo[..., 2] = 220
+    pool = synthetic_pool(
+        40, np.random.default_rng(0), full_resolution=True, progress=False, scenes="randomised", photos=[photo]
+    )
+    assert len(pool) == 40
+    empty = [mask for _, mask, _ in pool if not mask.any()]
+    assert 0 < len(empty) < 10  # about EMPTY_SCENE_FRACTION of the pool: hard negatives with no cable
+    x, y = augment_batch(pool, 4, np.random.default_rng(1), (64, 48), augment="strong")
+    assert tuple(x.shape) == (4, 3, 48, 64) and tuple(y.shape) == (4, 1, 48, 64)
+    assert float(y.min()) >= 0.0 and float(y.max()) <= 1.0
+    with pytest.raises(ValueError, match="augment"):
+        augment_batch(pool, 1, np.random.default_rng(1), augment="wild")
+    with pytest.raises(ValueError, match="scenes"):
+        synthetic_pool(1, np.random.default_rng(0), progress=False, scenes="cartoon")
+
+
+def test_leaving_a_real_set_out_trains_on_none_of_its_images(tmp_path):
+    import cv2
+    import numpy as np
+    from sim_serial.train_segmentation import real_pool
+
+    images, masks = tmp_path / "cables_segmentation_real" / "images", tmp_path / "cables_segmentation_real" / "masks"
+    images.mkdir(parents=True)
+    masks.mkdir()
+    for k in range(6):
+        cv2.imwrite(str(images / f"img{k}.png"), np.full((48, 64, 3), 30 * k, np.uint8))
+        cv2.imwrite(str(masks / f"img{k}.png"), np.full((48, 64), 255 * (k % 2), np.uint8))
+    # No cables_dataset folder at all: leaving that set out must not even look for it.
+    pool, record = real_pool(str(tmp_path), sets=("cables_segmentation_real",))
+    assert len(pool) == 4 and record["cables_dataset_never_trained_on"] == ["all of it"]
+    assert record["cables_segmentation_real_test_never_trained_on"] == ["img5"]
+    assert record["cables_segmentation_real_validation_never_trained_on"] == ["img2"]
+    with pytest.raises(ValueError, match="real sets"):
+        real_pool(str(tmp_path), sets=("kitti",))
