@@ -165,6 +165,16 @@ def extend_to_mask_ends(points_px: FloatArray, mask: npt.NDArray[np.bool_], step
     return np.concatenate(out)
 
 
+def typical_width_px(mask: npt.NDArray[np.bool_]) -> float:
+    """The mask's typical stroke width, px: twice the median distance to the background along its ridges.
+
+    (Ridge pixels: local maxima of the distance transform. A cable's width there is twice the distance.)
+    """
+    distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
+    ridge = (distance > 0) & (distance >= cv2.dilate(distance, np.ones((3, 3), np.uint8)))
+    return 2.0 * float(np.median(distance[ridge])) if ridge.any() else 0.0
+
+
 @dataclass(frozen=True)
 class DetectedCable:
     spline: CableSpline
@@ -179,16 +189,24 @@ def detect_cables(
     region_size_px: float = 10.0,
     min_length_px: float = 40.0,
     work_scale: float = 0.5,
+    regions_at_least_as_wide_as_cable: bool = True,
 ) -> list[DetectedCable]:
     """Every cable in ``mask``, left to right. Raises NoCableError when there is none.
 
     The superpixel graph is built on the mask resized by ``work_scale`` (the
     segmentation network's own resolution by default: four times less work);
     centroids, splines and instance masks are in the full image's pixels.
+    With ``regions_at_least_as_wide_as_cable``, superpixels are made at least
+    as large as the mask's typical width (:func:`typical_width_px`): on a
+    cable wider than ``region_size_px`` the regions lie side by side across
+    it and the walk zig-zags between them (a 40 px cable's centreline came out
+    15 px off with 10 px regions).
     """
     if not mask.any():
         raise NoCableError("the mask is empty")
     full_mask = mask
+    if regions_at_least_as_wide_as_cable:
+        region_size_px = max(region_size_px, typical_width_px(mask))
     if work_scale != 1.0:
         size = (max(round(mask.shape[1] * work_scale), 1), max(round(mask.shape[0] * work_scale), 1))
         mask = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0.25

@@ -195,7 +195,8 @@ def load_backgrounds(folder: Path, max_images: int | None = None) -> list[ImageR
     sources_path = folder / SOURCES_FILE
     if not sources_path.is_file():
         raise BackgroundsError(
-            f"{sources_path} is not there: run `fetch_backgrounds` (or train_segmentation --photo-backgrounds fetch) first"
+            f"{sources_path} is not there: run `fetch_backgrounds` "
+            "(or train_segmentation --photo-backgrounds fetch) first"
         )
     images = []
     for record in json.loads(sources_path.read_text())["images"][:max_images]:

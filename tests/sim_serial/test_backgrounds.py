@@ -90,7 +90,7 @@ def test_a_wrong_checksum_or_a_file_that_is_not_a_deb_is_refused_with_what_to_do
     with pytest.raises(BackgroundsError, match="SHA-256"):
         fetch_backgrounds(tmp_path / "cache", packages=(bad,))
     assert not (tmp_path / "cache" / SOURCES_FILE).exists()
-    with pytest.raises(BackgroundsError, match="not a .deb"):
+    with pytest.raises(BackgroundsError, match=r"not a \.deb"):
         deb_data_members(b"PK\x03\x04 a zip file")
     with pytest.raises(BackgroundsError, match="fetch_backgrounds"):
         load_backgrounds(tmp_path / "nowhere")

@@ -100,7 +100,7 @@ def test_a_thick_shaded_cable_has_a_mask_as_wide_as_its_diameter_and_a_lit_core(
     length = float(np.sum(np.hypot(*np.diff(line, axis=0).T)))
     assert scene.masks[0].sum() / length == pytest.approx(width_px, rel=0.15)
     # Across the cable at mid-span: brighter at the core than at the rim (a lit cylinder, not a flat band).
-    x, y = np.rint(line[len(line) // 2]).astype(int)
+    x = int(np.rint(line[len(line) // 2, 0]))
     column = scene.image[:, x].astype(float).mean(axis=1)
     rows = np.flatnonzero(scene.masks[0][:, x])
     rim = (column[rows[0]] + column[rows[-1]]) / 2

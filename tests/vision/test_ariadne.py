@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from remodel_vision.ariadne import detect_cables, region_graph
+from remodel_vision.ariadne import detect_cables, region_graph, typical_width_px
 from remodel_vision.cable_model import grasp_frame_in_image
 from remodel_vision.errors import NoCableError
 from sim_serial.synthetic import SceneSpec, render_scene
@@ -70,3 +70,20 @@ def test_no_cable_is_a_clear_error():
     blob[40:48, 40:48] = True
     with pytest.raises(NoCableError):
         detect_cables(blob)
+
+
+@pytest.mark.parametrize("width_px", [20, 30, 40])
+def test_a_thick_cable_is_one_cable_on_its_centreline(width_px):
+    """Superpixels as wide as the cable: thick cables (issue 15: 15 to 40 px) are walked along, not across."""
+    rng = np.random.default_rng(width_px)
+    errors = []
+    for _ in range(4):
+        spec = SceneSpec(cables=1, cable_look="shaded", diameter_m=(width_px / 1000, width_px / 1000))
+        scene = render_scene(spec, rng)
+        assert typical_width_px(scene.mask_all) == pytest.approx(width_px, rel=0.2)
+        cables = detect_cables(scene.mask_all)
+        assert len(cables) == 1
+        _, points = cables[0].spline.sample(200)
+        truth = scene.centrelines_px[0]
+        errors.append(np.min(np.hypot(*(points[:, None] - truth[None]).transpose(2, 0, 1)), axis=1).mean())
+    assert np.mean(errors) < 3.0  # 10 px regions alone: 5 to 12 px off, sometimes two cables
