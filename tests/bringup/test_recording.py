@@ -168,3 +168,41 @@ def test_replay_refuses_what_it_cannot_play(tmp_path: Path):
     with pytest.raises(ReplayError, match="--rate"):
         replay(path, rate=0.0)
     assert WireEstimate  # the estimate type the replay listens to is importable here
+
+
+def test_the_plotter_draws_a_replayed_recording_with_its_replayed_fit(tmp_path: Path):
+    """tactile_replay --estimates plays a recording into its own estimator; the plotter, in another context,
+    finds the replayed finger and the estimator's fit by discovery and writes the map with the fitted line."""
+    import threading
+
+    import matplotlib.pyplot as plt
+    from rclpy.serialization import serialize_message
+    from remodel_common.bag import BagWriter
+    from remodel_tactile.plotter import parse_args, run_plotter
+
+    bag_path = tmp_path / "recorded.mcap"
+    with BagWriter(bag_path) as writer:
+        writer.add_topic(TACTILE_TOPIC, "remodel_msgs/msg/TactileSensorData")
+        for frame in _frames(800):  # 8 s at the recorded pace: time for the plotter's discovery
+            stamp = frame.header.stamp.sec * 1_000_000_000 + frame.header.stamp.nanosec
+            writer.write(TACTILE_TOPIC, stamp, serialize_message(frame))
+    outcome: dict[str, object] = {}
+    player = threading.Thread(
+        target=lambda: outcome.update(result=replay(bag_path, rate=1.0, estimates=tmp_path / "e.csv")), daemon=True
+    )
+    player.start()
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        out = tmp_path / "map.png"
+        args = parse_args(
+            ["plotter", "--finger", "F001", "--mode", "line", "--output", str(out), "--no-input", "--timeout", "15"]
+        )
+        assert run_plotter(args, context) == str(out)
+    finally:
+        rclpy.try_shutdown(context=context)
+        player.join(timeout=30)
+    image = plt.imread(out)[..., :3]
+    assert (np.all(np.abs(image - [1, 0, 0]) < 0.25, axis=-1)).sum() > 100  # the red fitted line is drawn
+    report, rows = outcome["result"]  # type: ignore[misc]
+    assert report.published[TACTILE_TOPIC] == 800 and len(rows) > 700
