@@ -85,8 +85,17 @@ class CellConfig:
     record_max_image_rate_hz: float = _setting(
         0.2, "camera frames recorded per second and image topic, at most (bag_recorder; 0: every one)"
     )
+    use_sim_time: bool = _setting(
+        False, "every node but sim_world on the physics world's /clock (use_sim_time); needs world physics"
+    )
     # Further grasp_coordinator_node parameters (by their names), for tests and benchmarks.
     coordinator: Mapping[str, ParamValue] = field(default_factory=dict, metadata={"cli": False})
+
+    def __post_init__(self) -> None:
+        if self.use_sim_time and self.world != "physics":
+            raise BringupError(
+                f"use_sim_time needs world physics: only the physics world publishes /clock (world is {self.world})"
+            )
 
 
 @dataclass(frozen=True)
@@ -140,7 +149,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "max_image_rate_hz": float(config.record_max_image_rate_hz),
         })
     ] if config.record_file else []  # fmt: skip
-    return [
+    nodes = [
         *recorder,
         CellNode("sim_world", "sim_serial", "sim_world", "sim_serial.sim_world_node", {
             "world": config.world,
@@ -155,6 +164,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "cable_diameter_m": float(config.cable_diameter_m),
             "cable_sag_m": float(config.cable_sag_m),
             "repeatable_noise": config.repeatable_noise,
+            "stamp_with_sim_time": config.use_sim_time,
         }),
         CellNode("read_sensor_node", "remodel_tactile", "read_sensor_node", "remodel_tactile.read_sensor_node", {
             "ports": [config.tactile_port],
@@ -186,6 +196,14 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "finger_id": config.finger_id,
         }),
     ]  # fmt: skip
+    if config.use_sim_time:  # sim_world is the clock: it alone stays on wall time
+        nodes = [
+            node if node.name == "sim_world" else dataclasses.replace(
+                node, parameters={**node.parameters, "use_sim_time": True}
+            )
+            for node in nodes
+        ]  # fmt: skip
+    return nodes
 
 
 @dataclass(frozen=True)

@@ -118,6 +118,11 @@ class SimWorldConfig:
     scene_file: str = param(
         "", "Scene of the physical cell (remodel_grasp's config/scene.yaml format); empty: the planner's"
     )
+    stamp_with_sim_time: bool = param(
+        False,
+        "Stamp camera frames, camera_info and the sim truths with the physics clock that /clock carries, not "
+        "the wall clock: for a cell whose other nodes run with use_sim_time (physics world only)",
+    )
     physics_timestep_s: float = param(0.002, "Step of the physics engine, s", 0.0001, 0.005)
     physics_rate_hz: float = param(
         100.0,
@@ -156,6 +161,8 @@ class SimWorldNode(Node):
             self.config.cable_sag_m,
             self.config.cable_diameter_m,
         ).validated()
+        if self.config.stamp_with_sim_time and self.config.world != "physics":
+            raise ConfigurationError("stamp_with_sim_time", "needs world physics: the geometric world has no clock")
         self.cable_world = self.cable.points_world()
         self.scene_objects = load_scene(self.config.scene_file or DEFAULT_SCENE)
         self.physics: PhysicsCell | None = None
@@ -403,7 +410,7 @@ class SimWorldNode(Node):
                     self.get_logger().info(
                         f"physics: the cable stopped the PG70 at {physical_opening_mm:.2f} mm "
                         f"({jaw_force_n:.1f} N on the jaws, {cell.pad_force_n():.1f} N on the pad{where}; "
-                        f"arm state {(time.time_ns() - self.joint_state_stamp_ns) / 1e6:.0f} ms old)"
+                        f"arm state {(self._stamp_ns() - self.joint_state_stamp_ns) / 1e6:.0f} ms old)"
                     )
             elif pressing:
                 self.pg70.pressed_at(physical_opening_mm, now)
@@ -450,6 +457,17 @@ class SimWorldNode(Node):
         sim_ns = round(self.sim_clock_s() * 1e9)
         self.clock_pub.publish(Clock(clock=Time(sec=sim_ns // 10**9, nanosec=sim_ns % 10**9)))
 
+    def _stamp_ns(self) -> int:
+        now = self.stamp()
+        return int(now.sec) * 10**9 + int(now.nanosec)
+
+    def stamp(self) -> Time:
+        """Now, as a message stamp: the physics clock's time with stamp_with_sim_time, else the node's clock."""
+        if self.config.stamp_with_sim_time and self.physics is not None:
+            ns = round(self.sim_clock_s() * 1e9)
+            return Time(sec=ns // 10**9, nanosec=ns % 10**9)
+        return self.get_clock().now().to_msg()
+
     def real_time_factor(self) -> float:
         """Simulated over wall time since the engine's first tick (nan before it)."""
         if self.physics is None or self.physics_started_wall_s is None:
@@ -479,13 +497,13 @@ class SimWorldNode(Node):
             diameter_mm=float(self.cable.diameter_m * 1000.0),
             force_n=float(force),
         )
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = self.stamp()
         msg.header.frame_id = f"finger_{self.config.finger_id}"
         self.truth_pub.publish(msg)
 
     # -- the camera ----------------------------------------------------------------------------
     def _render(self) -> None:
-        stamp = self.get_clock().now().to_msg()  # the moment the scene is read, not when the render is done
+        stamp = self.stamp()  # the moment the scene is read, not when the render is done
         world_to_camera = inverse(self.transform_camera_to_world)
         if self.physics is not None and self.cable_moved:
             with self.physics_lock:
