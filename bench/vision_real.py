@@ -139,9 +139,10 @@ def main() -> None:
         "--split",
         nargs="+",
         default=["val", "test"],
-        choices=("val", "test", "held_out", "all"),
+        choices=("train", "val", "test", "held_out", "all"),
         help="splits to score (default val test; JSON keys end in the split's name). val chose; test is reported "
-        "only; held_out is both, the validation split before the test split existed",
+        "only; held_out is both, the validation split before the test split existed; train only for a set "
+        "the weights never saw (leave-one-dataset-out)",
     )
     parser.add_argument(
         "--sets",
