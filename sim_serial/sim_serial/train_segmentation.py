@@ -201,9 +201,9 @@ AUGMENTATIONS = ("classic", "strong")
 
 def _strong_photometric(img: np.ndarray, msk: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Another camera on the same scene: rotation, white balance, gamma, grey, blur, noise (float image in 0..1)."""
-    if rng.random() < 0.25:  # the camera rolled: cables at other angles (the mask follows)
+    if rng.random() < 0.35:  # the camera rolled: cables at any angle, with the quarter turns (the mask follows)
         height, width = msk.shape
-        rotation = cv2.getRotationMatrix2D((width / 2, height / 2), float(rng.uniform(-25, 25)), 1.0)
+        rotation = cv2.getRotationMatrix2D((width / 2, height / 2), float(rng.uniform(-45, 45)), 1.0)
         img = cv2.warpAffine(img, rotation, (width, height), borderMode=cv2.BORDER_REFLECT_101)
         msk = cv2.warpAffine(msk, rotation, (width, height), borderMode=cv2.BORDER_REFLECT_101)
     img = img * rng.uniform(0.85, 1.15, 3).astype(np.float32)
@@ -224,7 +224,7 @@ def augment_batch(
 
     Crops keep about the network's own scale (0.8 to 1.25): cables must look as
     wide in training as at inference, or the predicted width is off. ``augment``
-    "strong" adds rotations and camera changes (:func:`_strong_photometric`).
+    "strong" adds quarter turns, rotations and camera changes (:func:`_strong_photometric`).
     """
     if augment not in AUGMENTATIONS:
         raise InvalidValueError(f"augment must be one of {AUGMENTATIONS}, got {augment!r}")
@@ -233,7 +233,12 @@ def augment_batch(
         image, mask, mirror_ok = pool[int(rng.integers(len(pool)))]
         height, width = mask.shape
         scale = rng.uniform(0.8, 1.25)  # output pixels per source pixel
-        cw, ch = min(int(crop[0] / scale), width), min(int(crop[1] / scale), height)
+        # A quarter turn in half the strong crops: the scenes run mostly left to right, and a network
+        # trained on them alone missed vertical cables (leave-one-dataset-out, session 11). Not for the
+        # sets with one-sided masks: the turn would move their offset to another side.
+        turn = augment == "strong" and mirror_ok and rng.random() < 0.5
+        out_size = (crop[1], crop[0]) if turn else crop  # (width, height) before the turn
+        cw, ch = min(int(out_size[0] / scale), width), min(int(out_size[1] / scale), height)
         x0, y0 = int(rng.integers(0, width - cw + 1)), int(rng.integers(0, height - ch + 1))
         # Every inference image has borders, a uniform crop almost never does (1 in 240 at this size):
         # without these the network took table edges and print margins at the border for cables.
@@ -243,8 +248,10 @@ def augment_batch(
         if snap_y < BORDER_CROP_FRACTION:
             y0 = height - ch if far_y < 0.5 else 0
         interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
-        img = cv2.resize(image[y0 : y0 + ch, x0 : x0 + cw], crop, interpolation=interpolation)
-        msk = cv2.resize(mask[y0 : y0 + ch, x0 : x0 + cw], crop, interpolation=interpolation)
+        img = cv2.resize(image[y0 : y0 + ch, x0 : x0 + cw], out_size, interpolation=interpolation)
+        msk = cv2.resize(mask[y0 : y0 + ch, x0 : x0 + cw], out_size, interpolation=interpolation)
+        if turn:
+            img, msk = img.transpose(1, 0, 2), msk.T
         if rng.random() < 0.5 and mirror_ok:
             img, msk = img[:, ::-1], msk[:, ::-1]
         if rng.random() < 0.3:

@@ -81,3 +81,23 @@ def test_leaving_a_real_set_out_trains_on_none_of_its_images(tmp_path):
     assert record["cables_segmentation_real_validation_never_trained_on"] == ["img2"]
     with pytest.raises(ValueError, match="real sets"):
         real_pool(str(tmp_path), sets=("kitti",))
+
+
+def test_strong_crops_turn_a_quarter_half_the_time_but_never_a_set_with_one_sided_masks():
+    """Scenes run mostly left to right: half the strong crops are turned so that cables also run up and down
+    (a network trained without it missed vertical cables); a no-mirror set keeps its offset's side."""
+    import numpy as np
+    from sim_serial.train_segmentation import augment_batch
+
+    image = np.zeros((480, 640, 3), np.uint8)
+    mask = np.zeros((480, 640), np.float32)
+    mask[200:210, :] = 1.0  # one horizontal cable
+
+    def vertical(pool) -> int:  # type: ignore[no-untyped-def]
+        _, y = augment_batch(pool, 64, np.random.default_rng(0), (320, 240), augment="strong")
+        return sum(int(y[k, 0].sum(0).max() > y[k, 0].sum(1).max()) for k in range(64))
+
+    assert 20 <= vertical([(image, mask, True)]) <= 44
+    assert vertical([(image, mask, False)]) == 0
+    _, classic = augment_batch([(image, mask, True)], 32, np.random.default_rng(0), (320, 240))
+    assert all(classic[k, 0].sum(1).max() >= classic[k, 0].sum(0).max() for k in range(32))  # classic never turns
