@@ -2,7 +2,8 @@
 
 Per dataset of ``--data`` (laid out like ../shared/datasets), on the
 validation and test splits (never trained on; the test split chooses nothing) or ``--split all``:
-semantic IoU and DICE of the network's mask, averaged over images; on
+semantic IoU and DICE of the network's mask, averaged over images, and the IoU of the same images turned
+a quarter (a camera mounted another way); on
 cables_dataset also the instance IoU (each annotated cable matched to its best
 predicted cable) and the mean distance in pixels from the predicted
 centrelines to the annotated splines, how well the dataset's splines and
@@ -173,7 +174,7 @@ def main() -> None:
     loaders = {"cables_dataset": cables_dataset, "cables_segmentation_real": segmentation_real}
     for split, (name, loader) in [(sp, item) for sp in args.split for item in loaders.items() if item[0] in args.sets]:
         samples = loader(args.data, split)
-        ious, dices, instance_ious, centreline_px = [], [], [], []
+        ious, dices, instance_ious, centreline_px, turned_ious = [], [], [], [], []
         colours = np.zeros((2, 2), np.int64)
         bar = ProgressBar(f"{name} {split}", len(samples))
         for index, sample in enumerate(samples):
@@ -184,6 +185,8 @@ def main() -> None:
                 frame_ms.append(split_ms)
                 timing_images.append(image)
             ious.append(iou(predicted, truth))
+            # The same photograph turned a quarter: a camera mounted another way sees the same cables.
+            turned_ious.append(iou(segmenter.mask(np.ascontiguousarray(np.rot90(image))), np.rot90(truth)))
             if args.overlays:
                 write_overlay(
                     Path(args.overlays) / name / f"{sample.name.replace('/', '_')}.png", image, predicted, truth
@@ -207,7 +210,11 @@ def main() -> None:
         results[f"iou_{name}_{split}"] = round(float(np.mean(ious)), 4)
         results[f"dice_{name}_{split}"] = round(float(np.mean(dices)), 4)
         results[f"images_{name}_{split}"] = len(samples)
-        print(f"{name} ({split}, {len(samples)} images): IoU {np.mean(ious):.3f}, DICE {np.mean(dices):.3f}")
+        results[f"iou_turned_{name}_{split}"] = round(float(np.mean(turned_ious)), 4)
+        print(
+            f"{name} ({split}, {len(samples)} images): IoU {np.mean(ious):.3f}, DICE {np.mean(dices):.3f}; "
+            f"the same images turned a quarter: IoU {np.mean(turned_ious):.3f}"
+        )
         if name == "cables_dataset":
             results[f"instance_iou_cables_dataset_{split}"] = round(float(np.mean(instance_ious)), 4)
             results[f"centreline_px_cables_dataset_{split}"] = round(float(np.mean(centreline_px)), 3)
