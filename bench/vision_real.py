@@ -246,20 +246,23 @@ def main() -> None:
     # from run to run on this shared machine.
     for _ in range(args.timing_passes - 1):
         frame_ms.extend(timed_chain(segmenter, image)[2] for image in timing_images)
-    times = np.array(frame_ms)
-    total = times.sum(axis=1)
-    results.update(
-        network_dtype=str(segmenter.dtype).removeprefix("torch."),
-        ms_per_frame_median=round(float(np.median(total)), 2),
-        ms_network_median=round(float(np.median(times[:, 0])), 2),
-        ms_graph_median=round(float(np.median(times[:, 1])), 2),
-        ms_spline_median=round(float(np.median(times[:, 2])), 2),
-    )
-    print(
-        f"time per 640x480 frame (median of {len(times)}: {len(timing_images)} frames x {args.timing_passes}): "
-        f"{np.median(total):.1f} ms = network "
-        f"{np.median(times[:, 0]):.1f} + graph {np.median(times[:, 1]):.1f} + spline {np.median(times[:, 2]):.1f}"
-    )
+    results["network_dtype"] = str(segmenter.dtype).removeprefix("torch.")
+    if frame_ms:  # no timing where no scored image is 640x480 (cables_segmentation_real alone)
+        times = np.array(frame_ms)
+        total = times.sum(axis=1)
+        results.update(
+            ms_per_frame_median=round(float(np.median(total)), 2),
+            ms_network_median=round(float(np.median(times[:, 0])), 2),
+            ms_graph_median=round(float(np.median(times[:, 1])), 2),
+            ms_spline_median=round(float(np.median(times[:, 2])), 2),
+        )
+        print(
+            f"time per 640x480 frame (median of {len(times)}: {len(timing_images)} frames x {args.timing_passes}): "
+            f"{np.median(total):.1f} ms = network {np.median(times[:, 0]):.1f} + graph "
+            f"{np.median(times[:, 1]):.1f} + spline {np.median(times[:, 2]):.1f}"
+        )
+    else:
+        print("no 640x480 image scored: no time per frame")
     print(
         f"machine: {platform.machine()}, CPython {platform.python_version()}, network in {segmenter.dtype}, "
         "weights trained: "
