@@ -74,7 +74,7 @@ from .grasp_sequence import (
     perturb_grasp,
 )
 from .planning.panda_model import ARM_JOINTS, DEFAULT_SCENE, FINGER_JOINTS, READY_CONFIGURATION, PandaModel, load_scene
-from .planning.planner import JointPlanner, PlannerOptions
+from .planning.planner import COLLISION_MODELS, JointPlanner, PlannerOptions
 from .planning.robot_description import MESH_URIS, WORLD_FRAME, robot_description_urdf
 from .planning.ros_conversions import to_msg
 from .planning.trajectory import JointTrajectory
@@ -125,8 +125,13 @@ class CoordinatorConfig:
         0.7, "Arm acceleration as a fraction of the Panda's limits", 0.01, 1.0, writable=True
     )
     approach_scale: float = param(0.3, "Speed fraction of the straight approach and retreat", 0.01, 1.0, writable=True)
-    planner: str = param("RRTConnect", "OMPL planner")
-    planning_timeout_s: float = param(1.0, "OMPL time budget per plan, s", 0.01, 60.0)
+    collision_model: str = param(
+        "spheres",
+        "Planning collision model: spheres (compiled sphere checks, continuous, meshes where near) or meshes (OMPL)",
+        choices=COLLISION_MODELS,
+    )
+    planner: str = param("RRTConnect", "OMPL planner, with collision_model meshes")
+    planning_timeout_s: float = param(1.0, "Time budget per plan, s", 0.01, 60.0)
     open_mm: float = param(30.0, "Opening for the approach, mm", 5.0, 69.0, writable=True)
     regrasp_open_mm: float = param(
         12.0, "Opening for a re-grasp (the cable stays between the fingers), mm", 3.0, 69.0, writable=True
@@ -201,7 +206,11 @@ class GraspCoordinatorNode(Node):
         scene = load_scene(self.config.scene_file or DEFAULT_SCENE)
         self.panda = PandaModel(scene, tcp_offset_m=self.config.tcp_offset_m)
         self.rng = np.random.default_rng(self.config.seed)
-        options = PlannerOptions(planner=self.config.planner, timeout_s=self.config.planning_timeout_s)
+        options = PlannerOptions(
+            planner=self.config.planner,
+            timeout_s=self.config.planning_timeout_s,
+            collision_model=self.config.collision_model,
+        )
         self.motion = MotionPlanner(
             self.panda,
             JointPlanner(self.panda, options, seed=self.config.seed),

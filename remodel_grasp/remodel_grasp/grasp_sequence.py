@@ -173,17 +173,13 @@ class MotionPlanner:
             sample_period_s=self.sample_period_s,
         )
         panda = self.panda
-
-        def valid(path: FloatArray, resolution_rad: float) -> bool:
-            return all(panda.within_limits(q) for q in path) and panda.path_valid(path, resolution_rad)
-
         return jerk_limited_parametrize(
             waypoints,
             panda.joint_names,
             panda.velocity_limits,
             panda.acceleration_limits,
             options=options,
-            is_path_valid=valid if blend else None,
+            is_path_valid=self.planner.path_valid if blend else None,
         )
 
     def to_configuration(self, q_start: FloatArray, q_goal: FloatArray) -> PlannedMotion:

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from remodel_common.compiled import compiled, compiled_fast
 
-from .compiled import compiled, compiled_fast
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 from .wire_fit import SeedWireEstimator, WireFit

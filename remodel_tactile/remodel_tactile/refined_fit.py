@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+from remodel_common.compiled import compiled
 from remodel_common.errors import ConfigurationError
 
-from .compiled import compiled
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
 from .learned_fit import LearnedResponse, learn_response

@@ -1,4 +1,4 @@
-"""Panda model, IK, OMPL planning and time parametrisation on fixed cases, including ones that must fail."""
+"""Panda model, IK, planning (spheres, OMPL) and time parametrisation on fixed cases, including ones that must fail."""
 
 from __future__ import annotations
 
@@ -108,11 +108,13 @@ def test_open_move_is_a_checked_straight_line(panda, planner):
     assert panda.path_valid(path.waypoints, 0.005)
 
 
-def test_move_around_a_support_needs_the_planner_and_stays_clear(panda, planner):
+@pytest.mark.parametrize(("collision_model", "name"), [("spheres", "SphereRRTConnect"), ("meshes", "RRTConnect")])
+def test_move_around_a_support_needs_the_planner_and_stays_clear(panda, collision_model, name):
     q_a, q_b = around_the_support(panda)
     assert not panda.segment_valid(q_a, q_b, 0.005)
+    planner = JointPlanner(panda, PlannerOptions(timeout_s=2.0, collision_model=collision_model), seed=3)
     path = planner.plan(q_a, q_b)
-    assert path.planner == "RRTConnect" and len(path.waypoints) > 2
+    assert path.planner == name and len(path.waypoints) > 2
     np.testing.assert_allclose(path.waypoints[0], q_a)
     np.testing.assert_allclose(path.waypoints[-1], q_b)
     assert panda.path_valid(path.waypoints, 0.005)
@@ -139,15 +141,18 @@ def around_the_support(panda: PandaModel) -> tuple[np.ndarray, np.ndarray]:
     return q_a, q_b
 
 
-def test_planning_out_of_time_is_a_timeout(panda):
+@pytest.mark.parametrize("collision_model", ["spheres", "meshes"])
+def test_planning_out_of_time_is_a_timeout(panda, collision_model):
     q_a, q_b = around_the_support(panda)
     with pytest.raises(PlanningTimeoutError, match="no path"):
-        JointPlanner(panda, PlannerOptions(timeout_s=1e-5)).plan(q_a, q_b)
+        JointPlanner(panda, PlannerOptions(timeout_s=1e-5, collision_model=collision_model)).plan(q_a, q_b)
 
 
-def test_unknown_planner_is_a_configuration_error(panda):
+def test_unknown_planner_or_collision_model_is_a_configuration_error(panda):
     with pytest.raises(ConfigurationError, match="planner"):
         JointPlanner(panda, PlannerOptions(planner="AStar"))
+    with pytest.raises(ConfigurationError, match=r"collision_model.*spheres, meshes"):
+        JointPlanner(panda, PlannerOptions(collision_model="voxels"))
 
 
 def test_cartesian_approach_moves_the_tcp_in_a_straight_line(panda):

@@ -5,7 +5,10 @@ finds is the one nearest to where the arm is; random restarts follow only when
 that fails. Only collision-free solutions are returned. A parallel gripper
 grasps the same way when turned by pi about its approach axis (the fingers
 swap), so :func:`solve_grasp_ik` tries both and keeps the one closer to the
-current configuration.
+current configuration: both from the current configuration first (the twin's
+seed has the flange turned by pi, which is that twin's nearest solution when the
+last joint allows it), and random restarts, alternating the two, only when
+neither converges there.
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ class IKOptions:
     damping: float = 1e-4  # lambda^2 of the damped pseudo-inverse
     max_step_rad: float = 0.4  # per iteration, per joint: keeps the linearisation honest
     limit_margin_rad: float = 1e-3
+    # An attempt stops when its error has not fallen below stall_ratio of what it was stall_iterations ago.
+    stall_iterations: int = 10
+    stall_ratio: float = 0.9
 
 
 @dataclass(frozen=True)
@@ -55,21 +61,78 @@ def _converge(
     upper = panda.upper_limits - options.limit_margin_rad
     q = np.clip(q0, lower, upper)
     err_p = err_r = np.inf
+    window = options.stall_iterations
+    history = np.full(options.max_iterations + 1, np.inf)
+    diagonal = np.diag_indices(6)
     for iteration in range(1, options.max_iterations + 1):
         pin.framesForwardKinematics(model, data, q)
         error = pin.log6(data.oMf[panda.tcp_frame_id].actInv(target)).vector  # in the TCP frame
         err_p, err_r = float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
         if err_p < options.position_tolerance_m and err_r < options.rotation_tolerance_rad:
             return q, iteration, err_p, err_r
+        # Stalled (pressed against a joint limit, or circling): a restart does better than more steps.
+        history[iteration] = err_p + 0.1 * err_r
+        if iteration > window and history[iteration] > options.stall_ratio * history[iteration - window]:
+            return q, iteration, err_p, err_r
         jacobian = pin.computeFrameJacobian(model, data, q, panda.tcp_frame_id, pin.ReferenceFrame.LOCAL)
         jj = jacobian @ jacobian.T
-        jj[np.diag_indices_from(jj)] += options.damping
+        jj[diagonal] += options.damping
         dq = jacobian.T @ np.linalg.solve(jj, error)
         largest = np.max(np.abs(dq))
         if largest > options.max_step_rad:
             dq *= options.max_step_rad / largest
         q = np.clip(q + dq, lower, upper)
     return q, options.max_iterations, err_p, err_r
+
+
+def _twin_seed(panda: PandaModel, q_current: FloatArray) -> FloatArray:
+    """``q_current`` with the last joint turned by pi (the flange, hence the hand) where its limits allow."""
+    seed = np.array(q_current, dtype=float)
+    for turn in (np.pi, -np.pi):
+        if panda.lower_limits[-1] <= seed[-1] + turn <= panda.upper_limits[-1]:
+            seed[-1] += turn
+            break
+    return seed
+
+
+def _solve(
+    panda: PandaModel,
+    goals: list[tuple[pin.SE3, FloatArray, bool]],
+    q_current: FloatArray,
+    rng: np.random.Generator,
+    options: IKOptions,
+) -> IKSolution:
+    """The collision-free solution nearest ``q_current`` over ``goals`` (pose, seed, flipped): each goal from
+    its seed first; then random restarts, every goal from each restart seed, until one attempt succeeds."""
+    best_p = best_r = np.inf
+    collisions: list[tuple[str, str]] = []
+    total_iterations = 0
+    for attempt in range(options.restarts + 1):
+        random_seed = panda.random_configuration(rng) if attempt > 0 else None
+        found: list[IKSolution] = []
+        for pose, seed, flipped in goals:
+            q, iterations, err_p, err_r = _converge(panda, pose, seed if random_seed is None else random_seed, options)
+            total_iterations += iterations
+            if err_p < options.position_tolerance_m and err_r < options.rotation_tolerance_rad:
+                if not panda.in_collision(q):
+                    found.append(IKSolution(q, total_iterations, attempt, flipped))
+                elif not collisions:
+                    collisions = panda.colliding_pairs(q)
+            elif err_p + 0.1 * err_r < best_p + 0.1 * best_r:
+                best_p, best_r = err_p, err_r
+        if found:
+            return min(found, key=lambda s: float(np.max(np.abs(s.q - q_current))))
+    if collisions:
+        raise NoCollisionFreeIKError(
+            f"the pose is reachable but every solution found collides ({', '.join('-'.join(p) for p in collisions)})",
+            collisions,
+        )
+    raise UnreachablePoseError(
+        f"no joint configuration reaches the pose (best miss {best_p * 1e3:.1f} mm, {np.degrees(best_r):.1f} deg "
+        f"after {options.restarts + 1} attempts): it is out of reach or past the joint limits",
+        best_p,
+        best_r,
+    )
 
 
 def solve_ik(
@@ -84,32 +147,8 @@ def solve_ik(
     Raises UnreachablePoseError when no attempt converges, NoCollisionFreeIKError when every
     converged solution collides.
     """
-    best_p = best_r = np.inf
-    collisions: list[tuple[str, str]] = []
-    seeds = [np.asarray(q_current, dtype=float)]
-    total_iterations = 0
-    for attempt in range(options.restarts + 1):
-        seed = seeds[0] if attempt == 0 else panda.random_configuration(rng)
-        q, iterations, err_p, err_r = _converge(panda, target, seed, options)
-        total_iterations += iterations
-        if err_p < options.position_tolerance_m and err_r < options.rotation_tolerance_rad:
-            if not panda.in_collision(q):
-                return IKSolution(q, total_iterations, attempt)
-            if not collisions:
-                collisions = panda.colliding_pairs(q)
-        elif err_p + 0.1 * err_r < best_p + 0.1 * best_r:
-            best_p, best_r = err_p, err_r
-    if collisions:
-        raise NoCollisionFreeIKError(
-            f"the pose is reachable but every solution found collides ({', '.join('-'.join(p) for p in collisions)})",
-            collisions,
-        )
-    raise UnreachablePoseError(
-        f"no joint configuration reaches the pose (best miss {best_p * 1e3:.1f} mm, {np.degrees(best_r):.1f} deg "
-        f"after {options.restarts + 1} attempts): it is out of reach or past the joint limits",
-        best_p,
-        best_r,
-    )
+    q_current = np.asarray(q_current, dtype=float)
+    return _solve(panda, [(target, q_current, False)], q_current, rng, options)
 
 
 def solve_grasp_ik(
@@ -121,18 +160,9 @@ def solve_grasp_ik(
 ) -> IKSolution:
     """As :func:`solve_ik`, trying the grasp and its twin turned by pi about the approach axis.
 
-    Keeps the solution with the smaller largest joint motion from ``q_current``; raises only if
-    both fail (the first failure's error).
+    Keeps the solution with the smaller largest joint motion from ``q_current`` among those of the
+    first attempt that succeeds (module docstring); raises as :func:`solve_ik` if all fail.
     """
-    solutions: list[IKSolution] = []
-    failures: list[Exception] = []
-    for flipped, pose in ((False, target), (True, target * FLIP_ABOUT_APPROACH)):
-        try:
-            solution = solve_ik(panda, pose, q_current, rng, options)
-        except (UnreachablePoseError, NoCollisionFreeIKError) as exc:
-            failures.append(exc)
-            continue
-        solutions.append(IKSolution(solution.q, solution.iterations, solution.restarts, flipped))
-    if not solutions:
-        raise failures[0]
-    return min(solutions, key=lambda s: float(np.max(np.abs(s.q - q_current))))
+    q_current = np.asarray(q_current, dtype=float)
+    goals = [(target, q_current, False), (target * FLIP_ABOUT_APPROACH, _twin_seed(panda, q_current), True)]
+    return _solve(panda, goals, q_current, rng, options)

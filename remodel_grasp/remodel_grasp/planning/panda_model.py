@@ -90,14 +90,29 @@ def _transform(xyz: Sequence[float], rpy: Sequence[float]) -> FloatArray:
     return transform
 
 
-def load_scene(path: str | os.PathLike[str] = DEFAULT_SCENE) -> list[SceneObject]:
-    """Collision objects from a YAML scene file (see config/scene.yaml for the format)."""
+def load_scene(path: str | os.PathLike[str] = DEFAULT_SCENE, _seen: tuple[Path, ...] = ()) -> list[SceneObject]:
+    """Collision objects from a YAML scene file (see config/scene.yaml for the format).
+
+    A file may start from others: ``extends: default`` (the shipped scene), ``extends: <file>``
+    (relative to this one) or a list of them puts their objects first, then this file's.
+    """
+    path = Path(path).resolve()
+    if path in _seen:
+        raise ConfigurationError("scene_file", f"{path} extends itself (through {', '.join(map(str, _seen))})")
     try:
-        document = yaml.safe_load(Path(path).read_text())
+        document = yaml.safe_load(path.read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigurationError("scene_file", f"cannot read {path}: {exc}") from exc
-    objects = []
-    for k, entry in enumerate((document or {}).get("objects", [])):
+    if not isinstance(document, dict):
+        raise ConfigurationError(
+            "scene_file", f"{path}: expected a mapping with 'objects', not {type(document).__name__}"
+        )
+    objects: list[SceneObject] = []
+    bases = document.get("extends") or []
+    for base in [bases] if isinstance(bases, str) else bases:
+        base_path = DEFAULT_SCENE if base == "default" else path.parent / str(base)
+        objects += load_scene(base_path, (*_seen, path))
+    for k, entry in enumerate(document.get("objects") or []):
         try:
             shape = entry["shape"]
             if shape not in ("box", "cylinder"):
@@ -116,6 +131,10 @@ def load_scene(path: str | os.PathLike[str] = DEFAULT_SCENE) -> list[SceneObject
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigurationError("scene_file", f"{path}: object {k}: {exc}") from exc
+    names = [o.name for o in objects]
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise ConfigurationError("scene_file", f"{path}: object names must be unique, {', '.join(twice)} repeat")
     return objects
 
 
@@ -200,6 +219,13 @@ class PandaModel:
         """Whether any robot body touches another or the scene at ``q`` (stops at the first contact)."""
         self.checks += 1
         return bool(pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data, q, True))
+
+    def pair_distances_m(self, q: FloatArray, pair_ids: npt.NDArray[np.int64]) -> FloatArray:
+        """Distances (m) at ``q`` between the bodies of the given collision pairs (indices into
+        ``geometry.collisionPairs``); zero or less where they touch. Exact for the convex hulls (GJK)."""
+        self.checks += 1
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data, q)
+        return np.array([pin.computeDistance(self.geometry, self.geometry_data, int(k)).min_distance for k in pair_ids])
 
     def is_valid(self, q: FloatArray) -> bool:
         return self.within_limits(q) and not self.in_collision(q)

@@ -1,11 +1,14 @@
-"""Joint-space motion planning for the Panda with OMPL, and Cartesian approach segments.
+"""Joint-space motion planning for the Panda, and Cartesian approach segments.
 
 :class:`JointPlanner` first tries the straight joint-space line (most moves in
-the open cell need nothing more); otherwise OMPL plans (RRTConnect by default)
-and the path is simplified under a time cap. Every returned path is checked
-again at ``check_resolution_rad`` between its waypoints, independently of
-OMPL's own motion checks, so a path that passes is collision-free at that
-resolution.
+the open cell need nothing more), then plans. With ``collision_model="spheres"``
+(the default) both run over the sphere model of ``planning.spheres`` and its
+RRT-Connect (``planning.sphere_planner``): every edge is checked continuously,
+the meshes decide wherever the spheres touch something, and the returned path is
+checked against the meshes once more. With ``collision_model="meshes"`` OMPL
+plans (RRTConnect by default) with coal on the meshes, the path is simplified
+under a time cap and checked again at ``check_resolution_rad`` between its
+waypoints, independently of OMPL's own motion checks.
 
 OMPL 2.0.1 (nanobind) API facts used here: states come from
 ``space.allocState()`` and are read and written with explicit slices; an
@@ -17,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -31,6 +34,8 @@ from remodel_grasp.errors import GoalInCollisionError, PlanningError, PlanningTi
 
 from .ik import IKOptions, solve_ik
 from .panda_model import PandaModel
+from .sphere_planner import SpherePlanner, SpherePlannerOptions
+from .spheres import SphereModel, SphereOptions
 
 FloatArray = npt.NDArray[np.float64]
 PLANNERS: dict[str, Callable[[ob.SpaceInformation], ob.Planner]] = {
@@ -44,6 +49,9 @@ PLANNERS: dict[str, Callable[[ob.SpaceInformation], ob.Planner]] = {
     "BITstar": og.BITstar,
 }
 
+COLLISION_MODELS = ("spheres", "meshes")
+SPHERE_PLANNER = "SphereRRTConnect"
+
 
 @dataclass(frozen=True)
 class PlannerOptions:
@@ -53,8 +61,16 @@ class PlannerOptions:
     check_resolution_rad: float = 0.005  # re-check of every returned path
     # OMPL's own motion checks: a fraction of the space's extent (MoveIt's Panda default is 0.005).
     longest_valid_segment_fraction: float = 0.005
+    # "spheres": the sphere model and its RRT-Connect (planner and the OMPL settings unused); "meshes": OMPL.
+    collision_model: str = "spheres"
+    spheres: SphereOptions = field(default_factory=SphereOptions)
+    sphere_planner: SpherePlannerOptions = field(default_factory=SpherePlannerOptions)
 
     def validated(self) -> PlannerOptions:
+        if self.collision_model not in COLLISION_MODELS:
+            raise ConfigurationError(
+                "collision_model", f"'{self.collision_model}' is not one of {', '.join(COLLISION_MODELS)}"
+            )
         if self.planner not in PLANNERS:
             raise ConfigurationError("planner", f"'{self.planner}' is not one of {', '.join(PLANNERS)}")
         for name in ("timeout_s", "check_resolution_rad", "longest_valid_segment_fraction"):
@@ -70,7 +86,7 @@ class PlannedPath:
     """Waypoints in joint space (rows, rad), collision-free between them at the check resolution."""
 
     waypoints: FloatArray
-    planner: str  # "straight_line" or the OMPL planner's name
+    planner: str  # "straight_line", "SphereRRTConnect" or the OMPL planner's name
     plan_time_s: float
     simplify_time_s: float
 
@@ -101,6 +117,20 @@ class JointPlanner:
         self.setup.setPlanner(PLANNERS[self.options.planner](info))
         self._q = np.zeros(dof)
         self.fine_replans = 0  # paths that failed the fine re-check and were planned again
+        self.sphere_planner: SpherePlanner | None = None
+        if self.options.collision_model == "spheres":
+            self.sphere_planner = SpherePlanner(
+                panda, SphereModel(panda, self.options.spheres), self.options.sphere_planner, seed=seed
+            )
+
+    def path_valid(self, path: FloatArray, resolution_rad: float) -> bool:
+        """Whether the polyline through ``path`` (rows, rad) is within the limits and collision-free: checked
+        continuously by the sphere model, or at ``resolution_rad`` on the meshes with ``collision_model="meshes"``."""
+        if not all(self.panda.within_limits(q) for q in path):
+            return False
+        if self.sphere_planner is not None:
+            return self.sphere_planner.spheres.path_free(path)
+        return self.panda.path_valid(path, resolution_rad)
 
     def _state_valid(self, state: ob.State) -> bool:
         self._q[:] = state[0 : self.panda.dof]
@@ -127,6 +157,10 @@ class JointPlanner:
         self.check_endpoint(q_goal, "goal")
         resolution = self.options.check_resolution_rad
         t0 = time.perf_counter()
+        if self.sphere_planner is not None:
+            waypoints = self.sphere_planner.plan(q_start, q_goal, float(timeout_s or self.options.timeout_s))
+            name = "straight_line" if len(waypoints) == 2 else SPHERE_PLANNER
+            return PlannedPath(waypoints, name, time.perf_counter() - t0, 0.0)
         if self.panda.segment_valid(q_start, q_goal, resolution):
             return PlannedPath(np.stack([q_start, q_goal]), "straight_line", time.perf_counter() - t0, 0.0)
 

@@ -7,6 +7,8 @@
 # The cable hangs between the two supports' tops, along y, about 0.55 m in front
 # of the robot; the camera looks down on it from 0.6 m above the support tops.
 # The cable itself is not an obstacle: the fingers must reach it.
+# A scene may start from another: `extends: default` (this file) or `extends: other.yaml` (relative
+# to the file) lists that scene's objects first.
 objects:
   - name: table
     shape: box

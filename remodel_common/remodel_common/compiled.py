@@ -1,4 +1,5 @@
-"""The decorators that compile the wire fits' kernels with numba (a declared dependency), cached on disk."""
+"""The decorators that compile numeric kernels with numba (a declared dependency), cached on disk: the wire
+fits of remodel_tactile and the sphere checks of remodel_grasp use them."""
 
 from __future__ import annotations
 

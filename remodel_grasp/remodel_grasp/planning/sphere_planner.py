@@ -1,0 +1,190 @@
+"""RRT-Connect over the sphere model: joint paths around obstacles in milliseconds.
+
+Bidirectional RRT (Kuffner and LaValle's RRT-Connect: one tree grows from each end, each new node
+pulls the other tree towards it) in plain numpy, every edge checked continuously by
+:meth:`SphereModel.path_free` in one call into compiled code. The path found is shortened by
+shortcuts (each checked the same way) and finally checked against the meshes with coal, so the
+sphere model can only ever make the planner more careful, never let a collision through.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from remodel_common.errors import ConfigurationError
+
+from remodel_grasp.errors import PlanningError, PlanningTimeoutError
+
+from .panda_model import PandaModel
+from .spheres import SphereModel
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SpherePlannerOptions:
+    """Budget and step sizes of :class:`SpherePlanner`."""
+
+    range_rad: float = 1.0  # longest extension of a tree (joint-space Euclidean)
+    timeout_s: float = 1.0
+    shortcut_time_s: float = 0.003  # the most spent shortening the path, after the greedy pass
+    shortcut_misses: int = 8  # ... which stops after this many shortcuts in a row that collide
+    mesh_check_resolution_rad: float = 0.1  # the final check of the returned path against the meshes
+
+    def validated(self) -> SpherePlannerOptions:
+        for name in ("range_rad", "timeout_s", "mesh_check_resolution_rad"):
+            if getattr(self, name) <= 0.0:
+                raise ConfigurationError(name, f"{getattr(self, name)} must be positive")
+        if self.shortcut_time_s < 0.0:
+            raise ConfigurationError("shortcut_time_s", f"{self.shortcut_time_s} must not be negative")
+        if self.shortcut_misses < 0:
+            raise ConfigurationError("shortcut_misses", f"{self.shortcut_misses} must not be negative")
+        return self
+
+
+class _Tree:
+    """Nodes (rows, rad) and their parents, in arrays that grow by doubling."""
+
+    def __init__(self, root: FloatArray) -> None:
+        self.nodes = np.empty((64, root.shape[0]))
+        self.parents = np.empty(64, dtype=np.int64)
+        self.nodes[0], self.parents[0] = root, -1
+        self.size = 1
+
+    def add(self, q: FloatArray, parent: int) -> int:
+        if self.size == len(self.parents):
+            self.nodes = np.concatenate([self.nodes, np.empty_like(self.nodes)])
+            self.parents = np.concatenate([self.parents, np.empty_like(self.parents)])
+        self.nodes[self.size], self.parents[self.size] = q, parent
+        self.size += 1
+        return self.size - 1
+
+    def nearest(self, q: FloatArray) -> int:
+        return int(np.argmin(np.sum((self.nodes[: self.size] - q) ** 2, axis=1)))
+
+    def branch(self, index: int) -> list[FloatArray]:
+        """The nodes from ``index`` back to the root."""
+        branch = []
+        while index >= 0:
+            branch.append(self.nodes[index])
+            index = int(self.parents[index])
+        return branch
+
+
+class SpherePlanner:
+    """Plans with the sphere model of ``panda``; not thread-safe (one plan at a time)."""
+
+    def __init__(
+        self,
+        panda: PandaModel,
+        spheres: SphereModel | None = None,
+        options: SpherePlannerOptions = SpherePlannerOptions(),
+        seed: int = 0,
+    ) -> None:
+        self.panda = panda
+        self.spheres = spheres if spheres is not None else SphereModel(panda)
+        self.options = options.validated()
+        self.rng = np.random.default_rng(seed)
+        self.iterations = 0  # tree extensions in the last plan, for benchmarks
+        self._floor_m = self.spheres.options.min_clearance_m  # the clearance the current plan keeps
+
+    def _free(self, q_from: FloatArray, q_to: FloatArray) -> bool:
+        return self.spheres.segment_free(q_from, q_to, self._floor_m)
+
+    def plan(self, q_start: FloatArray, q_goal: FloatArray, timeout_s: float | None = None) -> FloatArray:
+        """Waypoints (rows, rad) from ``q_start`` to ``q_goal``, free for the spheres and the meshes.
+
+        The path keeps the sphere model's ``min_clearance_m`` from everything, or half the clearance of
+        an end that is nearer than that. Raises PlanningTimeoutError when no path is found in the
+        budget, PlanningError when the meshes refuse the path (which the sphere model's cover rules out
+        unless the model is wrong).
+        """
+        q_start, q_goal = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+        deadline = time.perf_counter() + float(timeout_s or self.options.timeout_s)
+        # Paths keep the spheres' clearance, except that an end nearer than that may be left: half its own.
+        ends_m = min(self.spheres.clearance_m(q_start), self.spheres.clearance_m(q_goal))
+        self._floor_m = max(min(self.spheres.options.min_clearance_m, ends_m / 2.0), 0.0)
+        if self._free(q_start, q_goal):
+            path = np.stack([q_start, q_goal])
+        else:
+            path = self._shortcut(self._connect(q_start, q_goal, deadline))
+        if not self.panda.path_valid(path, self.options.mesh_check_resolution_rad):
+            raise PlanningError(
+                "a path free for the sphere model touches the meshes: the sphere model does not cover the robot; "
+                "not returned"
+            )
+        return path
+
+    def _steer(self, q_from: FloatArray, q_to: FloatArray) -> tuple[FloatArray, bool]:
+        """The point at most ``range_rad`` from ``q_from`` towards ``q_to``; whether it is ``q_to``."""
+        delta = q_to - q_from
+        distance = float(np.linalg.norm(delta))
+        if distance <= self.options.range_rad:
+            return q_to, True
+        return q_from + delta * (self.options.range_rad / distance), False
+
+    def _connect(self, q_start: FloatArray, q_goal: FloatArray, deadline: float) -> FloatArray:
+        trees = (_Tree(q_start), _Tree(q_goal))
+        growing = 0
+        low, high = self.panda.lower_limits, self.panda.upper_limits
+        self.iterations = 0
+        while time.perf_counter() < deadline:
+            self.iterations += 1
+            tree, other = trees[growing], trees[1 - growing]
+            sample = self.rng.uniform(low, high)
+            near = tree.nearest(sample)
+            q_new, _ = self._steer(tree.nodes[near], sample)
+            if self._free(tree.nodes[near], q_new):
+                new = tree.add(q_new, near)
+                # Pull the other tree towards the new node, one range at a time, until blocked or joined.
+                reach = other.nearest(q_new)
+                while True:
+                    q_next, arrived = self._steer(other.nodes[reach], q_new)
+                    if not self._free(other.nodes[reach], q_next):
+                        break
+                    reach = other.add(q_next, reach)
+                    if arrived:
+                        ends = (tree.branch(new), other.branch(reach))
+                        from_start, from_goal = ends if growing == 0 else ends[::-1]
+                        return np.array(from_start[::-1] + from_goal[1:])
+            growing = 1 - growing
+        raise PlanningTimeoutError(
+            f"RRT-Connect over the sphere model found no path in {self.iterations} extensions "
+            "(the goal may be enclosed by obstacles; try a longer timeout)"
+        )
+
+    def _shortcut(self, path: FloatArray) -> FloatArray:
+        """Greedy: from each kept waypoint, jump to the farthest one a free segment reaches; then, for the
+        time left, random shortcuts between points along the path."""
+        kept = [0]
+        while kept[-1] < len(path) - 1:
+            i = kept[-1]
+            j = len(path) - 1
+            while j > i + 1 and not self._free(path[i], path[j]):
+                j -= 1
+            kept.append(j)
+        path = path[kept]
+        stop = time.perf_counter() + self.options.shortcut_time_s
+        misses = 0
+        while len(path) > 2 and misses < self.options.shortcut_misses and time.perf_counter() < stop:
+            a, b = sorted(self.rng.uniform(0.0, len(path) - 1, 2))
+            i, j = int(a), int(b)
+            if i == j:
+                continue
+            q_a = path[i] + (path[i + 1] - path[i]) * (a - i)
+            q_b = path[j] + (path[min(j + 1, len(path) - 1)] - path[j]) * (b - j)
+            if self._free(q_a, q_b):
+                path = _drop_repeats(np.vstack([path[: i + 1], q_a, q_b, path[j + 1 :]]))
+                misses = 0
+            else:
+                misses += 1
+        return path
+
+
+def _drop_repeats(path: FloatArray) -> FloatArray:
+    keep = np.ones(len(path), dtype=bool)
+    keep[1:] = np.max(np.abs(np.diff(path, axis=0)), axis=1) > 1e-9
+    return path[keep]

@@ -1,0 +1,662 @@
+"""A sphere model of the Panda and its cell, checked by compiled kernels: collision checks in microseconds.
+
+The coal check of :class:`~remodel_grasp.planning.panda_model.PandaModel` on the meshes' convex hulls
+costs about 25 microseconds a configuration, so a planner that checks every 0.005 rad spends its time
+there. This model replaces each robot body by spheres that contain it, fitted once to points sampled
+densely over the body's own hull (no hand-written sphere table: the spheres follow whatever URDF
+``PandaModel`` loaded), and the scene by its boxes and cylinders. A configuration costs a few
+microseconds, and a whole segment is checked in one call into compiled code.
+
+**Why a segment check is continuous, not only at its samples.** Every sphere is the body's own
+cover grown by ``padding_m``; a segment is sampled so finely that no point of the robot moves more
+than ``padding_m`` between two samples (bounded by :attr:`SphereModel.reach_m`, each joint's
+farthest distal point). If no grown sphere touches anything at the samples, the bodies themselves
+touch nothing anywhere between them. The meshes stay the final word: :class:`SpherePlanner` checks
+its returned path against them too.
+
+The pairs checked are exactly those of ``PandaModel``: the SRDF's self-collision filter and each
+scene object's ``touches`` carry over.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import coal
+import numpy as np
+import numpy.typing as npt
+from remodel_common.compiled import compiled
+from remodel_common.errors import ConfigurationError
+from scipy.cluster.vq import kmeans2
+from scipy.spatial import ConvexHull
+
+from .panda_model import PandaModel
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+SHAPE_BOX = 0
+SHAPE_CYLINDER = 1
+# Probes inside a segment before it is walked: one per this much joint motion, at most seven.
+_PROBE_SPACING_RAD = 0.15
+_PROBE_FRACTIONS = (0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875)
+
+
+@dataclass(frozen=True)
+class SphereOptions:
+    """How the sphere model is fitted."""
+
+    padding_m: float = 0.01  # grown beyond the body's cover: the least step of a walk where they touch nothing
+    sample_spacing_m: float = 0.004  # points on each body's hull the spheres must contain
+    spheres_per_link: int = 10  # per arm link and the hand (meshes)
+    spheres_per_box: int = 2  # per box of the fingers
+    # Where the meshes decide, nearer than this counts as a collision: paths keep clear of everything
+    # (and a walk creeping along an obstacle stops early). A planner may lower it for an end that is nearer.
+    min_clearance_m: float = 0.005
+
+    def validated(self) -> SphereOptions:
+        for name in ("padding_m", "sample_spacing_m", "min_clearance_m"):
+            if getattr(self, name) <= 0.0:
+                raise ConfigurationError(name, f"{getattr(self, name)} must be positive")
+        for name in ("spheres_per_link", "spheres_per_box"):
+            if getattr(self, name) < 1:
+                raise ConfigurationError(name, f"{getattr(self, name)} must be at least 1")
+        return self
+
+
+def _triangle_samples(a: FloatArray, b: FloatArray, c: FloatArray, spacing_m: float) -> FloatArray:
+    """Points on the triangle abc (m) no farther apart than about ``spacing_m``."""
+    longest = max(np.linalg.norm(b - a), np.linalg.norm(c - a), np.linalg.norm(c - b))
+    n = max(int(np.ceil(longest / spacing_m)), 1)
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    keep = i + j <= n
+    u, v = i[keep] / n, j[keep] / n
+    return a + np.outer(u, b - a) + np.outer(v, c - a)
+
+
+def hull_surface_samples(geometry: coal.CollisionGeometry, spacing_m: float) -> FloatArray:
+    """Points (body frame, m) covering the surface of a coal Convex or Box at ``spacing_m``."""
+    if isinstance(geometry, coal.Box):
+        h = np.asarray(geometry.halfSide, dtype=float)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float) * h
+    elif isinstance(geometry, coal.ConvexBase):
+        corners = np.asarray(geometry.points(), dtype=float)
+    else:
+        raise ConfigurationError("collision_geometry", f"{type(geometry).__name__} has no sphere fit (Convex or Box)")
+    hull = ConvexHull(corners)
+    points = [corners]
+    for simplex in hull.simplices:
+        a, b, c = corners[simplex]
+        points.append(_triangle_samples(a, b, c, spacing_m))
+    return np.concatenate(points)
+
+
+def fit_spheres(surface: FloatArray, count: int, options: SphereOptions) -> tuple[FloatArray, FloatArray]:
+    """``count`` spheres (centres (k, 3), radii (k,), m) whose union holds every surface point, grown.
+
+    The body's inside (its convex hull, on a grid) is cut into ``count`` compact cells by k-means
+    (seeded: the same spheres every time); each surface point belongs to the nearest cell centre, and
+    each sphere reaches the farthest of its points plus the sample spacing (the gaps between samples)
+    and the padding. Cells through the whole body keep the spheres close to its cross-section.
+    """
+    hull = ConvexHull(surface)
+    low, high = surface.min(axis=0), surface.max(axis=0)
+    step = max(float(np.max(high - low)) / 25.0, 1e-3)
+    axes = [np.arange(a + step / 2.0, b, step) for a, b in zip(low, high, strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    inside = grid[np.all(grid @ hull.equations[:, :3].T + hull.equations[:, 3] <= 0.0, axis=1)]
+    if len(inside) < count:
+        inside = surface
+    centres, _ = kmeans2(inside, min(count, len(inside)), minit="++", seed=np.random.default_rng(0))
+    nearest = np.argmin(np.linalg.norm(surface[:, None, :] - centres[None, :, :], axis=2), axis=1)
+    kept, radii = [], []
+    for k in range(len(centres)):
+        members = surface[nearest == k]
+        if len(members):
+            kept.append(centres[k])
+            radii.append(float(np.max(np.linalg.norm(members - centres[k], axis=1))))
+    grow = options.sample_spacing_m + options.padding_m
+    return np.array(kept), np.array(radii) + grow
+
+
+@compiled
+def _forward(
+    q: FloatArray,
+    joint_rotations: FloatArray,
+    joint_translations: FloatArray,
+    rotations: FloatArray,
+    origins: FloatArray,
+) -> None:
+    """World rotation and origin of each joint frame at ``q`` (every joint revolute about its z-axis)."""
+    rotation = np.eye(3)
+    origin = np.zeros(3)
+    placed = np.empty((3, 3))
+    for j in range(q.shape[0]):
+        for r in range(3):
+            moved = origin[r]
+            for m in range(3):
+                moved += rotation[r, m] * joint_translations[j, m]
+            origins[j, r] = moved
+            for col in range(3):
+                total = 0.0
+                for m in range(3):
+                    total += rotation[r, m] * joint_rotations[j, m, col]
+                placed[r, col] = total
+        c, s = np.cos(q[j]), np.sin(q[j])
+        for r in range(3):
+            rotations[j, r, 0] = placed[r, 0] * c + placed[r, 1] * s
+            rotations[j, r, 1] = -placed[r, 0] * s + placed[r, 1] * c
+            rotations[j, r, 2] = placed[r, 2]
+        rotation = rotations[j]
+        origin = origins[j]
+
+
+@compiled
+def _place(joint: int, local: FloatArray, rotations: FloatArray, origins: FloatArray, out: FloatArray) -> None:
+    """World position of a point given in a joint frame (joint -1: the fixed base, already world)."""
+    if joint < 0:
+        out[0], out[1], out[2] = local[0], local[1], local[2]
+        return
+    for r in range(3):
+        out[r] = (
+            origins[joint, r]
+            + rotations[joint, r, 0] * local[0]
+            + rotations[joint, r, 1] * local[1]
+            + rotations[joint, r, 2] * local[2]
+        )
+
+
+@compiled
+def _obstacle_gap(
+    point: FloatArray, radius: float, shape: int, rotation: FloatArray, translation: FloatArray, size: FloatArray
+) -> float:
+    """Distance (m) from a sphere's surface to a box or z-axis cylinder; negative only if it reaches inside
+    (then the depth is not exact, only its sign)."""
+    x = point[0] - translation[0]
+    y = point[1] - translation[1]
+    z = point[2] - translation[2]
+    lx = rotation[0, 0] * x + rotation[1, 0] * y + rotation[2, 0] * z
+    ly = rotation[0, 1] * x + rotation[1, 1] * y + rotation[2, 1] * z
+    lz = rotation[0, 2] * x + rotation[1, 2] * y + rotation[2, 2] * z
+    d2 = 0.0
+    if shape == 0:
+        ex, ey, ez = abs(lx) - size[0], abs(ly) - size[1], abs(lz) - size[2]
+        if ex > 0.0:
+            d2 += ex * ex
+        if ey > 0.0:
+            d2 += ey * ey
+        if ez > 0.0:
+            d2 += ez * ez
+    else:
+        radial = np.sqrt(lx * lx + ly * ly) - size[0]
+        axial = abs(lz) - size[1]
+        if radial > 0.0:
+            d2 += radial * radial
+        if axial > 0.0:
+            d2 += axial * axial
+    return float(np.sqrt(d2)) - radius
+
+
+@compiled
+def _safe_motion(
+    q: FloatArray,
+    padding: float,
+    joint_rotations: FloatArray,
+    joint_translations: FloatArray,
+    body_joint: IntArray,
+    body_centre: FloatArray,
+    body_radius: FloatArray,
+    body_first_sphere: IntArray,
+    sphere_local: FloatArray,
+    sphere_radius: FloatArray,
+    body_pairs: IntArray,
+    body_pair_id: IntArray,
+    obstacle_pairs: IntArray,
+    obstacle_pair_id: IntArray,
+    obstacle_shape: IntArray,
+    obstacle_rotation: FloatArray,
+    obstacle_translation: FloatArray,
+    obstacle_size: FloatArray,
+    work: FloatArray,
+    rotations: FloatArray,
+    origins: FloatArray,
+    placed: npt.NDArray[np.bool_],
+    touching: IntArray,
+) -> tuple[float, int]:
+    """How far (m) every robot point may move from ``q`` before a pair whose spheres are apart can touch,
+    and how many pairs' spheres touch already: their collision-pair ids are written to ``touching``.
+
+    The bodies are the spheres shrunk by ``padding``: against a fixed obstacle a point may move the
+    gap plus the padding; two moving bodies close their gap at most twice as fast. Bounding spheres
+    give a lower bound of a pair's gap, which is all a safe motion needs.
+    """
+    _forward(q, joint_rotations, joint_translations, rotations, origins)
+    bodies = body_joint.shape[0]
+    for b in range(bodies):
+        _place(body_joint[b], body_centre[b], rotations, origins, work[b])
+        placed[b] = False
+    safe = 1e9
+    count = 0
+    for p in range(obstacle_pairs.shape[0]):
+        b, o = obstacle_pairs[p, 0], obstacle_pairs[p, 1]
+        shape, rotation = obstacle_shape[o], obstacle_rotation[o]
+        translation, size = obstacle_translation[o], obstacle_size[o]
+        if _obstacle_gap(work[b], body_radius[b], shape, rotation, translation, size) + padding >= safe:
+            continue
+        if not placed[b]:
+            for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
+                _place(body_joint[b], sphere_local[k], rotations, origins, work[bodies + k])
+            placed[b] = True
+        pair_safe = 1e9
+        for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
+            gap = _obstacle_gap(work[bodies + k], sphere_radius[k], shape, rotation, translation, size)
+            if gap < 0.0:
+                touching[count] = obstacle_pair_id[p]
+                count += 1
+                pair_safe = 1e9
+                break
+            pair_safe = min(pair_safe, gap + padding)
+        safe = min(safe, pair_safe)
+    for p in range(body_pairs.shape[0]):
+        a, b = body_pairs[p, 0], body_pairs[p, 1]
+        d0, d1, d2 = work[a, 0] - work[b, 0], work[a, 1] - work[b, 1], work[a, 2] - work[b, 2]
+        bound = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - body_radius[a] - body_radius[b]
+        if (bound + 2.0 * padding) / 2.0 >= safe:
+            continue
+        for c in (a, b):
+            if not placed[c]:
+                for k in range(body_first_sphere[c], body_first_sphere[c + 1]):
+                    _place(body_joint[c], sphere_local[k], rotations, origins, work[bodies + k])
+                placed[c] = True
+        pair_safe = 1e9
+        hit = False
+        for i in range(body_first_sphere[a], body_first_sphere[a + 1]):
+            for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
+                e0 = work[bodies + i, 0] - work[bodies + k, 0]
+                e1 = work[bodies + i, 1] - work[bodies + k, 1]
+                e2 = work[bodies + i, 2] - work[bodies + k, 2]
+                gap = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2) - sphere_radius[i] - sphere_radius[k]
+                if gap < 0.0:
+                    hit = True
+                    break
+                pair_safe = min(pair_safe, (gap + 2.0 * padding) / 2.0)
+            if hit:
+                break
+        if hit:
+            touching[count] = body_pair_id[p]
+            count += 1
+        else:
+            safe = min(safe, pair_safe)
+    return safe, count
+
+
+@compiled
+def _advance(path: FloatArray, reach: FloatArray, segment: int, t: float, distance_m: float) -> tuple[int, float]:
+    """The place on the polyline ``path`` reached from (segment, t) when no robot point moves more than
+    ``distance_m``; (last segment index + 1, 0) past its end."""
+    last = path.shape[0] - 1
+    budget = distance_m
+    while segment < last:
+        motion = 0.0  # largest point motion (m) over the whole segment
+        for j in range(path.shape[1]):
+            motion += abs(path[segment + 1, j] - path[segment, j]) * reach[j]
+        remaining = (1.0 - t) * motion
+        if budget < remaining:
+            return segment, t + budget / motion
+        budget -= remaining
+        segment += 1
+        t = 0.0
+    return last, 0.0
+
+
+@compiled
+def _at(path: FloatArray, segment: int, t: float, q: FloatArray) -> None:
+    if segment >= path.shape[0] - 1:
+        q[:] = path[path.shape[0] - 1]
+    else:
+        for j in range(path.shape[1]):
+            q[j] = path[segment, j] + (path[segment + 1, j] - path[segment, j]) * t
+
+
+@compiled
+def _local_reach(
+    rotations: FloatArray,
+    origins: FloatArray,
+    body_joint: IntArray,
+    body_first_sphere: IntArray,
+    sphere_local: FloatArray,
+    sphere_radius: FloatArray,
+    out: FloatArray,
+) -> None:
+    """Per joint, the farthest sphere point it moves, from the joint's origin (m), at the placed configuration.
+
+    While no robot point moves more than some delta, no point gets farther than this plus two deltas
+    from the origin (both move), so a step bounded with that reach is sound: the walks use it in place
+    of the configuration-free bound, which is about twice as large near the arm's reach.
+    """
+    out[:] = 0.0
+    centre = np.empty(3)
+    for b in range(body_joint.shape[0]):
+        joint = body_joint[b]
+        if joint < 0:
+            continue
+        for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
+            _place(joint, sphere_local[k], rotations, origins, centre)
+            for j in range(joint + 1):
+                d0 = centre[0] - origins[j, 0]
+                d1 = centre[1] - origins[j, 1]
+                d2 = centre[2] - origins[j, 2]
+                reach = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + sphere_radius[k]
+                if reach > out[j]:
+                    out[j] = reach
+
+
+@compiled
+def _step_reach(bound: FloatArray, local: FloatArray, delta: float, out: FloatArray) -> FloatArray:
+    for j in range(bound.shape[0]):
+        out[j] = min(bound[j], local[j] + 2.0 * delta)
+    return out
+
+
+@compiled
+def _walk(
+    path: FloatArray,
+    segment: int,
+    t: float,
+    reach: FloatArray,
+    padding: float,
+    touching: IntArray,
+    local_reach: FloatArray,
+    joint_rotations: FloatArray,
+    joint_translations: FloatArray,
+    body_joint: IntArray,
+    body_centre: FloatArray,
+    body_radius: FloatArray,
+    body_first_sphere: IntArray,
+    sphere_local: FloatArray,
+    sphere_radius: FloatArray,
+    body_pairs: IntArray,
+    body_pair_id: IntArray,
+    obstacle_pairs: IntArray,
+    obstacle_pair_id: IntArray,
+    obstacle_shape: IntArray,
+    obstacle_rotation: FloatArray,
+    obstacle_translation: FloatArray,
+    obstacle_size: FloatArray,
+) -> tuple[bool, int, float, int, float, int]:
+    """Walks the polyline ``path`` (rows) from (segment, t) to its last row, checked, in steps within which
+    no robot point can reach anything. Returns (arrived, segment, t, configurations checked, safe motion m,
+    touching pairs): where some pairs' spheres touch, the walk stops there with their ids in ``touching``,
+    the safe motion of all the other pairs, and the reach of each joint there in ``local_reach``."""
+    work, rotations, origins, placed = _scratch(body_joint.shape[0], sphere_radius.shape[0], path.shape[1])
+    step_reach = np.empty(path.shape[1])
+    last = path.shape[0] - 1
+    q = np.empty(path.shape[1])
+    checks = 0
+    while True:
+        _at(path, segment, t, q)
+        safe, count = _safe_motion(
+            q,
+            padding,
+            joint_rotations,
+            joint_translations,
+            body_joint,
+            body_centre,
+            body_radius,
+            body_first_sphere,
+            sphere_local,
+            sphere_radius,
+            body_pairs,
+            body_pair_id,
+            obstacle_pairs,
+            obstacle_pair_id,
+            obstacle_shape,
+            obstacle_rotation,
+            obstacle_translation,
+            obstacle_size,
+            work,
+            rotations,
+            origins,
+            placed,
+            touching,
+        )
+        checks += 1
+        if segment >= last and count == 0:
+            return True, segment, t, checks, safe, 0
+        _local_reach(rotations, origins, body_joint, body_first_sphere, sphere_local, sphere_radius, local_reach)
+        if count > 0:
+            return False, segment, t, checks, safe, count
+        delta = 0.98 * safe  # 2 % short: rounding never decides
+        segment, t = _advance(path, _step_reach(reach, local_reach, delta, step_reach), segment, t, delta)
+
+
+@compiled
+def _scratch(bodies: int, spheres: int, dof: int) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+    return np.empty((bodies + spheres, 3)), np.empty((dof, 3, 3)), np.empty((dof, 3)), np.zeros(bodies, np.bool_)
+
+
+class SphereModel:
+    """The spheres of a :class:`PandaModel`'s bodies and its scene, with the same checked pairs.
+
+    Each robot body (a geometry of the URDF) has its spheres and a bounding sphere around them; a
+    pair is looked at sphere by sphere only when the bounding spheres overlap.
+    """
+
+    def __init__(self, panda: PandaModel, options: SphereOptions = SphereOptions()) -> None:
+        self.options = options.validated()
+        model, geometry = panda.model, panda.geometry
+        self.dof = panda.dof
+        for j in range(1, model.njoints):
+            if model.joints[j].shortname() != "JointModelRZ":
+                raise ConfigurationError("robot_model", f"joint {model.names[j]} is not revolute about z")
+        placements = [model.jointPlacements[j] for j in range(1, model.njoints)]
+        self.joint_rotations = np.array([p.rotation for p in placements])
+        self.joint_translations = np.array([p.translation for p in placements])
+
+        scene_names = {o.name for o in panda.scene}
+        body_of: dict[int, int] = {}  # geometry id -> body index
+        body_joint: list[int] = []
+        body_centre: list[FloatArray] = []
+        body_radius: list[float] = []
+        first = [0]
+        locals_: list[FloatArray] = []
+        radii: list[float] = []
+        for gid, obj in enumerate(geometry.geometryObjects):
+            if obj.name in scene_names:
+                continue
+            samples = hull_surface_samples(obj.geometry, self.options.sample_spacing_m)
+            samples = samples @ obj.placement.rotation.T + obj.placement.translation  # into the joint frame
+            count = (
+                self.options.spheres_per_box if isinstance(obj.geometry, coal.Box) else self.options.spheres_per_link
+            )
+            centres, sphere_radii = fit_spheres(samples, count, self.options)
+            middle = (centres.min(axis=0) + centres.max(axis=0)) / 2.0
+            body_of[gid] = len(body_joint)
+            body_joint.append(obj.parentJoint - 1)  # -1: the fixed base
+            body_centre.append(middle)
+            body_radius.append(float(np.max(np.linalg.norm(centres - middle, axis=1) + sphere_radii)))
+            locals_ += list(centres)
+            radii += list(sphere_radii)
+            first.append(len(radii))
+        self.body_names = tuple(geometry.geometryObjects[g].name for g in body_of)
+        self.body_joint = np.array(body_joint, dtype=np.int64)
+        self.body_centre = np.array(body_centre, dtype=float)
+        self.body_radius = np.array(body_radius, dtype=float)
+        self.body_first_sphere = np.array(first, dtype=np.int64)
+        self.sphere_local = np.array(locals_, dtype=float)
+        self.sphere_radius = np.array(radii, dtype=float)
+        self.sphere_joint = np.repeat(self.body_joint, np.diff(self.body_first_sphere))
+
+        scene_index: dict[int, int] = {}
+        shapes: list[int] = []
+        rotations: list[FloatArray] = []
+        translations: list[FloatArray] = []
+        sizes: list[FloatArray] = []
+        for gid, g in enumerate(geometry.geometryObjects):
+            if gid in body_of:
+                continue
+            scene_index[gid] = len(shapes)
+            shape = g.geometry
+            if isinstance(shape, coal.Box):
+                shapes.append(SHAPE_BOX)
+                sizes.append(np.asarray(shape.halfSide, dtype=float))
+            elif isinstance(shape, coal.Cylinder):
+                shapes.append(SHAPE_CYLINDER)
+                sizes.append(np.array([shape.radius, shape.halfLength, 0.0]))
+            else:
+                raise ConfigurationError("scene", f"{g.name}: only boxes and cylinders have a sphere check")
+            rotations.append(g.placement.rotation)
+            translations.append(g.placement.translation)
+        self.obstacle_shape = np.array(shapes, dtype=np.int64)
+        self.obstacle_rotation = np.array(rotations, dtype=float).reshape(-1, 3, 3)
+        self.obstacle_translation = np.array(translations, dtype=float).reshape(-1, 3)
+        self.obstacle_size = np.array(sizes, dtype=float).reshape(-1, 3)
+
+        body_pairs, obstacle_pairs, body_pair_id, obstacle_pair_id = [], [], [], []
+        self.pair_is_self = np.zeros(len(geometry.collisionPairs), dtype=bool)
+        for pair_id, pair in enumerate(geometry.collisionPairs):  # the SRDF filter and `touches` carry over
+            a, b = pair.first, pair.second
+            if a in body_of and b in body_of:
+                body_pairs.append((body_of[a], body_of[b]))
+                body_pair_id.append(pair_id)
+                self.pair_is_self[pair_id] = True
+            else:
+                robot, scene = (a, b) if a in body_of else (b, a)
+                obstacle_pairs.append((body_of[robot], scene_index[scene]))
+                obstacle_pair_id.append(pair_id)
+        self.body_pairs = np.array(body_pairs, dtype=np.int64).reshape(-1, 2)
+        self.obstacle_pairs = np.array(obstacle_pairs, dtype=np.int64).reshape(-1, 2)
+        self.body_pair_id = np.array(body_pair_id, dtype=np.int64)
+        self.obstacle_pair_id = np.array(obstacle_pair_id, dtype=np.int64)
+        self._touching = np.empty(len(geometry.collisionPairs), dtype=np.int64)
+        self._all_pairs = np.arange(len(geometry.collisionPairs), dtype=np.int64)
+        self.reach_m = self._reach()
+        self.checks = 0  # configurations checked with the spheres, for benchmarks
+        self.mesh_checks = 0  # ... and with the meshes, where the spheres touched something
+        self.panda = panda
+        self.path_free(np.zeros((1, self.dof)))  # compiles the kernels, or loads them, now: not in a first plan
+        self.checks = self.mesh_checks = 0
+
+    @property
+    def sphere_count(self) -> int:
+        return int(self.sphere_radius.shape[0])
+
+    def _reach(self) -> FloatArray:
+        """Per joint, an upper bound (m) on the distance from its axis of any sphere point it moves."""
+        link = np.linalg.norm(self.joint_translations, axis=1)
+        reach = np.zeros(self.dof)
+        for j in range(self.dof):
+            for k in np.flatnonzero(self.sphere_joint >= j):
+                chain = float(np.sum(link[j + 1 : self.sphere_joint[k] + 1]))
+                reach[j] = max(reach[j], chain + np.linalg.norm(self.sphere_local[k]) + self.sphere_radius[k])
+        return reach
+
+    def _arguments(self) -> tuple[Any, ...]:
+        return (
+            self.joint_rotations,
+            self.joint_translations,
+            self.body_joint,
+            self.body_centre,
+            self.body_radius,
+            self.body_first_sphere,
+            self.sphere_local,
+            self.sphere_radius,
+            self.body_pairs,
+            self.body_pair_id,
+            self.obstacle_pairs,
+            self.obstacle_pair_id,
+            self.obstacle_shape,
+            self.obstacle_rotation,
+            self.obstacle_translation,
+            self.obstacle_size,
+        )
+
+    def configs_free(self, qs: FloatArray, min_clearance_m: float | None = None) -> npt.NDArray[np.bool_]:
+        """For each row of ``qs`` (rad), whether the robot touches nothing: the spheres first, the meshes
+        (at least ``min_clearance_m`` apart) for the pairs whose spheres touch."""
+        return np.array([self.path_free(q[None, :], min_clearance_m) for q in np.atleast_2d(qs)], dtype=bool)
+
+    def config_free(self, q: FloatArray, min_clearance_m: float | None = None) -> bool:
+        return self.path_free(np.atleast_2d(q), min_clearance_m)
+
+    def segment_free(self, q_from: FloatArray, q_to: FloatArray, min_clearance_m: float | None = None) -> bool:
+        """Whether the straight joint segment, both ends included, is free everywhere, not only at samples."""
+        return self.path_free(np.vstack([q_from, q_to]), min_clearance_m)
+
+    def clearance_m(self, q: FloatArray) -> float:
+        """The meshes' smallest distance (m) over the checked pairs at ``q``; zero or less where they touch."""
+        return float(np.min(self.panda.pair_distances_m(np.asarray(q, dtype=float), self._all_pairs)))
+
+    def path_free(self, path: FloatArray, min_clearance_m: float | None = None) -> bool:
+        """Whether the polyline through the rows of ``path`` (rad), ends included, is free everywhere.
+
+        Walks it in steps as long as the clearance allows: the spheres' gaps (at least the padding's
+        worth of motion) where they are apart, so a path through open space costs a few checks; for the
+        pairs whose spheres touch, the meshes' own distance (coal, exact for the convex hulls), down to
+        ``min_clearance_m`` (the options' when not given).
+        """
+        floor_m = self.options.min_clearance_m if min_clearance_m is None else min_clearance_m
+        path = np.ascontiguousarray(np.atleast_2d(path), dtype=float)
+        if len(path) == 2 and self._probe_blocked(path, floor_m):
+            return False
+        segment, t = 0, 0.0
+        arguments = self._arguments()
+        q = np.empty(path.shape[1])
+        local_reach, step_reach = np.empty(path.shape[1]), np.empty(path.shape[1])
+        while True:
+            arrived, segment, t, checked, safe_m, count = _walk(
+                path, segment, t, self.reach_m, self.options.padding_m, self._touching, local_reach, *arguments
+            )
+            self.checks += checked
+            if arrived:
+                return True
+            _at(path, segment, t, q)
+            pairs = self._touching[:count]
+            self.mesh_checks += 1
+            distances_m = self.panda.pair_distances_m(q, pairs)
+            if np.min(distances_m) <= floor_m:
+                return False
+            if segment >= path.shape[0] - 1:
+                return True
+            # Two moving bodies close their gap at most twice as fast as either moves.
+            exact_m = float(np.min(np.where(self.pair_is_self[pairs], distances_m / 2.0, distances_m)))
+            delta = 0.98 * min(safe_m, exact_m)
+            segment, t = _advance(path, _step_reach(self.reach_m, local_reach, delta, step_reach), segment, t, delta)
+
+    def _probe_blocked(self, segment: FloatArray, floor_m: float) -> bool:
+        """Whether one of a few configurations inside a long segment (midpoint first) collides: most blocked
+        segments are caught at a probe or two, before a walk that would creep up to the obstacle."""
+        steps = min(int(np.max(np.abs(segment[1] - segment[0])) / _PROBE_SPACING_RAD), len(_PROBE_FRACTIONS))
+        local_reach = np.empty(segment.shape[1])
+        for fraction in _PROBE_FRACTIONS[:steps]:
+            q = segment[:1] + (segment[1:] - segment[:1]) * fraction
+            arrived, _, _, checked, _, count = _walk(
+                q, 0, 0.0, self.reach_m, self.options.padding_m, self._touching, local_reach, *self._arguments()
+            )
+            self.checks += checked
+            if not arrived:
+                self.mesh_checks += 1
+                if np.min(self.panda.pair_distances_m(q[0], self._touching[:count])) <= floor_m:
+                    return True
+        return False
+
+    def sphere_centres(self, q: FloatArray) -> FloatArray:
+        """World centres (m) of every sphere at ``q``, for drawings and tests."""
+        rotations, origins = np.empty((self.dof, 3, 3)), np.empty((self.dof, 3))
+        _forward(np.asarray(q, dtype=float), self.joint_rotations, self.joint_translations, rotations, origins)
+        centres = self.sphere_local.copy()
+        moving = self.sphere_joint >= 0
+        j = self.sphere_joint[moving]
+        centres[moving] = origins[j] + np.einsum("kab,kb->ka", rotations[j], self.sphere_local[moving])
+        return centres
+
+
+def warm_up() -> None:
+    """Compile the kernels (numba caches them on disk; `make setup` calls this once)."""
+    from .panda_model import load_scene
+
+    spheres = SphereModel(PandaModel(load_scene()))
+    q = np.zeros(spheres.dof)
+    spheres.configs_free(q)
+    spheres.segment_free(q, q + 0.01)

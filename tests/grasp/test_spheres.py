@@ -1,0 +1,176 @@
+"""The sphere model (planning.spheres) against the meshes it stands for, and its RRT-Connect (sphere_planner)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from remodel_common.errors import ConfigurationError
+from remodel_grasp.errors import PlanningTimeoutError
+from remodel_grasp.planning.ik import solve_ik
+from remodel_grasp.planning.panda_model import READY_CONFIGURATION, PandaModel, load_scene
+from remodel_grasp.planning.sphere_planner import SpherePlanner, SpherePlannerOptions
+from remodel_grasp.planning.spheres import SphereModel, SphereOptions, hull_surface_samples
+
+BENCH_SCENES = Path(__file__).resolve().parents[2] / "bench" / "scenes"
+
+
+@pytest.fixture(scope="module")
+def panda() -> PandaModel:
+    return PandaModel(load_scene())
+
+
+@pytest.fixture(scope="module")
+def spheres(panda) -> SphereModel:
+    return SphereModel(panda)
+
+
+def free_configurations(panda: PandaModel, count: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    found = []
+    while len(found) < count:
+        q = panda.random_configuration(rng)
+        if not panda.in_collision(q):
+            found.append(q)
+    return np.array(found)
+
+
+def test_every_body_lies_inside_its_spheres_less_the_padding(panda, spheres):
+    # The guarantee everything rests on: points of each body's hull, placed by Pinocchio, are covered.
+    rng = np.random.default_rng(0)
+    padding = spheres.options.padding_m
+    for q in [READY_CONFIGURATION, *(panda.random_configuration(rng) for _ in range(5))]:
+        pin.updateGeometryPlacements(panda.model, panda.data, panda.geometry, panda.geometry_data, q)
+        centres = spheres.sphere_centres(q)
+        for body, name in enumerate(spheres.body_names):
+            gid = panda.geometry.getGeometryId(name)
+            placement = panda.geometry_data.oMg[gid]
+            points = hull_surface_samples(panda.geometry.geometryObjects[gid].geometry, 0.002)
+            world = points @ placement.rotation.T + placement.translation
+            first, last = spheres.body_first_sphere[body], spheres.body_first_sphere[body + 1]
+            gaps = np.linalg.norm(world[:, None, :] - centres[None, first:last], axis=2) - (
+                spheres.sphere_radius[first:last] - padding
+            )
+            assert np.max(np.min(gaps, axis=1)) <= 0.0, f"{name} sticks out of its spheres at {q.round(2)}"
+
+
+def test_a_configuration_the_spheres_call_free_never_collides(panda, spheres):
+    rng = np.random.default_rng(1)
+    qs = np.array([panda.random_configuration(rng) for _ in range(400)])
+    free = spheres.configs_free(qs)
+    colliding = np.array([panda.in_collision(q) for q in qs])
+    assert not np.any(free & colliding)
+    # ... and it is not blind: most collision-free configurations are free for it (the rest are within 5 mm).
+    assert free.sum() > 0.9 * (~colliding).sum()
+    near = [spheres.clearance_m(q) for q in qs[~free & ~colliding]]
+    assert all(d <= spheres.options.min_clearance_m for d in near)
+
+
+def test_a_free_segment_is_free_between_its_samples_too(panda, spheres):
+    qs = free_configurations(panda, 40, seed=2)
+    checked = 0
+    for q_a, q_b in zip(qs[::2], qs[1::2], strict=True):
+        if spheres.segment_free(q_a, q_b):
+            checked += 1
+            assert panda.segment_valid(q_a, q_b, 0.001)
+    assert checked >= 5
+
+
+def test_a_segment_through_the_table_is_refused_and_costs_few_checks(panda, spheres):
+    into_table = READY_CONFIGURATION.copy()
+    into_table[1], into_table[3] = 1.2, -1.5
+    spheres.checks = spheres.mesh_checks = 0
+    assert not spheres.segment_free(READY_CONFIGURATION, into_table)
+    assert spheres.checks + spheres.mesh_checks < 40
+    assert spheres.segment_free(READY_CONFIGURATION, READY_CONFIGURATION + 0.05)
+
+
+def test_the_pairs_are_the_meshes_pairs(panda, spheres):
+    # The SRDF's self-collision filter and the table's `touches` carry over: link0 on the table is fine.
+    names = [g.name for g in panda.geometry.geometryObjects]
+    checked = {(names[p.first], names[p.second]) for p in panda.geometry.collisionPairs}
+    assert ("panda_link0_0", "table") not in checked and ("table", "panda_link0_0") not in checked
+    assert len(spheres.body_pairs) + len(spheres.obstacle_pairs) == len(checked)
+    assert spheres.pair_is_self.sum() == len(spheres.body_pairs)
+
+
+def test_bad_sphere_options_are_refused():
+    with pytest.raises(ConfigurationError, match="padding_m"):
+        SphereOptions(padding_m=0.0).validated()
+    with pytest.raises(ConfigurationError, match="spheres_per_link"):
+        SphereOptions(spheres_per_link=0).validated()
+    with pytest.raises(ConfigurationError, match="range_rad"):
+        SpherePlannerOptions(range_rad=-1.0).validated()
+
+
+def test_scene_files_extend_others_and_are_checked(tmp_path):
+    base = tmp_path / "base.yaml"
+    base.write_text(
+        "extends: default\nobjects:\n  - {name: post, shape: box, size: [0.1, 0.1, 0.5], xyz: [0, 0.6, 0]}\n"
+    )
+    top = tmp_path / "top.yaml"
+    top.write_text(
+        "extends: [base.yaml]\nobjects:\n  - {name: lid, shape: box, size: [0.1, 0.1, 0.01], xyz: [0.5, 0, 1]}\n"
+    )
+    names = [o.name for o in load_scene(top)]
+    assert names[:2] == ["table", "cable_support_left"] and names[-2:] == ["post", "lid"]
+    loop = tmp_path / "loop.yaml"
+    loop.write_text("extends: loop.yaml\n")
+    with pytest.raises(ConfigurationError, match="extends itself"):
+        load_scene(loop)
+    twice = tmp_path / "twice.yaml"
+    twice.write_text("extends: default\nobjects:\n  - {name: table, shape: box, size: [1, 1, 1], xyz: [0, 0, 0]}\n")
+    with pytest.raises(ConfigurationError, match="unique, table repeat"):
+        load_scene(twice)
+
+
+@pytest.mark.parametrize("scene", ["shelf", "cluttered"])
+def test_the_planner_finds_clear_paths_where_the_straight_line_collides(scene):
+    panda = PandaModel(load_scene(BENCH_SCENES / f"{scene}.yaml"))
+    planner = SpherePlanner(panda, seed=4, options=SpherePlannerOptions(timeout_s=5.0))
+    rng = np.random.default_rng(5)
+    planned = 0
+    while planned < 3:
+        q_a, q_b = free_configurations(panda, 2, seed=int(rng.integers(1 << 30)))
+        if panda.segment_valid(q_a, q_b, 0.005):
+            continue
+        path = planner.plan(q_a, q_b)
+        planned += 1
+        np.testing.assert_allclose(path[[0, -1]], [q_a, q_b])
+        assert len(path) > 2 and panda.path_valid(path, 0.002)
+
+
+def _with_post(tmp_path: Path, x_m: float, y_m: float, z_m: float) -> PandaModel:
+    scene = tmp_path / f"post_{x_m:.4f}.yaml"
+    scene.write_text(
+        "extends: default\nobjects:\n"
+        f"  - {{name: near_post, shape: box, size: [0.02, 0.02, 0.3], xyz: [{x_m}, {y_m}, {z_m}]}}\n"
+    )
+    return PandaModel(load_scene(scene))
+
+
+def test_an_end_nearer_than_the_clearance_may_still_be_left(tmp_path):
+    # A post 3 mm in front of the hand in the ready pose, nearer than the 5 mm paths keep.
+    x, y, z = PandaModel(load_scene()).tcp_pose(READY_CONFIGURATION).translation
+    offset = 0.2
+    for _ in range(4):  # slide the post in until the meshes are 3 mm apart
+        near = _with_post(tmp_path, x + offset, y, z)
+        spheres = SphereModel(near)
+        offset -= spheres.clearance_m(READY_CONFIGURATION) - 0.003
+    assert spheres.clearance_m(READY_CONFIGURATION) == pytest.approx(0.003, abs=2e-4)
+    assert not spheres.config_free(READY_CONFIGURATION)  # too near for the usual clearance
+    goal = solve_ik(near, pin.SE3(near.tcp_pose(READY_CONFIGURATION).rotation, np.array([x - 0.15, y, z])),
+                    READY_CONFIGURATION, np.random.default_rng(0)).q  # fmt: skip
+    path = SpherePlanner(near, spheres).plan(READY_CONFIGURATION, goal)
+    assert near.path_valid(path, 0.002)
+    assert min(spheres.clearance_m(q) for q in path[1:]) >= 0.0015
+
+
+def test_an_enclosed_goal_times_out(panda):
+    planner = SpherePlanner(panda, options=SpherePlannerOptions(timeout_s=0.05))
+    inside = READY_CONFIGURATION.copy()
+    inside[1], inside[3] = 1.2, -1.5  # in the table: nothing reaches it
+    with pytest.raises(PlanningTimeoutError, match="no path"):
+        planner.plan(READY_CONFIGURATION, inside)
