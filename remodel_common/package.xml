@@ -14,6 +14,7 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

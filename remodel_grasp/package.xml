@@ -20,6 +20,7 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>ompl</exec_depend>
   <exec_depend>example-robot-data</exec_depend>

@@ -20,3 +20,9 @@ def compiled_fast(func: F) -> F:
     """As :func:`compiled`, allowing the reassociation that vectorises sums (results change in the last
     bits); infinities and NaN keep their meaning."""
     return njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(func)  # type: ignore[return-value]
+
+
+def compiled_inline(func: F) -> F:
+    """As :func:`compiled`, inlined into its compiled callers: for small helpers in hot loops, where the
+    call itself (reference counts on every array passed) costs more than the body."""
+    return njit(cache=True, nogil=True, inline="always")(func)  # type: ignore[return-value]

@@ -220,12 +220,18 @@ class PandaModel:
         self.checks += 1
         return bool(pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data, q, True))
 
-    def pair_distances_m(self, q: FloatArray, pair_ids: npt.NDArray[np.int64]) -> FloatArray:
+    def clearance_m(self, q: FloatArray) -> float:
+        """The smallest distance (m) over every checked pair at ``q``; zero or less where something touches."""
+        self.checks += 1
+        closest = pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+        return float(self.geometry_data.distanceResults[closest].min_distance)
+
+    def pair_distances_m(self, q: FloatArray, pair_ids: npt.NDArray[np.int64]) -> list[float]:
         """Distances (m) at ``q`` between the bodies of the given collision pairs (indices into
         ``geometry.collisionPairs``); zero or less where they touch. Exact for the convex hulls (GJK)."""
         self.checks += 1
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data, q)
-        return np.array([pin.computeDistance(self.geometry, self.geometry_data, int(k)).min_distance for k in pair_ids])
+        return [pin.computeDistance(self.geometry, self.geometry_data, int(k)).min_distance for k in pair_ids]
 
     def is_valid(self, q: FloatArray) -> bool:
         return self.within_limits(q) and not self.in_collision(q)

@@ -126,7 +126,8 @@ class JointPlanner:
     def path_valid(self, path: FloatArray, resolution_rad: float) -> bool:
         """Whether the polyline through ``path`` (rows, rad) is within the limits and collision-free: checked
         continuously by the sphere model, or at ``resolution_rad`` on the meshes with ``collision_model="meshes"``."""
-        if not all(self.panda.within_limits(q) for q in path):
+        path = np.asarray(path, dtype=float)
+        if np.any(path < self.panda.lower_limits) or np.any(path > self.panda.upper_limits):
             return False
         if self.sphere_planner is not None:
             return self.sphere_planner.spheres.path_free(path)

@@ -32,7 +32,8 @@ class SpherePlannerOptions:
     timeout_s: float = 1.0
     shortcut_time_s: float = 0.003  # the most spent shortening the path, after the greedy pass
     shortcut_misses: int = 8  # ... which stops after this many shortcuts in a row that collide
-    mesh_check_resolution_rad: float = 0.1  # the final check of the returned path against the meshes
+    # The final check of the returned path against the meshes (coal), independent of the spheres' walk.
+    mesh_check_resolution_rad: float = 0.25
 
     def validated(self) -> SpherePlannerOptions:
         for name in ("range_rad", "timeout_s", "mesh_check_resolution_rad"):
@@ -105,7 +106,7 @@ class SpherePlanner:
         q_start, q_goal = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
         deadline = time.perf_counter() + float(timeout_s or self.options.timeout_s)
         # Paths keep the spheres' clearance, except that an end nearer than that may be left: half its own.
-        ends_m = min(self.spheres.clearance_m(q_start), self.spheres.clearance_m(q_goal))
+        ends_m = min(self.spheres.clearance_at_least_m(q_start), self.spheres.clearance_at_least_m(q_goal))
         self._floor_m = max(min(self.spheres.options.min_clearance_m, ends_m / 2.0), 0.0)
         if self._free(q_start, q_goal):
             path = np.stack([q_start, q_goal])

@@ -26,7 +26,7 @@ from typing import Any
 import coal
 import numpy as np
 import numpy.typing as npt
-from remodel_common.compiled import compiled
+from remodel_common.compiled import compiled, compiled_inline
 from remodel_common.errors import ConfigurationError
 from scipy.cluster.vq import kmeans2
 from scipy.spatial import ConvexHull
@@ -128,60 +128,73 @@ def _forward(
     rotations: FloatArray,
     origins: FloatArray,
 ) -> None:
-    """World rotation and origin of each joint frame at ``q`` (every joint revolute about its z-axis)."""
-    rotation = np.eye(3)
-    origin = np.zeros(3)
+    """World rotation and origin of each joint frame at ``q`` (every joint revolute about its z-axis).
+
+    Indexed element by element throughout: a row view (``rotations[j]``) in a compiled loop costs more
+    than the arithmetic around it."""
     placed = np.empty((3, 3))
     for j in range(q.shape[0]):
         for r in range(3):
-            moved = origin[r]
+            if j == 0:  # the base frame is the world
+                origins[j, r] = joint_translations[j, r]
+                for col in range(3):
+                    placed[r, col] = joint_rotations[j, r, col]
+                continue
+            moved = origins[j - 1, r]
             for m in range(3):
-                moved += rotation[r, m] * joint_translations[j, m]
+                moved += rotations[j - 1, r, m] * joint_translations[j, m]
             origins[j, r] = moved
             for col in range(3):
                 total = 0.0
                 for m in range(3):
-                    total += rotation[r, m] * joint_rotations[j, m, col]
+                    total += rotations[j - 1, r, m] * joint_rotations[j, m, col]
                 placed[r, col] = total
         c, s = np.cos(q[j]), np.sin(q[j])
         for r in range(3):
             rotations[j, r, 0] = placed[r, 0] * c + placed[r, 1] * s
             rotations[j, r, 1] = -placed[r, 0] * s + placed[r, 1] * c
             rotations[j, r, 2] = placed[r, 2]
-        rotation = rotations[j]
-        origin = origins[j]
 
 
-@compiled
-def _place(joint: int, local: FloatArray, rotations: FloatArray, origins: FloatArray, out: FloatArray) -> None:
-    """World position of a point given in a joint frame (joint -1: the fixed base, already world)."""
+@compiled_inline
+def _place(
+    joint: int, local: FloatArray, row: int, rotations: FloatArray, origins: FloatArray, out: FloatArray, out_row: int
+) -> None:
+    """World position (``out[out_row]``) of the point ``local[row]`` given in a joint frame (joint -1: the
+    fixed base, already world)."""
+    x, y, z = local[row, 0], local[row, 1], local[row, 2]
     if joint < 0:
-        out[0], out[1], out[2] = local[0], local[1], local[2]
+        out[out_row, 0], out[out_row, 1], out[out_row, 2] = x, y, z
         return
     for r in range(3):
-        out[r] = (
-            origins[joint, r]
-            + rotations[joint, r, 0] * local[0]
-            + rotations[joint, r, 1] * local[1]
-            + rotations[joint, r, 2] * local[2]
+        out[out_row, r] = (
+            origins[joint, r] + rotations[joint, r, 0] * x + rotations[joint, r, 1] * y + rotations[joint, r, 2] * z
         )
 
 
-@compiled
+@compiled_inline
 def _obstacle_gap(
-    point: FloatArray, radius: float, shape: int, rotation: FloatArray, translation: FloatArray, size: FloatArray
+    points: FloatArray,
+    row: int,
+    radius: float,
+    o: int,
+    shape: IntArray,
+    rotation: FloatArray,
+    translation: FloatArray,
+    size: FloatArray,
 ) -> float:
-    """Distance (m) from a sphere's surface to a box or z-axis cylinder; negative only if it reaches inside
-    (then the depth is not exact, only its sign)."""
-    x = point[0] - translation[0]
-    y = point[1] - translation[1]
-    z = point[2] - translation[2]
-    lx = rotation[0, 0] * x + rotation[1, 0] * y + rotation[2, 0] * z
-    ly = rotation[0, 1] * x + rotation[1, 1] * y + rotation[2, 1] * z
-    lz = rotation[0, 2] * x + rotation[1, 2] * y + rotation[2, 2] * z
+    """Distance (m) from the sphere at ``points[row]`` to obstacle ``o``, a box (size: half extents) or a
+    z-axis cylinder (size: radius, half length); negative only if it reaches inside (then the depth is not
+    exact, only its sign)."""
+    x = points[row, 0] - translation[o, 0]
+    y = points[row, 1] - translation[o, 1]
+    z = points[row, 2] - translation[o, 2]
+    lx = rotation[o, 0, 0] * x + rotation[o, 1, 0] * y + rotation[o, 2, 0] * z  # rotation.T @ offset
+    ly = rotation[o, 0, 1] * x + rotation[o, 1, 1] * y + rotation[o, 2, 1] * z
+    lz = rotation[o, 0, 2] * x + rotation[o, 1, 2] * y + rotation[o, 2, 2] * z
     d2 = 0.0
-    if shape == 0:
-        ex, ey, ez = abs(lx) - size[0], abs(ly) - size[1], abs(lz) - size[2]
+    if shape[o] == 0:
+        ex, ey, ez = abs(lx) - size[o, 0], abs(ly) - size[o, 1], abs(lz) - size[o, 2]
         if ex > 0.0:
             d2 += ex * ex
         if ey > 0.0:
@@ -189,8 +202,8 @@ def _obstacle_gap(
         if ez > 0.0:
             d2 += ez * ez
     else:
-        radial = np.sqrt(lx * lx + ly * ly) - size[0]
-        axial = abs(lz) - size[1]
+        radial = np.sqrt(lx * lx + ly * ly) - size[o, 0]
+        axial = abs(lz) - size[o, 1]
         if radial > 0.0:
             d2 += radial * radial
         if axial > 0.0:
@@ -221,11 +234,13 @@ def _safe_motion(
     work: FloatArray,
     rotations: FloatArray,
     origins: FloatArray,
-    placed: npt.NDArray[np.bool_],
+    bounds: FloatArray,
     touching: IntArray,
+    cap_m: float,
 ) -> tuple[float, int]:
     """How far (m) every robot point may move from ``q`` before a pair whose spheres are apart can touch,
-    and how many pairs' spheres touch already: their collision-pair ids are written to ``touching``.
+    and how many pairs' spheres touch already: their collision-pair ids are written to ``touching``. Pairs
+    that could only allow more than ``cap_m`` (the motion left to walk) are not looked at closely.
 
     The bodies are the spheres shrunk by ``padding``: against a fixed obstacle a point may move the
     gap plus the padding; two moving bodies close their gap at most twice as fast. Bounding spheres
@@ -233,61 +248,63 @@ def _safe_motion(
     """
     _forward(q, joint_rotations, joint_translations, rotations, origins)
     bodies = body_joint.shape[0]
-    for b in range(bodies):
-        _place(body_joint[b], body_centre[b], rotations, origins, work[b])
-        placed[b] = False
-    safe = 1e9
-    count = 0
-    for p in range(obstacle_pairs.shape[0]):
-        b, o = obstacle_pairs[p, 0], obstacle_pairs[p, 1]
-        shape, rotation = obstacle_shape[o], obstacle_rotation[o]
-        translation, size = obstacle_translation[o], obstacle_size[o]
-        if _obstacle_gap(work[b], body_radius[b], shape, rotation, translation, size) + padding >= safe:
-            continue
-        if not placed[b]:
-            for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
-                _place(body_joint[b], sphere_local[k], rotations, origins, work[bodies + k])
-            placed[b] = True
-        pair_safe = 1e9
+    for b in range(bodies):  # every centre up front: cheaper than deciding which are needed
+        _place(body_joint[b], body_centre, b, rotations, origins, work, b)
         for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
-            gap = _obstacle_gap(work[bodies + k], sphere_radius[k], shape, rotation, translation, size)
-            if gap < 0.0:
-                touching[count] = obstacle_pair_id[p]
-                count += 1
-                pair_safe = 1e9
-                break
-            pair_safe = min(pair_safe, gap + padding)
-        safe = min(safe, pair_safe)
-    for p in range(body_pairs.shape[0]):
-        a, b = body_pairs[p, 0], body_pairs[p, 1]
-        d0, d1, d2 = work[a, 0] - work[b, 0], work[a, 1] - work[b, 1], work[a, 2] - work[b, 2]
-        bound = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - body_radius[a] - body_radius[b]
-        if (bound + 2.0 * padding) / 2.0 >= safe:
-            continue
-        for c in (a, b):
-            if not placed[c]:
-                for k in range(body_first_sphere[c], body_first_sphere[c + 1]):
-                    _place(body_joint[c], sphere_local[k], rotations, origins, work[bodies + k])
-                placed[c] = True
-        pair_safe = 1e9
-        hit = False
-        for i in range(body_first_sphere[a], body_first_sphere[a + 1]):
-            for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
-                e0 = work[bodies + i, 0] - work[bodies + k, 0]
-                e1 = work[bodies + i, 1] - work[bodies + k, 1]
-                e2 = work[bodies + i, 2] - work[bodies + k, 2]
-                gap = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2) - sphere_radius[i] - sphere_radius[k]
-                if gap < 0.0:
-                    hit = True
-                    break
-                pair_safe = min(pair_safe, (gap + 2.0 * padding) / 2.0)
-            if hit:
-                break
-        if hit:
-            touching[count] = body_pair_id[p]
-            count += 1
+            _place(body_joint[b], sphere_local, k, rotations, origins, work, bodies + k)
+    # Every pair's lower bound from the bounding spheres first; then the closest pair exactly, so that the
+    # safe motion is small from the start and most pairs need no closer look.
+    n_obstacle = obstacle_pairs.shape[0]
+    closest, closest_bound = -1, cap_m
+    for p in range(n_obstacle + body_pairs.shape[0]):
+        if p < n_obstacle:
+            b, o = obstacle_pairs[p, 0], obstacle_pairs[p, 1]
+            gap = _obstacle_gap(work, b, body_radius[b], o, obstacle_shape, obstacle_rotation, obstacle_translation,
+                                obstacle_size)  # fmt: skip
+            bounds[p] = gap + padding
         else:
-            safe = min(safe, pair_safe)
+            a, b = body_pairs[p - n_obstacle, 0], body_pairs[p - n_obstacle, 1]
+            d0, d1, d2 = work[a, 0] - work[b, 0], work[a, 1] - work[b, 1], work[a, 2] - work[b, 2]
+            gap = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - body_radius[a] - body_radius[b]
+            bounds[p] = (gap + 2.0 * padding) / 2.0
+        if bounds[p] < closest_bound:
+            closest, closest_bound = p, bounds[p]
+    safe = cap_m
+    count = 0
+    for sweep in range(2):
+        for p in range(n_obstacle + body_pairs.shape[0]):
+            if (sweep == 0 and p != closest) or (sweep == 1 and p == closest) or bounds[p] >= safe:
+                continue
+            pair_safe = 1e9
+            hit = False
+            if p < n_obstacle:
+                b, o = obstacle_pairs[p, 0], obstacle_pairs[p, 1]
+                for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
+                    gap = _obstacle_gap(work, bodies + k, sphere_radius[k], o, obstacle_shape, obstacle_rotation,
+                                        obstacle_translation, obstacle_size)  # fmt: skip
+                    if gap < 0.0:
+                        hit = True
+                        break
+                    pair_safe = min(pair_safe, gap + padding)
+            else:
+                a, b = body_pairs[p - n_obstacle, 0], body_pairs[p - n_obstacle, 1]
+                for i in range(body_first_sphere[a], body_first_sphere[a + 1]):
+                    for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
+                        e0 = work[bodies + i, 0] - work[bodies + k, 0]
+                        e1 = work[bodies + i, 1] - work[bodies + k, 1]
+                        e2 = work[bodies + i, 2] - work[bodies + k, 2]
+                        gap = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2) - sphere_radius[i] - sphere_radius[k]
+                        if gap < 0.0:
+                            hit = True
+                            break
+                        pair_safe = min(pair_safe, (gap + 2.0 * padding) / 2.0)
+                    if hit:
+                        break
+            if hit:
+                touching[count] = obstacle_pair_id[p] if p < n_obstacle else body_pair_id[p - n_obstacle]
+                count += 1
+            else:
+                safe = min(safe, pair_safe)
     return safe, count
 
 
@@ -311,6 +328,18 @@ def _advance(path: FloatArray, reach: FloatArray, segment: int, t: float, distan
 
 
 @compiled
+def _motion_left(path: FloatArray, reach: FloatArray, segment: int, t: float) -> float:
+    """The bound (m) on any robot point's motion from (segment, t) to the end of the polyline."""
+    total = 0.0
+    for k in range(segment, path.shape[0] - 1):
+        motion = 0.0
+        for j in range(path.shape[1]):
+            motion += abs(path[k + 1, j] - path[k, j]) * reach[j]
+        total += motion * (1.0 - t) if k == segment else motion
+    return total
+
+
+@compiled
 def _at(path: FloatArray, segment: int, t: float, q: FloatArray) -> None:
     if segment >= path.shape[0] - 1:
         q[:] = path[path.shape[0] - 1]
@@ -321,35 +350,29 @@ def _at(path: FloatArray, segment: int, t: float, q: FloatArray) -> None:
 
 @compiled
 def _local_reach(
-    rotations: FloatArray,
+    work: FloatArray,
     origins: FloatArray,
     body_joint: IntArray,
-    body_first_sphere: IntArray,
-    sphere_local: FloatArray,
-    sphere_radius: FloatArray,
+    body_radius: FloatArray,
     out: FloatArray,
 ) -> None:
-    """Per joint, the farthest sphere point it moves, from the joint's origin (m), at the placed configuration.
+    """Per joint, the farthest point it moves from the joint's origin (m), at the placed configuration, over
+    the bodies' bounding spheres.
 
     While no robot point moves more than some delta, no point gets farther than this plus two deltas
     from the origin (both move), so a step bounded with that reach is sound: the walks use it in place
     of the configuration-free bound, which is about twice as large near the arm's reach.
     """
     out[:] = 0.0
-    centre = np.empty(3)
     for b in range(body_joint.shape[0]):
         joint = body_joint[b]
-        if joint < 0:
-            continue
-        for k in range(body_first_sphere[b], body_first_sphere[b + 1]):
-            _place(joint, sphere_local[k], rotations, origins, centre)
-            for j in range(joint + 1):
-                d0 = centre[0] - origins[j, 0]
-                d1 = centre[1] - origins[j, 1]
-                d2 = centre[2] - origins[j, 2]
-                reach = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + sphere_radius[k]
-                if reach > out[j]:
-                    out[j] = reach
+        for j in range(joint + 1):  # work[b]: the body's bounding sphere, placed by _safe_motion
+            d0 = work[b, 0] - origins[j, 0]
+            d1 = work[b, 1] - origins[j, 1]
+            d2 = work[b, 2] - origins[j, 2]
+            reach = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + body_radius[b]
+            if reach > out[j]:
+                out[j] = reach
 
 
 @compiled
@@ -389,13 +412,15 @@ def _walk(
     no robot point can reach anything. Returns (arrived, segment, t, configurations checked, safe motion m,
     touching pairs): where some pairs' spheres touch, the walk stops there with their ids in ``touching``,
     the safe motion of all the other pairs, and the reach of each joint there in ``local_reach``."""
-    work, rotations, origins, placed = _scratch(body_joint.shape[0], sphere_radius.shape[0], path.shape[1])
+    work, rotations, origins = _scratch(body_joint.shape[0], sphere_radius.shape[0], path.shape[1])
+    bounds = np.empty(obstacle_pairs.shape[0] + body_pairs.shape[0])
     step_reach = np.empty(path.shape[1])
     last = path.shape[0] - 1
     q = np.empty(path.shape[1])
     checks = 0
     while True:
         _at(path, segment, t, q)
+        cap_m = _motion_left(path, reach, segment, t) + padding
         safe, count = _safe_motion(
             q,
             padding,
@@ -418,13 +443,14 @@ def _walk(
             work,
             rotations,
             origins,
-            placed,
+            bounds,
             touching,
+            cap_m,
         )
         checks += 1
         if segment >= last and count == 0:
             return True, segment, t, checks, safe, 0
-        _local_reach(rotations, origins, body_joint, body_first_sphere, sphere_local, sphere_radius, local_reach)
+        _local_reach(work, origins, body_joint, body_radius, local_reach)
         if count > 0:
             return False, segment, t, checks, safe, count
         delta = 0.98 * safe  # 2 % short: rounding never decides
@@ -432,8 +458,8 @@ def _walk(
 
 
 @compiled
-def _scratch(bodies: int, spheres: int, dof: int) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.bool_]]:
-    return np.empty((bodies + spheres, 3)), np.empty((dof, 3, 3)), np.empty((dof, 3)), np.zeros(bodies, np.bool_)
+def _scratch(bodies: int, spheres: int, dof: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    return np.empty((bodies + spheres, 3)), np.empty((dof, 3, 3)), np.empty((dof, 3))
 
 
 class SphereModel:
@@ -530,7 +556,6 @@ class SphereModel:
         self.body_pair_id = np.array(body_pair_id, dtype=np.int64)
         self.obstacle_pair_id = np.array(obstacle_pair_id, dtype=np.int64)
         self._touching = np.empty(len(geometry.collisionPairs), dtype=np.int64)
-        self._all_pairs = np.arange(len(geometry.collisionPairs), dtype=np.int64)
         self.reach_m = self._reach()
         self.checks = 0  # configurations checked with the spheres, for benchmarks
         self.mesh_checks = 0  # ... and with the meshes, where the spheres touched something
@@ -586,7 +611,22 @@ class SphereModel:
 
     def clearance_m(self, q: FloatArray) -> float:
         """The meshes' smallest distance (m) over the checked pairs at ``q``; zero or less where they touch."""
-        return float(np.min(self.panda.pair_distances_m(np.asarray(q, dtype=float), self._all_pairs)))
+        return self.panda.clearance_m(np.asarray(q, dtype=float))
+
+    def clearance_at_least_m(self, q: FloatArray) -> float:
+        """A lower bound (m) of :meth:`clearance_m`, exact where it is below the padding: the meshes are
+        asked only about the pairs whose spheres touch (much cheaper than every pair)."""
+        path = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+        local_reach = np.empty(path.shape[1])
+        _, _, _, checked, _, count = _walk(
+            path, 0, 0.0, self.reach_m, self.options.padding_m, self._touching, local_reach, *self._arguments()
+        )
+        self.checks += checked
+        if count == 0:
+            return self.options.padding_m  # the meshes are at least the padding inside their spheres
+        self.mesh_checks += 1
+        nearest_m = float(np.min(self.panda.pair_distances_m(path[0], self._touching[:count])))
+        return min(nearest_m, self.options.padding_m)
 
     def path_free(self, path: FloatArray, min_clearance_m: float | None = None) -> bool:
         """Whether the polyline through the rows of ``path`` (rad), ends included, is free everywhere.
@@ -612,17 +652,27 @@ class SphereModel:
             if arrived:
                 return True
             _at(path, segment, t, q)
-            pairs = self._touching[:count]
-            self.mesh_checks += 1
-            distances_m = self.panda.pair_distances_m(q, pairs)
-            if np.min(distances_m) <= floor_m:
+            exact_m = self._touching_safe_m(q, count, floor_m)
+            if exact_m < 0.0:
                 return False
             if segment >= path.shape[0] - 1:
                 return True
-            # Two moving bodies close their gap at most twice as fast as either moves.
-            exact_m = float(np.min(np.where(self.pair_is_self[pairs], distances_m / 2.0, distances_m)))
             delta = 0.98 * min(safe_m, exact_m)
             segment, t = _advance(path, _step_reach(self.reach_m, local_reach, delta, step_reach), segment, t, delta)
+
+    def _touching_safe_m(self, q: FloatArray, count: int, floor_m: float) -> float:
+        """The safe motion (m) from the meshes for the first ``count`` pairs of ``_touching``; -1 if one of
+        them is nearer than ``floor_m``."""
+        self.mesh_checks += 1
+        safe_m = np.inf
+        for pair, distance_m in zip(
+            self._touching[:count], self.panda.pair_distances_m(q, self._touching[:count]), strict=True
+        ):
+            if distance_m <= floor_m:
+                return -1.0
+            # Two moving bodies close their gap at most twice as fast as either moves.
+            safe_m = min(safe_m, distance_m / 2.0 if self.pair_is_self[pair] else distance_m)
+        return float(safe_m)
 
     def _probe_blocked(self, segment: FloatArray, floor_m: float) -> bool:
         """Whether one of a few configurations inside a long segment (midpoint first) collides: most blocked
@@ -635,10 +685,8 @@ class SphereModel:
                 q, 0, 0.0, self.reach_m, self.options.padding_m, self._touching, local_reach, *self._arguments()
             )
             self.checks += checked
-            if not arrived:
-                self.mesh_checks += 1
-                if np.min(self.panda.pair_distances_m(q[0], self._touching[:count])) <= floor_m:
-                    return True
+            if not arrived and self._touching_safe_m(q[0], count, floor_m) < 0.0:
+                return True
         return False
 
     def sphere_centres(self, q: FloatArray) -> FloatArray:
