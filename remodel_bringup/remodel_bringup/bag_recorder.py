@@ -147,7 +147,10 @@ class BagRecorderNode(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
         try:
-            self.writer.add_topic(topic, type_name, offers)
+            # Under the lock: a channel record goes into the chunk the lane thread is writing messages to,
+            # and two writers interleaving there corrupt it (a reader then misses that chunk's messages).
+            with self._write_lock:
+                self.writer.add_topic(topic, type_name, offers)
         except BagError as exc:
             self._skip(topic, str(exc))
             return

@@ -20,6 +20,7 @@ import importlib
 import os
 import re
 import sys
+import threading
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -196,28 +197,33 @@ class BagWriter:
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._closed = False
+        # One writer, many threads: a channel record and a message written at once from two threads
+        # interleave in the open chunk and corrupt it, so every record goes in under this lock.
+        self._lock = threading.Lock()
 
     def add_topic(self, topic: str, type_name: str, offers: Sequence[QosOffer] = ()) -> None:
         """Make ``topic`` recordable; BagError if its type has no definition or the topic is taken."""
-        if topic in self._channels:
-            raise BagError(f"topic {topic} is already in the recording")
-        if type_name not in self._schemas:
-            text = message_definition(type_name, self.search_paths)
-            self._schemas[type_name] = self._writer.register_schema(type_name, "ros2msg", text.encode())
+        text = message_definition(type_name, self.search_paths) if type_name not in self._schemas else ""
         metadata = {"offered_qos_profiles": offered_qos_yaml(offers)}
-        self._channels[topic] = self._writer.register_channel(topic, "cdr", self._schemas[type_name], metadata)
-        self.topics[topic] = TopicRecord(topic, type_name, offered_qos_yaml=metadata["offered_qos_profiles"])
+        with self._lock:
+            if topic in self._channels:
+                raise BagError(f"topic {topic} is already in the recording")
+            if type_name not in self._schemas:
+                self._schemas[type_name] = self._writer.register_schema(type_name, "ros2msg", text.encode())
+            self._channels[topic] = self._writer.register_channel(topic, "cdr", self._schemas[type_name], metadata)
+            self.topics[topic] = TopicRecord(topic, type_name, offered_qos_yaml=metadata["offered_qos_profiles"])
 
     def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
         """One message of ``topic`` (its CDR bytes) received at ``stamp_ns``."""
-        if self._closed:
-            raise BagError(f"the recording {self.path} is closed")
-        record = self.topics[topic]
-        self._writer.add_message(
-            self._channels[topic], log_time=stamp_ns, data=data, publish_time=stamp_ns, sequence=record.count
-        )
-        record.count += 1
-        record.bytes += len(data)
+        with self._lock:
+            if self._closed:
+                raise BagError(f"the recording {self.path} is closed")
+            record = self.topics[topic]
+            self._writer.add_message(
+                self._channels[topic], log_time=stamp_ns, data=data, publish_time=stamp_ns, sequence=record.count
+            )
+            record.count += 1
+            record.bytes += len(data)
 
     @property
     def closed(self) -> bool:
@@ -233,13 +239,14 @@ class BagWriter:
 
     def close(self) -> None:
         """Write the index and summary and close the file (again: nothing)."""
-        if self._closed:
-            return
-        self._closed = True
-        try:
-            self._writer.finish()
-        finally:
-            self._stream.close()
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._stream.close()
 
     def __enter__(self) -> BagWriter:
         return self

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import array
+import threading
 from pathlib import Path
 
 import pytest
@@ -87,6 +88,37 @@ def test_a_recording_round_trips_and_an_independent_reader_decodes_it(tmp_path: 
         assert last.voltages[0] == pytest.approx(0.09)
         qos = by_topic["/calibration"].ext.offered_qos_profiles
         assert qos and qos[0].durability.name == "TRANSIENT_LOCAL"
+
+
+def test_topics_added_while_another_thread_writes_lose_no_message(tmp_path: Path):
+    # The recorder's pattern: a lane thread writes a fast topic while discovery adds topics. Unguarded,
+    # the channel records interleaved with the messages in the open chunk, and a reader lost chunks.
+    path = tmp_path / "threads.mcap"
+    data = serialize_message(String(data="x" * 100))
+    with BagWriter(path, chunk_size_bytes=4096) as bag:
+        bag.add_topic("/fast", "std_msgs/msg/String")
+        done = threading.Event()
+
+        def write_fast() -> None:
+            for k in range(20_000):
+                bag.write("/fast", 1_000 + k, data)
+            done.set()
+
+        writer = threading.Thread(target=write_fast)
+        writer.start()
+        added = 0
+        while not done.is_set() and added < 200:
+            bag.add_topic(f"/late_{added}", "std_msgs/msg/String")
+            bag.write(f"/late_{added}", 1_000 + added, data)
+            added += 1
+        writer.join()
+    assert added > 20  # the two really ran together
+    with rosbags_highlevel.AnyReader([path]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        read: dict[str, int] = {}
+        for connection, _, _ in reader.messages():
+            read[connection.topic] = read.get(connection.topic, 0) + 1
+    assert counts["/fast"] == 20_000 and read == counts
 
 
 def test_unreadable_recordings_are_refused_with_the_reason(tmp_path: Path):
