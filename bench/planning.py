@@ -48,6 +48,7 @@ from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION, 
 from remodel_grasp.planning.planner import COLLISION_MODELS, JointPlanner, PlannerOptions, cartesian_segment
 from remodel_grasp.planning.trajectory import (
     PANDA_JERK_LIMITS_RAD_S3,
+    JointTrajectory,
     SmoothingOptions,
     check_limits,
     jerk_limited_parametrize,
@@ -90,6 +91,32 @@ class Query:
     kind: str  # "random" or "regrasp"
     q_start: np.ndarray
     goal: pin.SE3  # transform_tcp_to_world
+
+
+def parametrize(panda: PandaModel, planner: JointPlanner, waypoints: np.ndarray) -> JointTrajectory:
+    """As the coordinator sends them: jerk-limited within Franka's limits, blends checked (issue 17)."""
+    return jerk_limited_parametrize(
+        waypoints,
+        ARM_JOINTS,
+        panda.velocity_limits,
+        panda.acceleration_limits,
+        options=SmoothingOptions(velocity_scale=0.5, acceleration_scale=0.5),
+        is_path_valid=planner.path_valid,
+    )
+
+
+def breaks_limits(panda: PandaModel, trajectory: JointTrajectory) -> bool:
+    """Whether any sample breaks a position, velocity, acceleration or jerk limit of the Panda."""
+    return bool(
+        check_limits(
+            trajectory,
+            panda.lower_limits,
+            panda.upper_limits,
+            panda.velocity_limits,
+            panda.acceleration_limits,
+            jerk_limits=PANDA_JERK_LIMITS_RAD_S3,
+        )
+    )
 
 
 def random_pose(rng: np.random.Generator) -> pin.SE3:
@@ -173,14 +200,7 @@ def run_scene(name: str, args: argparse.Namespace, rng: np.random.Generator) -> 
             path = planner.plan(query.q_start, solution.q)
             t2 = time.perf_counter()
             stage = "time parametrisation"
-            trajectory = jerk_limited_parametrize(
-                path.waypoints,
-                ARM_JOINTS,
-                panda.velocity_limits,
-                panda.acceleration_limits,
-                options=SmoothingOptions(velocity_scale=0.5, acceleration_scale=0.5),
-                is_path_valid=planner.path_valid,
-            )
+            trajectory = parametrize(panda, planner, path.waypoints)
             t3 = time.perf_counter()
         except (PlanningError, TrajectoryError) as exc:
             reason = f"{query.kind} {stage}: {type(exc).__name__}"
@@ -196,16 +216,7 @@ def run_scene(name: str, args: argparse.Namespace, rng: np.random.Generator) -> 
             panda.path_valid(path.waypoints, DENSE_CHECK_RAD)
             and panda.path_valid(trajectory.positions, DENSE_CHECK_RAD)
         )
-        limit_breaks += bool(
-            check_limits(
-                trajectory,
-                panda.lower_limits,
-                panda.upper_limits,
-                panda.velocity_limits,
-                panda.acceleration_limits,
-                jerk_limits=PANDA_JERK_LIMITS_RAD_S3,
-            )
-        )
+        limit_breaks += breaks_limits(panda, trajectory)
         t4 = time.perf_counter()
         try:
             baseline = baseline_plan(panda, query.q_start, solution.q, args.baseline_timeout_s)
@@ -280,15 +291,7 @@ def main() -> None:
         except PlanningError:
             continue
         t2 = time.perf_counter()
-        # As the coordinator sends them: jerk-limited within Franka's limits (issue 17).
-        trajectory = jerk_limited_parametrize(
-            path.waypoints,
-            ARM_JOINTS,
-            panda.velocity_limits,
-            panda.acceleration_limits,
-            options=SmoothingOptions(velocity_scale=0.5, acceleration_scale=0.5),
-            is_path_valid=planner.path_valid,
-        )
+        trajectory = parametrize(panda, planner, path.waypoints)
         t3 = time.perf_counter()
         plan_ok += 1
         ik_ms.append((t1 - t0) * 1e3)
@@ -299,16 +302,7 @@ def main() -> None:
         durations.append(trajectory.duration_s)
         planners[path.planner] = planners.get(path.planner, 0) + 1
         colliding += not panda.path_valid(path.waypoints, check)
-        limit_breaks += bool(
-            check_limits(
-                trajectory,
-                panda.lower_limits,
-                panda.upper_limits,
-                panda.velocity_limits,
-                panda.acceleration_limits,
-                jerk_limits=PANDA_JERK_LIMITS_RAD_S3,
-            )
-        )
+        limit_breaks += breaks_limits(panda, trajectory)
         twin = grasp * pin.SE3(pin.utils.rotate("z", np.pi), np.zeros(3)) if solution.flipped else grasp
         t4 = time.perf_counter()
         try:
