@@ -192,6 +192,7 @@ def test_the_drivers_are_started_managed_and_brought_up_in_order(tmp_path):
         assert broken.lifecycle_state == "unconfigured"
     finally:
         executor.shutdown(timeout_sec=1.0)
+        thread.join(5.0)  # spin() returns before its nodes go: else it trips on a destroyed handle
         for driver in drivers:
             driver.destroy_node()
         rclpy.try_shutdown(context=context)

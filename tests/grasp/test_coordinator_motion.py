@@ -59,10 +59,10 @@ def test_a_motion_returns_once_joint_states_show_its_last_point():
     executor = MultiThreadedExecutor(num_threads=4, context=context)
     arm = LateStateArm(context, delay_s=0.3)
     coordinator = GraspCoordinatorNode(context=context)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
     try:
         executor.add_node(arm)
         executor.add_node(coordinator)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
         deadline = time.monotonic() + 10.0
         while coordinator.q is None and time.monotonic() < deadline:
@@ -85,6 +85,8 @@ def test_a_motion_returns_once_joint_states_show_its_last_point():
         assert np.max(np.abs(coordinator.current_q() - FINAL)) < 1e-3
     finally:
         executor.shutdown()
+        if spinner.is_alive():  # let spin() return before its nodes go: else it trips on a destroyed handle
+            spinner.join(5.0)
         coordinator.destroy_node()
         arm.destroy_node()
         rclpy.shutdown(context=context)
