@@ -113,7 +113,12 @@ class FastLane:
                     taken = handle.take_message(msg_type, raw)
                     if taken is None:
                         break
-                    callback(taken[0])
+                    try:
+                        callback(taken[0])
+                    except Exception:  # a publish in the callback after the context shut down: stop quietly
+                        if not context.ok() or self._stop.is_set():
+                            return
+                        raise
 
     def stop(self) -> None:
         """Stop the thread and release the subscriptions (before the node is destroyed)."""

@@ -320,6 +320,8 @@ class SimWorldNode(Node):
                 with self.physics_lock:
                     self._step_physics()
             except Exception as exc:  # the cell cannot go on without its physics: say why and stop the node
+                if self.physics_stop.is_set() or not self.context.ok():
+                    return  # shut down under the step (its publishers' context went away): nothing failed
                 self.get_logger().fatal(f"the physical cell stopped: {exc!r}; sim_world shuts down")
                 self.context.try_shutdown()
                 return
