@@ -301,7 +301,7 @@ def summary(trials: list[Trial]) -> dict[str, float]:
 def print_table(figures: dict[str, float]) -> None:
     print()
     print("Figure 25: grasp errors before and after the tactile correction (mean +- standard deviation)")
-    print(f"{'':26}{'measured by the finger':>26}{'true (simulator)':>22}{'deliverable D5.2':>20}")
+    print(f"{'':33}{'measured by the finger':>26}{'true (simulator)':>22}{'deliverable D5.2':>20}")
 
     def pair(key: str) -> str:
         return f"{figures[key.format('mean')]:.3f} +- {figures[key.format('std')]:.3f}"
@@ -312,7 +312,7 @@ def print_table(figures: dict[str, float]) -> None:
             true = pair(f"true_{stage}_{kind}_err_{{}}_{unit}")
             d_mean, d_std = DELIVERABLE[f"{stage}_{kind}"]
             name = f"{label}, {'position' if kind == 'pos' else 'angle'} ({unit})"
-            print(f"{name:26}{measured:>26}{true:>22}{f'{d_mean} +- {d_std}':>20}")
+            print(f"{name:33}{measured:>26}{true:>22}{f'{d_mean} +- {d_std}':>20}")
     print(f"success rate {figures['success_rate']:.0%}, {figures['regrasps_mean']:.2f} re-grasps per trial on average")
     if math.isfinite(figures.get("diameter_mean_mm", math.nan)):
         print(

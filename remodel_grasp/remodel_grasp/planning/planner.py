@@ -103,25 +103,41 @@ class JointPlanner:
         self.options = options.validated()
         ou.setLogLevel(ou.LogLevel.LOG_WARN)
         ou.RNG.setSeed(seed + 1)  # OMPL refuses 0
-        dof = panda.dof
-        self.space = ob.RealVectorStateSpace(dof)
-        bounds = ob.RealVectorBounds(dof)
-        for k in range(dof):
-            bounds.setLow(k, float(panda.lower_limits[k]))
-            bounds.setHigh(k, float(panda.upper_limits[k]))
-        self.space.setBounds(bounds)
-        self.setup = og.SimpleSetup(self.space)
-        self.setup.setStateValidityChecker(self._state_valid)
-        info = self.setup.getSpaceInformation()
-        info.setStateValidityCheckingResolution(self.options.longest_valid_segment_fraction)
-        self.setup.setPlanner(PLANNERS[self.options.planner](info))
-        self._q = np.zeros(dof)
         self.fine_replans = 0  # paths that failed the fine re-check and were planned again
         self.sphere_planner: SpherePlanner | None = None
         if self.options.collision_model == "spheres":
             self.sphere_planner = SpherePlanner(
                 panda, SphereModel(panda, self.options.spheres), self.options.sphere_planner, seed=seed
             )
+        # OMPL's objects only where they plan: with the spheres they would sit unused, and OMPL's bindings
+        # report every object still alive at exit as a leak.
+        self._ompl: tuple[ob.RealVectorStateSpace, og.SimpleSetup] | None = None
+
+    def _ompl_setup(self) -> tuple[ob.RealVectorStateSpace, og.SimpleSetup]:
+        """OMPL's state space and SimpleSetup over the Panda's joint limits, made at first use."""
+        if self._ompl is not None:
+            return self._ompl
+        panda, dof = self.panda, self.panda.dof
+        space = ob.RealVectorStateSpace(dof)
+        bounds = ob.RealVectorBounds(dof)
+        for k in range(dof):
+            bounds.setLow(k, float(panda.lower_limits[k]))
+            bounds.setHigh(k, float(panda.upper_limits[k]))
+        space.setBounds(bounds)
+        setup = og.SimpleSetup(space)
+        q_scratch = np.zeros(dof)
+
+        def state_valid(state: ob.State) -> bool:
+            # A closure over the model, not a bound method: the setup must not hold the planner in a cycle.
+            q_scratch[:] = state[0:dof]
+            return not panda.in_collision(q_scratch)
+
+        setup.setStateValidityChecker(state_valid)
+        info = setup.getSpaceInformation()
+        info.setStateValidityCheckingResolution(self.options.longest_valid_segment_fraction)
+        setup.setPlanner(PLANNERS[self.options.planner](info))
+        self._ompl = (space, setup)
+        return self._ompl
 
     def path_valid(self, path: FloatArray, resolution_rad: float) -> bool:
         """Whether the polyline through ``path`` (rows, rad) is within the limits and collision-free: checked
@@ -133,12 +149,8 @@ class JointPlanner:
             return self.sphere_planner.spheres.path_free(path)
         return self.panda.path_valid(path, resolution_rad)
 
-    def _state_valid(self, state: ob.State) -> bool:
-        self._q[:] = state[0 : self.panda.dof]
-        return not self.panda.in_collision(self._q)
-
     def _state(self, q: FloatArray) -> ob.State:
-        state = self.space.allocState()
+        state = self._ompl_setup()[0].allocState()
         state[0 : self.panda.dof] = [float(v) for v in q]
         return state
 
@@ -166,7 +178,7 @@ class JointPlanner:
             return PlannedPath(np.stack([q_start, q_goal]), "straight_line", time.perf_counter() - t0, 0.0)
 
         budget_s = float(timeout_s or self.options.timeout_s)
-        info = self.setup.getSpaceInformation()
+        info = self._ompl_setup()[1].getSpaceInformation()
         fine_fraction = resolution / info.getMaximumExtent()
         simplify_total_s = 0.0
         # OMPL checks motions at its own, coarser resolution (fast); a corner it cut too closely is
@@ -189,7 +201,7 @@ class JointPlanner:
 
     def _solve(self, q_start: FloatArray, q_goal: FloatArray, budget_s: float) -> tuple[FloatArray, float, float]:
         """One OMPL solve and simplification: (waypoints, plan time s, simplification time s)."""
-        setup = self.setup
+        setup = self._ompl_setup()[1]
         setup.clear()
         setup.setStartAndGoalStates(self._state(q_start), self._state(q_goal))
         t0 = time.perf_counter()
