@@ -23,7 +23,7 @@ from .grasp_geometry import grasp_errors, offset_along
 from .planning.ik import IKSolution, solve_grasp_ik, solve_ik
 from .planning.panda_model import PandaModel
 from .planning.planner import JointPlanner, PlannedPath, cartesian_segment
-from .planning.trajectory import JointTrajectory, SmoothingOptions, jerk_limited_parametrize
+from .planning.trajectory import JointTrajectory, SmoothingOptions, jerk_limited_parametrize, spline_parametrize
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -164,21 +164,24 @@ class MotionPlanner:
         self.approach_scale = approach_scale
         self.sample_period_s = 0.02  # of the trajectories sent to the arm (tests sample at the Panda's 1 kHz)
 
-    def _parametrize(self, waypoints: FloatArray, scale: float, blend: bool = True) -> JointTrajectory:
-        """Jerk-limited, within the Panda's limits (planning.trajectory); with ``blend``, through inner
-        waypoints without stopping where the blend stays inside the joint limits and collision-free."""
-        options = SmoothingOptions(
+    def _options(self, scale: float) -> SmoothingOptions:
+        """The time parametrisation's options at ``scale`` of the limits (capped by the arm's own scales)."""
+        return SmoothingOptions(
             velocity_scale=min(self.velocity_scale, scale),
             acceleration_scale=min(self.acceleration_scale, scale),
             sample_period_s=self.sample_period_s,
         )
+
+    def _parametrize(self, waypoints: FloatArray, scale: float, blend: bool = True) -> JointTrajectory:
+        """Jerk-limited, within the Panda's limits (planning.trajectory); with ``blend``, through inner
+        waypoints without stopping where the blend stays inside the joint limits and collision-free."""
         panda = self.panda
         return jerk_limited_parametrize(
             waypoints,
             panda.joint_names,
             panda.velocity_limits,
             panda.acceleration_limits,
-            options=options,
+            options=self._options(scale),
             is_path_valid=self.planner.path_valid if blend else None,
         )
 
@@ -200,9 +203,21 @@ class MotionPlanner:
         """The TCP along a straight line to the pose (approach and retreat), slowly."""
         target = pin.SE3(transform_tcp_to_world[:3, :3], transform_tcp_to_world[:3, 3])
         waypoints = cartesian_segment(self.panda, q_start, target)
-        # At rest at every waypoint, on the checked straight joint segments: the last centimetres to the cable
-        # stay on the line (blending them there gave more re-grasps in the physical cell: BENCHMARKS).
-        return PlannedMotion(self._parametrize(waypoints, self.approach_scale, blend=False), waypoints[-1], None, None)
+        # Through the waypoints without stopping, on a spline that keeps to the line as closely as they do;
+        # where it cannot, at rest at each one, on the checked straight joint segments. (Ruckig's per-joint
+        # blends left the line and gave more re-grasps in the physical cell: BENCHMARKS.)
+        panda = self.panda
+        trajectory = spline_parametrize(
+            waypoints,
+            panda.joint_names,
+            panda.velocity_limits,
+            panda.acceleration_limits,
+            options=self._options(self.approach_scale),
+            is_path_valid=self.planner.path_valid,
+        )
+        if trajectory is None:
+            trajectory = self._parametrize(waypoints, self.approach_scale, blend=False)
+        return PlannedMotion(trajectory, waypoints[-1], None, None)
 
     def tcp(self, q: FloatArray) -> FloatArray:
         """transform_tcp_to_world at ``q``."""

@@ -6,19 +6,21 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from remodel_common.frames import transform
 from remodel_grasp.errors import TrajectoryError
 from remodel_grasp.grasp_geometry import tcp_for_grasp
 from remodel_grasp.grasp_sequence import MotionPlanner
 from remodel_grasp.planning.panda_model import DEFAULT_SCENE, READY_CONFIGURATION, PandaModel, load_scene
-from remodel_grasp.planning.planner import JointPlanner, PlannerOptions
+from remodel_grasp.planning.planner import JointPlanner, PlannerOptions, cartesian_segment
 from remodel_grasp.planning.trajectory import (
     CONTROLLER_PERIOD_S,
     PANDA_JERK_LIMITS_RAD_S3,
     SmoothingOptions,
     check_limits,
     jerk_limited_parametrize,
+    spline_parametrize,
     time_parametrize,
 )
 
@@ -126,3 +128,51 @@ def test_bad_options_are_refused():
         jerk_limited_parametrize(waypoints, names, np.ones(7), np.ones(7), options=SmoothingOptions(jerk_scale=0.0))
     with pytest.raises(TrajectoryError, match="do not match"):
         jerk_limited_parametrize(waypoints[:, :3], names, np.ones(7), np.ones(7))
+
+
+def _approach(panda: PandaModel, motion: MotionPlanner) -> tuple[np.ndarray, np.ndarray]:
+    """The coordinator's last 6 cm to a grasp: (joint waypoints every 5 mm, the grasp pose)."""
+    grasp = tcp_for_grasp(transform(translation=np.array([0.55, 0.0, 0.40])))
+    reach = motion.to_pose(READY_CONFIGURATION, grasp @ transform(translation=np.array([0.0, 0.0, -0.06])))
+    target = pin.SE3(grasp[:3, :3], grasp[:3, 3])
+    return cartesian_segment(panda, reach.goal, target), grasp
+
+
+def _off_line_mm(panda: PandaModel, positions: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+    direction = (end - start) / np.linalg.norm(end - start)
+    offsets = np.array([panda.tcp_pose(q).translation - start for q in positions])
+    return float(np.max(np.linalg.norm(offsets - np.outer(offsets @ direction, direction), axis=1)) * 1000.0)
+
+
+def test_the_approach_runs_through_its_waypoints_on_the_line_without_stopping(panda):
+    motion = MotionPlanner(panda, JointPlanner(panda, PlannerOptions(), seed=0), np.random.default_rng(0), 0.7, 0.5)
+    motion.sample_period_s = CONTROLLER_PERIOD_S
+    waypoints, grasp = _approach(panda, motion)
+    assert len(waypoints) > 10
+    options = SmoothingOptions(velocity_scale=0.3, acceleration_scale=0.3, sample_period_s=CONTROLLER_PERIOD_S)
+    args = (waypoints, panda.joint_names, panda.velocity_limits, panda.acceleration_limits)
+    through = spline_parametrize(*args, options=options, is_path_valid=motion.planner.path_valid)
+    assert through is not None
+    at_each = jerk_limited_parametrize(*args, options=options)
+    assert through.duration_s < 0.5 * at_each.duration_s
+    assert franka_violations(panda, through) == []
+    assert at_rest(through, 0) and at_rest(through, -1)
+    np.testing.assert_allclose(through.positions[[0, -1]], waypoints[[0, -1]], atol=1e-9)
+    inner = _waypoint_indices(through, waypoints)[1:-1]
+    assert all(np.linalg.norm(through.velocities[i]) > 0.01 for i in inner)  # it never stops on the way
+    start, end = panda.tcp_pose(waypoints[0]).translation, grasp[:3, 3]
+    # The TCP keeps to the line as closely as the IK waypoints themselves do (within a hundredth of a mm).
+    assert _off_line_mm(panda, through.positions, start, end) <= _off_line_mm(panda, waypoints, start, end) + 0.01
+    assert motion.straight_to(waypoints[0], grasp).trajectory.duration_s < 0.5 * at_each.duration_s
+
+
+def test_waypoints_off_a_smooth_curve_or_a_refused_path_fall_back_to_rest(panda):
+    zigzag = _waypoints(np.random.default_rng(5), panda)
+    args = (panda.joint_names, panda.velocity_limits, panda.acceleration_limits)
+    assert spline_parametrize(zigzag, *args, options=FINE) is None  # the spline would leave the segments
+    motion = MotionPlanner(panda, JointPlanner(panda, PlannerOptions(), seed=0), np.random.default_rng(0), 0.7, 0.5)
+    waypoints, _ = _approach(panda, motion)
+    assert spline_parametrize(waypoints, *args, options=FINE, is_path_valid=lambda path, res: False) is None
+    assert spline_parametrize(waypoints[[0, -1]], *args, options=FINE) is None  # one segment: nothing to pass
+    with pytest.raises(TrajectoryError, match="do not match"):
+        spline_parametrize(waypoints[:, :3], *args)

@@ -10,6 +10,10 @@ exactly; where the arm keeps moving through a waypoint, all joints get their own
 time-synchronised), which leave that segment a little, so every such segment is checked again
 (``is_path_valid``) and a waypoint whose blend collides is passed at rest instead.
 
+:func:`spline_parametrize` (the straight approach and retreat): many close waypoints that lie on a
+smooth curve, passed without stopping along a cubic spline through them (continuous acceleration), the
+spline's parameter on one jerk-limited profile; None where the waypoints do not lie on a smooth curve.
+
 :func:`time_parametrize` (the older one, kept for comparison in bench/planning.py): synchronised
 trapezoids, at rest at every waypoint, with steps in the acceleration.
 
@@ -27,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from ruckig import InputParameter, Result, Ruckig
 from ruckig import Trajectory as RuckigTrajectory
+from scipy.interpolate import CubicSpline
 
 from remodel_grasp.errors import TrajectoryError
 
@@ -301,6 +306,100 @@ def jerk_limited_parametrize(
         offset += segment.duration_s
     return JointTrajectory(tuple(joint_names), np.asarray(times), np.asarray(positions), np.asarray(vels),
                            np.asarray(accs))  # fmt: skip
+
+
+SPLINE_LIMIT_RETRIES = 12  # shrinks of the path parameter's limits before a spline path gives up
+SPLINE_LIMIT_SHRINK = 0.85  # each shrink, of the limits before
+
+
+def _spline_profile(spline: CubicSpline, limits: tuple[FloatArray, ...], factor: float) -> RuckigTrajectory | None:
+    """A rest-to-rest jerk-limited profile of u in [0, 1] whose first-order joint rates keep ``factor`` of the
+    limits (the path's bends add to the acceleration and jerk: the caller checks them)."""
+    rate = np.max(np.abs(spline(np.linspace(0.0, 1.0, 201), 1)), axis=0)  # the largest |dq/du| of each joint
+    moving = rate > 1e-12
+    u_limits = tuple(np.array([factor * float(np.min(limit[moving] / rate[moving]))]) for limit in limits)
+    return _ruckig(np.zeros(1), np.ones(1), np.zeros(1), np.zeros(1), u_limits)
+
+
+def _spline_samples(
+    spline: CubicSpline, profile: RuckigTrajectory, period_s: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Times from 0, and q, dq/dt, d2q/dt2 at every ``period_s`` and at the end, by the chain rule."""
+    duration = float(profile.duration)
+    times = np.append(np.arange(0.0, duration, period_s), duration)
+    states = np.array([profile.at_time(float(t)) for t in times])[:, :, 0]  # (u, du/dt, d2u/dt2)
+    u = np.clip(states[:, 0], 0.0, 1.0)
+    u_dot, u_ddot = states[:, 1:2], states[:, 2:3]
+    q = spline(u)
+    velocity = spline(u, 1) * u_dot
+    acceleration = spline(u, 2) * u_dot**2 + spline(u, 1) * u_ddot
+    q[0], q[-1] = spline(0.0), spline(1.0)  # the first and last waypoint, where the profile's u may round
+    velocity[[0, -1]] = acceleration[[0, -1]] = 0.0
+    return times, q, velocity, acceleration
+
+
+def spline_parametrize(
+    waypoints: FloatArray,
+    joint_names: Sequence[str],
+    velocity_limits: FloatArray,
+    acceleration_limits: FloatArray,
+    jerk_limits: FloatArray = PANDA_JERK_LIMITS_RAD_S3,
+    options: SmoothingOptions = SmoothingOptions(),
+    is_path_valid: Callable[[FloatArray, float], bool] | None = None,
+    max_deviation_rad: float = 1e-3,
+) -> JointTrajectory | None:
+    """One jerk-limited motion through many close waypoints that lie on a smooth curve (a straight TCP line
+    solved by IK every few millimetres), without stopping at any of them.
+
+    The path is a cubic spline through the waypoints (continuous acceleration), parametrised by the
+    waypoints' cumulative joint-space distance; the path parameter follows one rest-to-rest jerk-limited
+    profile whose limits shrink until every sample, at ``options.sample_period_s``, keeps the scaled
+    velocity, acceleration and jerk limits. Returns None (pass the waypoints at rest instead) when the
+    spline leaves the polyline through the waypoints by more than ``max_deviation_rad`` at any joint
+    (the waypoints do not lie on a smooth curve), when ``is_path_valid`` refuses its samples, or when no
+    shrink keeps the limits.
+    """
+    waypoints = np.asarray(waypoints, dtype=float)
+    if waypoints.ndim != 2 or waypoints.shape[1] != len(joint_names):
+        raise TrajectoryError(f"waypoints of shape {waypoints.shape} do not match {len(joint_names)} joints")
+    keep = [0] + [i for i in range(1, len(waypoints)) if np.max(np.abs(waypoints[i] - waypoints[i - 1])) > 1e-9]
+    waypoints = waypoints[keep]
+    if len(waypoints) < 3:
+        return None  # a straight segment: the rest-to-rest profile along it is already the whole motion
+    lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    knots = np.concatenate([[0.0], np.cumsum(lengths)]) / float(np.sum(lengths))
+    spline = CubicSpline(knots, waypoints, bc_type="not-a-knot")
+    middles = (knots[:-1] + knots[1:]) / 2
+    chords = (waypoints[:-1] + waypoints[1:]) / 2
+    if float(np.max(np.abs(spline(middles) - chords))) > max_deviation_rad:
+        return None
+    limits = (
+        np.asarray(velocity_limits, dtype=float) * options.velocity_scale,
+        np.asarray(acceleration_limits, dtype=float) * options.acceleration_scale,
+        np.asarray(jerk_limits, dtype=float) * options.jerk_scale,
+    )
+    factor = 1.0
+    for _ in range(SPLINE_LIMIT_RETRIES):
+        profile = _spline_profile(spline, limits, factor)
+        if profile is None:
+            return None
+        times, q, velocity, acceleration = _spline_samples(spline, profile, CONTROLLER_PERIOD_S)
+        jerk = np.diff(acceleration, axis=0) / np.diff(times)[:, None]
+        implied = np.diff(velocity, axis=0) / np.diff(times)[:, None]
+        if (
+            np.all(np.abs(velocity) <= limits[0])
+            and np.all(np.abs(implied) <= limits[1])
+            and np.all(np.abs(acceleration) <= limits[1])
+            and np.all(np.abs(jerk) <= limits[2])
+        ):
+            break
+        factor *= SPLINE_LIMIT_SHRINK
+    else:
+        return None
+    if is_path_valid is not None and not is_path_valid(q, options.check_resolution_rad):
+        return None
+    times, q, velocity, acceleration = _spline_samples(spline, profile, options.sample_period_s)
+    return JointTrajectory(tuple(joint_names), times, q, velocity, acceleration)
 
 
 @dataclass(frozen=True)
