@@ -170,6 +170,7 @@ class SimWorldNode(Node):
         self.physics_started_sim_s = 0.0
         self.rtf_logged_sim_s = 0.0
         self.last_frame: tuple[tuple[float, ...], Image] | None = None  # the last frame's scene and image
+        self.frames_rendered = 0  # camera frames drawn (a still scene's frames are published again, not drawn)
         self.ticks, self.longest_tick_gap_s = 0, 0.0
         self.last_tick_wall_s: float | None = None
         self.cable_moved = False
@@ -523,8 +524,10 @@ class SimWorldNode(Node):
         if self.config.repeatable_noise:
             # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
             # (The opening matters only to a marker in view: the fingers may still be opening at home.)
+            # The arm itself is not drawn: its joints matter only while the marker is in view, so a frame
+            # of a still cable is rendered once however the arm moves out of sight.
             seen = (
-                *self.q,
+                *(self.q if drawn_marker else np.zeros(7)),
                 opening_m if drawn_marker else 0.0,
                 *self.cable.end_a_m,
                 *self.cable.end_b_m,
@@ -552,6 +555,7 @@ class SimWorldNode(Node):
             noise_rng = np.random.default_rng([self.config.seed + 101, *(abs(v) for v in state)])
         else:
             noise_rng = self.fresh_noise_rng
+        self.frames_rendered += 1
         noisy = with_sensor_noise(scene.image, self.config.camera_noise_std, noise_rng)
         image = array_to_image(noisy, "rgb8", "camera_optical")
         if self.config.repeatable_noise:

@@ -5,14 +5,18 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
+from remodel_grasp.grasp_sequence import marker_view_poses
+from remodel_grasp.planning.ik import solve_ik
+from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION, PandaModel
 from remodel_vision.image_conversion import image_to_array
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, JointState
 from sim_serial.sim_world_node import SimWorldNode
 
 from remodel_msgs.msg import WireContact
@@ -59,3 +63,45 @@ def test_a_malformed_scene_file_is_refused_with_the_file_and_the_object(ros_cont
     scene.write_text("objects:\n  - {name: table, shape: box, size: [1.0, 1.0], xyz: [0, 0, 0]}\n")
     with pytest.raises(ConfigurationError, match=r"scene\.yaml: object 0: .*size"):
         SimWorldNode(context=ros_context, parameter_overrides=world_params(port_dir, scene_file=str(scene)))
+
+
+def test_the_camera_draws_again_only_what_it_sees_move(ros_context, executor, port_dir):
+    """The arm is not drawn: out of the marker's view its moves repeat the cable's frame; the marker in view
+    is drawn where the arm holds it."""
+    panda = PandaModel(tcp_offset_m=-0.0125)
+    view = marker_view_poses((0.55, 0.0, 1.0))[0]
+    q_view = solve_ik(panda, pin.SE3(view[:3, :3], view[:3, 3]), READY_CONFIGURATION, np.random.default_rng(0)).q
+    world = SimWorldNode(context=ros_context, parameter_overrides=world_params(port_dir, camera_rate_hz=10.0))
+    helper = Node("arm_and_viewer", context=ros_context)
+    joints = helper.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
+    images: list[Image] = []
+    helper.create_subscription(Image, "image", images.append, qos_profile_sensor_data)
+    for node in (world, helper):
+        executor.add_node(node)
+
+    def hold(q: np.ndarray, frames: int) -> list[np.ndarray]:
+        """Publish the arm at ``q`` and return the next ``frames`` frames drawn after it got there."""
+        msg = JointState(name=list(ARM_JOINTS), position=[float(v) for v in q])
+        joints.publish(msg)
+        assert spin_until(executor, lambda: np.allclose(world.q, q), 10)
+        images.clear()
+        assert spin_until(executor, lambda: len(images) >= frames, 20)
+        return [image_to_array(m) for m in images[:frames]]
+
+    try:
+        # Turned 0.3 rad about the base, the arm's marker faces away from the camera; the shoulder and
+        # elbow move it in its own plane, so it keeps facing away.
+        turned_away = READY_CONFIGURATION + np.array([-0.3, 0, 0, 0, 0, 0, 0])
+        away = hold(turned_away, 2)
+        drawn = world.frames_rendered
+        for shoulder, elbow in ((0.2, 0.0), (-0.2, 0.2), (0.0, -0.3)):
+            moved = hold(turned_away + np.array([0, shoulder, 0, elbow, 0, 0, 0]), 2)
+            assert np.array_equal(moved[-1], away[-1])
+        assert world.frames_rendered == drawn  # none of those moves was drawn
+        marker = hold(q_view, 2)
+        nudged = hold(q_view + np.array([0, 0, 0, 0, 0, 0, 0.3]), 2)
+        assert world.frames_rendered >= drawn + 2  # the marker in view: each pose drawn
+        assert not np.array_equal(marker[-1], away[-1]) and not np.array_equal(nudged[-1], marker[-1])
+    finally:
+        for node in (helper, world):
+            node.destroy_node()
