@@ -21,7 +21,8 @@ serves the virtual tactile finger and the virtual PG70 on their pseudo-terminals
   the PG70 presses it drives the tactile finger (offset, angle, curvature,
   the PG70's grip force);
 * renders the camera at ``camera_rate_hz`` (``image``, ``camera_info``): the
-  cable as the camera sees it and the marker where the arm holds it;
+  cable as the camera sees it, the arm and gripper where they are in view
+  (:mod:`sim_serial.arm_view`) and the marker where the arm holds it;
 * publishes the truth on ``sim/world_truth`` (remodel_msgs/WireContact, the
   cable in the sensing pad's frame) for evaluation only: no node of the real
   pipeline subscribes to it.
@@ -58,6 +59,7 @@ from std_msgs.msg import UInt8
 
 from remodel_msgs.msg import WireContact as WireContactMsg
 
+from .arm_view import ArmView, draw_silhouettes
 from .errors import SimSerialError
 from .finger_mechanics import FINGER_MODELS
 from .physics_cell import CableMaterial, PhysicsCell, PhysicsModelError, PhysicsOptions
@@ -185,6 +187,7 @@ class SimWorldNode(Node):
         self.camera_rig = CameraRig(xyz(self.config.camera_position, "camera_position"))
         self.transform_camera_to_world = self.camera_rig.transform_camera_to_world()
         self.panda = PandaModel(tcp_offset_m=self.config.tcp_offset_m)
+        self.arm_view = ArmView(self.panda)  # the camera draws the arm and the gripper where they are in view
         self.q = np.zeros(7)
         self.have_joint_states = False
         self.capture_opening_m = 0.0
@@ -520,14 +523,17 @@ class SimWorldNode(Node):
         # Drawn only when it faces the camera and lies in front of it.
         facing = marker_camera[2, 3] > 0.05 and marker_camera[:3, 2] @ -marker_camera[:3, 3] > 0.0
         drawn_marker = bool(self.have_joint_states and facing)
+        arm_in_view = (
+            self.arm_view.silhouettes(self.q, world_to_camera, DEFAULT_CAMERA) if self.have_joint_states else []
+        )
         state: list[int] = []
         if self.config.repeatable_noise:
             # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
             # (The opening matters only to a marker in view: the fingers may still be opening at home.)
-            # The arm itself is not drawn: its joints matter only while the marker is in view, so a frame
-            # of a still cable is rendered once however the arm moves out of sight.
+            # The arm's joints matter only while it or the marker is in view: a frame of a still cable is
+            # rendered once however the arm moves out of sight.
             seen = (
-                *(self.q if drawn_marker else np.zeros(7)),
+                *(self.q if drawn_marker or arm_in_view else np.zeros(7)),
                 opening_m if drawn_marker else 0.0,
                 *self.cable.end_a_m,
                 *self.cable.end_b_m,
@@ -547,6 +553,7 @@ class SimWorldNode(Node):
                 cable_points_camera_m=[cable_camera],
                 cable_diameters_m=[self.cable.diameter_m],
                 draw_marker=drawn_marker,
+                occluders=lambda image: draw_silhouettes(image, arm_in_view),
             )
         except ValueError as exc:
             self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)

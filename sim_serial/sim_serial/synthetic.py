@@ -13,7 +13,7 @@ z forward, metres. No rclpy here; the caller owns the random generator.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -538,13 +538,17 @@ def render_scene(
     cable_diameters_m: Sequence[float] | None = None,
     draw_marker: bool = True,
     backgrounds: Sequence[ImageRGB] = (),
+    occluders: Callable[[ImageRGB], npt.NDArray[np.bool_]] | None = None,
 ) -> Scene:
     """Render one scene of ``spec`` with ``rng``; the marker at the given pose, or a random one.
 
     ``cable_points_camera_m`` (one (N, 3) array per cable, camera frame) replaces the random cables, as
     a simulated world does; ``cable_diameters_m`` gives their diameters. ``draw_marker`` False leaves a
     marker out of this frame (out of view, or turned away) while keeping ``spec.marker``'s bookkeeping.
-    ``backgrounds`` are the photographs that background "photo" crops from.
+    ``backgrounds`` are the photographs that background "photo" crops from. ``occluders`` draws what stands
+    between the cables and the camera (a simulated world's arm: :func:`sim_serial.arm_view.draw_silhouettes`)
+    into the image after the cables and before the marker, and returns the pixels it covered; the cables'
+    masks leave those out.
     """
     cam = spec.camera
     image8 = _scene_background(spec, rng, backgrounds)
@@ -583,6 +587,9 @@ def render_scene(
             centrelines.append(polyline[visible])
             points3d.append(member[visible])
             diameters.append(diameter)
+    if occluders is not None:
+        covered = occluders(image8)
+        masks = [m & ~covered for m in masks]
     if spec.marker and draw_marker:  # the finger is in front of the cables and the background
         transform = (
             marker_transform(rng, spec.distance_m)

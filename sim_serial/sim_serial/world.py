@@ -7,7 +7,7 @@ fingers, whether it touches the sensing pad, and where and at what angle it
 crosses the pad (the :class:`~sim_serial.tactile_physics.WireContact` that
 drives the virtual finger). The cable does not move: the coordinator opens the
 gripper before every move, so the simulation does not drag it (a known
-simplification, like the camera that does not draw the arm).
+simplification).
 
 Frames and units: world = the robot base, metres; pad quantities in mm, as in
 remodel_grasp.grasp_geometry.

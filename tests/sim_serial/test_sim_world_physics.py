@@ -11,6 +11,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
+from remodel_common.frames import inverse
 from remodel_grasp.grasp_sequence import marker_view_poses
 from remodel_grasp.planning.ik import solve_ik
 from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION, PandaModel
@@ -18,6 +19,7 @@ from remodel_vision.image_conversion import image_to_array
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from sim_serial.sim_world_node import SimWorldNode
+from sim_serial.synthetic import DEFAULT_CAMERA
 
 from remodel_msgs.msg import WireContact
 from tests.conftest import spin_until
@@ -66,8 +68,8 @@ def test_a_malformed_scene_file_is_refused_with_the_file_and_the_object(ros_cont
 
 
 def test_the_camera_draws_again_only_what_it_sees_move(ros_context, executor, port_dir):
-    """The arm is not drawn: out of the marker's view its moves repeat the cable's frame; the marker in view
-    is drawn where the arm holds it."""
+    """Out of view, the arm's moves repeat the cable's frame; in view, the arm and the marker are drawn
+    where they are."""
     panda = PandaModel(tcp_offset_m=-0.0125)
     view = marker_view_poses((0.55, 0.0, 1.0))[0]
     q_view = solve_ik(panda, pin.SE3(view[:3, :3], view[:3, 3]), READY_CONFIGURATION, np.random.default_rng(0)).q
@@ -90,14 +92,22 @@ def test_the_camera_draws_again_only_what_it_sees_move(ros_context, executor, po
 
     try:
         # Turned 0.3 rad about the base, the arm's marker faces away from the camera; the shoulder and
-        # elbow move it in its own plane, so it keeps facing away.
+        # elbow move it in its own plane, so it keeps facing away, and the arm stays out of the picture.
         turned_away = READY_CONFIGURATION + np.array([-0.3, 0, 0, 0, 0, 0, 0])
+        camera = (inverse(world.transform_camera_to_world), DEFAULT_CAMERA)
         away = hold(turned_away, 2)
         drawn = world.frames_rendered
-        for shoulder, elbow in ((0.2, 0.0), (-0.2, 0.2), (0.0, -0.3)):
-            moved = hold(turned_away + np.array([0, shoulder, 0, elbow, 0, 0, 0]), 2)
+        for shoulder, elbow in ((-0.3, 0.0), (-0.2, 0.2), (0.0, -0.3)):
+            q = turned_away + np.array([0, shoulder, 0, elbow, 0, 0, 0])
+            assert world.arm_view.silhouettes(q, *camera) == []
+            moved = hold(q, 2)
             assert np.array_equal(moved[-1], away[-1])
         assert world.frames_rendered == drawn  # none of those moves was drawn
+        leaning_in = turned_away + np.array([0, 0.2, 0, 0, 0, 0, 0])  # the hand comes into the picture
+        assert world.arm_view.silhouettes(leaning_in, *camera)
+        arm = hold(leaning_in, 2)
+        assert world.frames_rendered > drawn and not np.array_equal(arm[-1], away[-1])
+        drawn = world.frames_rendered
         marker = hold(q_view, 2)
         nudged = hold(q_view + np.array([0, 0, 0, 0, 0, 0, 0.3]), 2)
         assert world.frames_rendered >= drawn + 2  # the marker in view: each pose drawn
