@@ -451,6 +451,7 @@ def run(args: argparse.Namespace) -> dict[str, float]:
     pictures.draw(out)
     if config.record_file:  # the RViz / Foxglove views of the run, drawn from its recording
         render_cell_view(Path(config.record_file), out / "cell_view.png")
+        render_cell_view(Path(config.record_file), out / "cell_view_rviz.png", view="rviz")
     figures = summary(trials)
     figures["wall_s"] = time.monotonic() - wall_start
     figures["real_time_factor"] = real_time_factor
@@ -465,7 +466,11 @@ def run(args: argparse.Namespace) -> dict[str, float]:
         _plots(trials, out)
     print(
         f"wrote {out / 'trials.csv'}, {out / 'errors.png'}, {out / 'grasp.png'}, {out / 'trial.gif'}"
-        + (f", {config.record_file}, {out / 'cell_view.png'}" if config.record_file else "")
+        + (
+            f", {config.record_file}, {out / 'cell_view.png'}, {out / 'cell_view_rviz.png'}"
+            if config.record_file
+            else ""
+        )
         + f"; node logs in {out / 'logs'}"
     )
     rtf = figures["real_time_factor"]

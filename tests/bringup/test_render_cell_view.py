@@ -9,7 +9,7 @@ import pytest
 from geometry_msgs.msg import Point
 from rclpy.serialization import serialize_message
 from remodel_bringup.errors import BringupError
-from remodel_bringup.render_cell_view import main, render
+from remodel_bringup.render_cell_view import main, render, shipped_rviz_displays
 from remodel_common.bag import BagWriter
 from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION
 from remodel_grasp.planning.robot_description import robot_description_urdf
@@ -59,3 +59,20 @@ def test_a_recording_without_the_robots_joints_is_refused_saying_so(tmp_path: Pa
     with pytest.raises(BringupError, match="has no /joint_states"):
         render(bag, tmp_path / "view.png")
     assert main([str(bag)]) == 1
+
+
+def test_the_rviz_view_lists_the_shipped_displays_and_draws_the_scene(tmp_path: Path):
+    displays = shipped_rviz_displays()
+    topics = {topic for _, topic in displays}
+    assert {"/robot_description", "/cell_markers", "/debug_image"} <= topics  # read from config/cell.rviz
+    bag = _recording(tmp_path / "run.mcap")
+    rviz = matplotlib.image.imread(render(bag, tmp_path / "rviz.png", at_s=1.0, view="rviz"))
+    foxglove = matplotlib.image.imread(render(bag, tmp_path / "foxglove.png", at_s=1.0))
+    assert rviz.shape != foxglove.shape or (rviz != foxglove).any()  # two layouts, not one picture twice
+    assert rviz[..., :3].std() > 0.05
+    assert main([str(bag), "--view", "rviz"]) == 0 and (tmp_path / "cell_view_rviz.png").is_file()
+
+
+def test_an_unknown_view_is_refused_with_the_choices(tmp_path: Path):
+    with pytest.raises(BringupError, match="foxglove, rviz"):
+        render(_recording(tmp_path / "run.mcap"), tmp_path / "view.png", view="gazebo")
