@@ -317,10 +317,13 @@ def _draw_cable(
 
 
 def _distance_to_polyline(shape: tuple[int, int], polyline: FloatArray) -> npt.NDArray[np.float32]:
-    """Euclidean distance (pixels) of every pixel from the polyline (a 1 px line, then a distance transform)."""
+    """Euclidean distance (pixels) of every pixel from the polyline (a 1 px line, then a distance transform),
+    at most the image's diagonal: a polyline wholly outside the image (a highlight shifted off it) leaves
+    no zero for the transform, which then answers a huge number that overflows float32 arithmetic."""
     canvas = np.full(shape, 255, np.uint8)
     cv2.polylines(canvas, [np.round(polyline * 16).astype(np.int32)], False, 0, 1, cv2.LINE_8, shift=4)
-    return np.asarray(cv2.distanceTransform(canvas, cv2.DIST_L2, 5), dtype=np.float32)
+    distance = cv2.distanceTransform(canvas, cv2.DIST_L2, 5)
+    return np.asarray(np.minimum(distance, math.hypot(*shape)), dtype=np.float32)
 
 
 def _draw_cable_shaded(

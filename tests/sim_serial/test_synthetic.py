@@ -126,3 +126,20 @@ def test_photo_backgrounds_come_from_the_photographs_given():
     assert background[:, 1].mean() > 3 * background[:, 0].mean() + 50  # green behind the cable
     with pytest.raises(ValueError, match="photographs"):
         render_scene(spec, np.random.default_rng(3))
+
+
+def test_a_polyline_outside_the_image_is_far_from_every_pixel_without_overflow():
+    """A highlight shifted wholly off the picture: its distances stay finite (they once overflowed float32)."""
+    import warnings
+
+    from sim_serial.synthetic import _distance_to_polyline
+
+    outside = np.array([[-50.0, -50.0], [-40.0, -60.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning fails the test
+        distance = _distance_to_polyline((480, 640), outside)
+        highlight = np.exp(-((distance / 0.7) ** 2))
+    assert np.isfinite(distance).all() and distance.min() >= 20.0 and distance.max() <= np.hypot(480, 640)
+    assert highlight.max() == 0.0
+    inside = _distance_to_polyline((480, 640), np.array([[10.0, 10.0], [100.0, 10.0]]))
+    assert inside[10, 50] == 0.0 and inside[20, 50] == pytest.approx(10.0, abs=0.5)
