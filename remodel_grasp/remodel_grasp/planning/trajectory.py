@@ -326,7 +326,9 @@ def _spline_samples(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Times from 0, and q, dq/dt, d2q/dt2 at every ``period_s`` and at the end, by the chain rule."""
     duration = float(profile.duration)
-    times = np.append(np.arange(0.0, duration, period_s), duration)
+    grid = np.arange(0.0, duration, period_s)
+    # No sample a rounding error before the end: the step to it would divide by almost nothing.
+    times = np.append(grid[grid < duration - period_s / 2], duration)
     states = np.array([profile.at_time(float(t)) for t in times])[:, :, 0]  # (u, du/dt, d2u/dt2)
     u = np.clip(states[:, 0], 0.0, 1.0)
     u_dot, u_ddot = states[:, 1:2], states[:, 2:3]
@@ -353,11 +355,11 @@ def spline_parametrize(
 
     The path is a cubic spline through the waypoints (continuous acceleration), parametrised by the
     waypoints' cumulative joint-space distance; the path parameter follows one rest-to-rest jerk-limited
-    profile whose limits shrink until every sample, at ``options.sample_period_s``, keeps the scaled
-    velocity, acceleration and jerk limits. Returns None (pass the waypoints at rest instead) when the
-    spline leaves the polyline through the waypoints by more than ``max_deviation_rad`` at any joint
-    (the waypoints do not lie on a smooth curve), when ``is_path_valid`` refuses its samples, or when no
-    shrink keeps the limits.
+    profile whose limits shrink until every sample at the controller's 1 kHz keeps the scaled velocity,
+    acceleration and jerk limits; the result is sampled every ``options.sample_period_s``. Returns None
+    (pass the waypoints at rest instead) when the spline leaves the polyline through the waypoints by
+    more than ``max_deviation_rad`` at any joint (the waypoints do not lie on a smooth curve), when
+    ``is_path_valid`` refuses its samples, or when no shrink keeps the limits.
     """
     waypoints = np.asarray(waypoints, dtype=float)
     if waypoints.ndim != 2 or waypoints.shape[1] != len(joint_names):
