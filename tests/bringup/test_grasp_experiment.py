@@ -41,6 +41,7 @@ from remodel_msgs.msg import CableDetection, GripperState, WireContact
 from tests.conftest import REPO, set_parameters_through_service, spin_until
 
 R = GraspCable.Result
+SLACK_NS = 1_000_000_000  # the wall clock's possible steps during a module, ns
 LID_SCENE = """
 objects:
   - {name: table, shape: box, size: [1.4, 1.2, 0.04], xyz: [0.35, 0.0, -0.02], touches: [panda_link0]}
@@ -59,6 +60,7 @@ class Cell:
         self.calibration = tmp / "calibration.json"
         save_calibration_file(self.calibration, calibrate_device_fingers([FINGER_ID], self.args.seed, 60))
         self.started = time.monotonic()
+        self.started_wall_ns = time.time_ns()
         self.group = ProcessGroup(tmp / "logs")
         self.ports = tmp / "dev"
         self.ports.mkdir()
@@ -249,7 +251,7 @@ def test_planning_failure_ends_with_its_code(cell):
 def test_the_run_is_recorded_in_a_bag_that_an_independent_reader_opens(cell):
     """Last in this module: it stops the recorder, which has recorded every test above."""
     reader_module = pytest.importorskip("rosbags.highlevel", reason="rosbags (the independent reader) is not installed")
-    started_ns = time.time_ns() - int((time.monotonic() - cell.started) * 1e9)
+    started_ns = cell.started_wall_ns
     cell.group.stop_node("bag_recorder")
     bag = cell.tmp / RECORDING
     tactile = "/" + tactile_topic(cell_config(cell.args, cell.ports, cell.calibration).tactile_port, FINGER_ID, False)
@@ -291,7 +293,11 @@ def test_the_run_is_recorded_in_a_bag_that_an_independent_reader_opens(cell):
                 urdf = reader.deserialize(raw, connection.msgtype).data
                 assert "grasp_tcp" in urdf and "tactile_pad" in urdf
         assert stamps == sorted(stamps)
-        assert started_ns <= stamps[0] and stamps[-1] <= time.time_ns()
+        # Wall-clock stamps of this run (not simulated time, not zero). The VM's wall clock is corrected
+        # against its monotonic one while a module runs (one CI run put the first stamp 0.18 s before a
+        # start converted from the monotonic clock), hence the start read from the wall clock and a second
+        # of slack.
+        assert started_ns - SLACK_NS <= stamps[0] and stamps[-1] <= time.time_ns() + SLACK_NS
         assert estimates == found["/wire_estimate_F001"].msgcount
         # Frames arrived all through the run (the poll is 500 Hz; under the whole cell on 2 cores, far fewer).
         seconds = (stamps[-1] - stamps[0]) * 1e-9
