@@ -229,6 +229,23 @@ def _sample_segment(segment: _Segment, period_s: float) -> tuple[FloatArray, Flo
     return times, q, v, a
 
 
+def _scaled_limits(
+    velocity_limits: FloatArray, acceleration_limits: FloatArray, jerk_limits: FloatArray, options: SmoothingOptions
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(velocity, acceleration, jerk) limits at the options' scales."""
+    return (
+        np.asarray(velocity_limits, dtype=float) * options.velocity_scale,
+        np.asarray(acceleration_limits, dtype=float) * options.acceleration_scale,
+        np.asarray(jerk_limits, dtype=float) * options.jerk_scale,
+    )
+
+
+def _without_repeats(waypoints: FloatArray) -> FloatArray:
+    """The waypoints without repeats: a zero-length segment has no motion to shape."""
+    keep = [0] + [i for i in range(1, len(waypoints)) if np.max(np.abs(waypoints[i] - waypoints[i - 1])) > 1e-9]
+    return waypoints[keep]
+
+
 def jerk_limited_parametrize(
     waypoints: FloatArray,
     joint_names: Sequence[str],
@@ -254,15 +271,9 @@ def jerk_limited_parametrize(
             raise TrajectoryError(f"{name} = {value} is outside (0, 1]")
     if not 0.0 < options.sample_period_s <= 0.1:
         raise TrajectoryError(f"sample_period_s = {options.sample_period_s} is outside (0, 0.1] s")
-    # Drop repeated waypoints: a zero-length segment has no motion to shape.
-    keep = [0] + [i for i in range(1, len(waypoints)) if np.max(np.abs(waypoints[i] - waypoints[i - 1])) > 1e-9]
-    waypoints = waypoints[keep]
+    waypoints = _without_repeats(waypoints)
     dof = waypoints.shape[1]
-    limits = (
-        np.asarray(velocity_limits, dtype=float) * options.velocity_scale,
-        np.asarray(acceleration_limits, dtype=float) * options.acceleration_scale,
-        np.asarray(jerk_limits, dtype=float) * options.jerk_scale,
-    )
+    limits = _scaled_limits(velocity_limits, acceleration_limits, jerk_limits, options)
     velocities = (
         _waypoint_velocities(waypoints, limits[0], limits[1], options.blend_fraction)
         if is_path_valid is not None
@@ -364,8 +375,7 @@ def spline_parametrize(
     waypoints = np.asarray(waypoints, dtype=float)
     if waypoints.ndim != 2 or waypoints.shape[1] != len(joint_names):
         raise TrajectoryError(f"waypoints of shape {waypoints.shape} do not match {len(joint_names)} joints")
-    keep = [0] + [i for i in range(1, len(waypoints)) if np.max(np.abs(waypoints[i] - waypoints[i - 1])) > 1e-9]
-    waypoints = waypoints[keep]
+    waypoints = _without_repeats(waypoints)
     if len(waypoints) < 3:
         return None  # a straight segment: the rest-to-rest profile along it is already the whole motion
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
@@ -375,11 +385,7 @@ def spline_parametrize(
     chords = (waypoints[:-1] + waypoints[1:]) / 2
     if float(np.max(np.abs(spline(middles) - chords))) > max_deviation_rad:
         return None
-    limits = (
-        np.asarray(velocity_limits, dtype=float) * options.velocity_scale,
-        np.asarray(acceleration_limits, dtype=float) * options.acceleration_scale,
-        np.asarray(jerk_limits, dtype=float) * options.jerk_scale,
-    )
+    limits = _scaled_limits(velocity_limits, acceleration_limits, jerk_limits, options)
     factor = 1.0
     for _ in range(SPLINE_LIMIT_RETRIES):
         profile = _spline_profile(spline, limits, factor)
