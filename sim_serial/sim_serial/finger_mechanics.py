@@ -187,7 +187,9 @@ class MechanicalFinger:
         u_on = u[on_pad]
         chord_mm = float(u_on[-1] - u_on[0]) + 0.05
         centre = 0.5 * (u_on[0] + u_on[-1])
-        shape = 1.0 + m.load_tilt * (u_on - centre) / max(0.5 * chord_mm, 1e-9)
+        # The design's own variation along the chord, and the contact's (where the physics put the load).
+        tilt = float(np.clip(m.load_tilt + contact.load_tilt, -0.95, 0.95))
+        shape = 1.0 + tilt * (u_on - centre) / max(0.5 * chord_mm, 1e-9)
         weights = shape / shape.sum() * contact.force_n  # N per sample point
         grid = np.zeros((self._count, self._count))
         # Bilinear deposit on the grid (origin at the domain centre).

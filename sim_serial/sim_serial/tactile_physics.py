@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from remodel_tactile.layout import DEFAULT_LAYOUT, FloatArray, PadLayout
+from remodel_tactile.layout import DEFAULT_LAYOUT, PAD_SIDE_MM, FloatArray, PadLayout
 from remodel_tactile.protocol import ADC_FULL_SCALE_V, volts_to_counts
 
 from .errors import DeviceConfigError
@@ -41,6 +41,9 @@ class WireContact:
     curvature_per_mm: float = 0.0
     diameter_mm: float = 2.5
     force_n: float = 2.0
+    # How the load per unit length varies along the chord over the pad: linear, this much above its
+    # mean at the chord's end toward +u (the direction (cos a, sin a)) and as much below at the other.
+    load_tilt: float = 0.0
 
     def validated(self) -> WireContact:
         """Return self, or raise DeviceConfigError naming the out-of-range field."""
@@ -54,6 +57,8 @@ class WireContact:
             raise DeviceConfigError("curvature_per_mm", f"{self.curvature_per_mm} is outside -1..1 per mm")
         if not math.isfinite(self.angle_rad):
             raise DeviceConfigError("angle_rad", "must be finite")
+        if not abs(self.load_tilt) < 1.0:
+            raise DeviceConfigError("load_tilt", f"{self.load_tilt} is outside -1..1 (exclusive)")
         return self
 
 
@@ -109,14 +114,16 @@ class FingerPhysics:
         self.gains: FloatArray = rng.uniform(1 - gain_spread, 1 + gain_spread, layout.cell_count)
         self._cell_x, self._cell_y = layout.cell_xy_mm()
 
-    def distances_mm(self, contact: WireContact) -> FloatArray:
-        """Distance of every cell centre from the wire centreline, mm."""
+    def _wire_frame(self, contact: WireContact) -> tuple[FloatArray, FloatArray]:
+        """Every cell centre in the wire's frame, mm: u along the wire, w across it, origin on the centreline."""
         c, s = math.cos(contact.angle_rad), math.sin(contact.angle_rad)
-        # Wire frame: u along the wire, w across it, origin on the centreline.
         dx = self._cell_x + contact.offset_mm * s
         dy = self._cell_y - contact.offset_mm * c
-        u = dx * c + dy * s
-        w = -dx * s + dy * c
+        return dx * c + dy * s, -dx * s + dy * c
+
+    def distances_mm(self, contact: WireContact) -> FloatArray:
+        """Distance of every cell centre from the wire centreline, mm."""
+        u, w = self._wire_frame(contact)
         k = contact.curvature_per_mm
         if k == 0.0:
             return np.abs(w)
@@ -130,7 +137,13 @@ class FingerPhysics:
         width = self.silicone.width_mm(contact.diameter_mm)
         amplitude = self.silicone.amplitude_v(contact.force_n, contact.diameter_mm)
         r2 = (self.distances_mm(contact) / width) ** 2
-        return self.gains * amplitude * (1.0 + r2) ** -1.5
+        response = self.gains * amplitude * (1.0 + r2) ** -1.5
+        if contact.load_tilt:
+            # The load per unit length under each cell (linear along the pad), through the same force law.
+            u, _ = self._wire_frame(contact)
+            local = np.clip(1.0 + contact.load_tilt * u / (PAD_SIDE_MM / 2.0), 0.0, None)
+            response = response * local**self.silicone.force_exponent
+        return response
 
     def sample_volts(self, contact: WireContact, rng: np.random.Generator) -> FloatArray:
         """Noisy analogue voltages before the ADC (volts)."""

@@ -113,6 +113,43 @@ def pad_contact(
     return PadContact(True, True, offset, angle, float(np.clip(curvature, -1.0, 1.0)), n, m)
 
 
+MAX_LOAD_TILT = 0.9  # a linear load along the chord cannot go negative: at most this much more at one end
+
+
+def load_tilt_along_chord(
+    points_world: FloatArray,
+    forces_n: FloatArray,
+    transform_tcp_to_world: FloatArray,
+    offset_mm: float,
+    angle_rad: float,
+) -> float:
+    """How the load of the contacts ``points_world`` (m) with normal forces ``forces_n`` (N) varies along the
+    chord of the line (``offset_mm``, ``angle_rad``, pad frame) that lies over the pad.
+
+    The load is taken as linear along the chord, ``q(u) = q_mean (1 + tilt u / h)`` over the chord's half
+    length h (u from its middle, along the wire's direction (cos a, sin a)), and the tilt matches the
+    contacts' centre of force: a linear load's centroid lies ``tilt h / 3`` from the middle. 0 without
+    contacts; clipped to +-MAX_LOAD_TILT (one contact near an end of the chord is more than linear).
+    """
+    total = float(np.sum(forces_n))
+    if len(forces_n) == 0 or total <= 0.0:
+        return 0.0
+    transform_world_to_pad = inverse(transform_tcp_to_world @ TRANSFORM_PAD_TO_TCP)
+    pad_mm = (points_world @ transform_world_to_pad[:3, :3].T + transform_world_to_pad[:3, 3]) * 1000.0
+    direction = np.array([math.cos(angle_rad), math.sin(angle_rad)])
+    foot = offset_mm * np.array([-math.sin(angle_rad), math.cos(angle_rad)])
+    # The chord: where the line is inside the pad's square (u measured from the foot of the normal).
+    half = PAD_SIDE_MM / 2.0
+    u = np.linspace(-PAD_SIDE_MM, PAD_SIDE_MM, 1001)
+    inside = np.all(np.abs(foot[None, :] + u[:, None] * direction[None, :]) <= half, axis=1)
+    if not inside.any():
+        return 0.0
+    low, high = float(u[inside][0]), float(u[inside][-1])
+    middle, half_chord = 0.5 * (low + high), max(0.5 * (high - low), 1e-6)
+    centroid = float(np.sum(forces_n * ((pad_mm[:, :2] - foot) @ direction)) / total) - middle
+    return float(np.clip(3.0 * centroid / half_chord, -MAX_LOAD_TILT, MAX_LOAD_TILT))
+
+
 @dataclass(frozen=True)
 class CameraRig:
     """The installed camera: its optical frame (x right, y down, z forward) in the world."""

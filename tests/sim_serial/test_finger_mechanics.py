@@ -76,6 +76,21 @@ def test_only_the_chord_over_the_pad_carries_the_load():
     assert np.abs(finger.response_v(NO_CONTACT)).max() == 0.0
 
 
+@pytest.mark.parametrize("name", ["profile", *sorted(PRESETS)])
+def test_a_load_heavier_toward_one_end_of_the_chord_is_felt_there(name):
+    finger = FingerPhysics(gain_spread=0.0) if name == "profile" else ideal(PRESETS[name])
+    even = finger.response_v(WireContact(force_n=1.0)).reshape(5, 5)  # along the pad's x, through the middle
+    tilted = finger.response_v(WireContact(force_n=1.0, load_tilt=0.6)).reshape(5, 5)
+    # The cells under the wire at +x (the wire's +u end) feel more, those at -x less, the middle about the same.
+    # (By 5 % at least: the optics saturate, at 1 N less than at the grip's 5 N.)
+    assert tilted[2, 4] > 1.05 * even[2, 4] and tilted[2, 0] < 0.95 * even[2, 0]
+    assert tilted[2, 2] == pytest.approx(even[2, 2], rel=0.1)
+    reverse = finger.response_v(WireContact(angle_rad=math.pi, force_n=1.0, load_tilt=0.6)).reshape(5, 5)
+    assert reverse[2, 0] > reverse[2, 4]  # the same line the other way round: its +u end is at -x
+    with pytest.raises(DeviceConfigError, match="load_tilt"):
+        WireContact(load_tilt=1.0).validated()
+
+
 def test_the_optics_saturate_and_differ_per_cell():
     finger = MechanicalFinger(PRESETS["thin_layer"], seed=2)
     light = finger.response_v(WireContact(force_n=1.0)).max()
