@@ -5,7 +5,8 @@ the fingers) is the convex hull of its collision geometry; at a joint configurat
 are projected through the camera and the 2D hull of the projection is filled, flat-shaded by what the
 body is (the Panda's white links, its dark hand and fingers), far bodies first so that near ones cover
 them. It is a silhouette, not a render of the meshes' detail: enough that the image shows the arm where
-it is in view, over the cable, as a real camera would, and that a detector meets it.
+it is in view, over the cable, as a real camera would, and that a detector meets it. The fingers are
+drawn at the opening they are given (where the physics holds the jaws), not at the planner model's.
 """
 
 from __future__ import annotations
@@ -50,7 +51,12 @@ class ArmView:
         self.model = panda.model
         self.data = panda.model.createData()
         scene_names = {o.name for o in panda.scene}
+        self.model_opening_m = panda.finger_opening_m
+        hand = panda.model.frames[panda.model.getFrameId("panda_hand")]
+        hand_origin = np.asarray(hand.placement.translation)
+        hand_y = np.asarray(hand.placement.rotation)[:, 1]  # the fingers slide along the hand's y, each its way
         self.bodies: list[tuple[str, int, FloatArray, int]] = []  # name, parent joint, hull corners (joint frame)
+        self._slide: list[FloatArray] = []  # per body: where it moves per metre of opening (joint frame)
         for obj in panda.geometry.geometryObjects:
             if obj.name in scene_names:
                 continue
@@ -58,17 +64,26 @@ class ArmView:
             corners = hull_surface_samples(obj.geometry, 1.0)
             corners = corners @ np.asarray(obj.placement.rotation).T + np.asarray(obj.placement.translation)
             self.bodies.append((obj.name, int(obj.parentJoint), corners, _grey_of(obj.name)))
+            side = float(np.sign((corners.mean(axis=0) - hand_origin) @ hand_y)) if "finger" in obj.name else 0.0
+            self._slide.append(0.5 * side * hand_y)
 
     def silhouettes(
-        self, q: FloatArray, transform_world_to_camera: FloatArray, camera: PinholeCamera
+        self,
+        q: FloatArray,
+        transform_world_to_camera: FloatArray,
+        camera: PinholeCamera,
+        finger_opening_m: float | None = None,
     ) -> list[Silhouette]:
-        """The bodies that reach into the image at ``q`` (rad), far ones first."""
+        """The bodies that reach into the image at ``q`` (rad), far ones first; the fingers
+        ``finger_opening_m`` apart (None: the planner model's opening)."""
         pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         rotation, translation = transform_world_to_camera[:3, :3], transform_world_to_camera[:3, 3]
+        change_m = 0.0 if finger_opening_m is None else finger_opening_m - self.model_opening_m
         found = []
-        for name, joint, corners, grey in self.bodies:
+        for (name, joint, corners, grey), slide in zip(self.bodies, self._slide, strict=True):
             placement = self.data.oMi[joint]
-            world = corners @ np.asarray(placement.rotation).T + np.asarray(placement.translation)
+            moved = corners + change_m * slide if change_m else corners
+            world = moved @ np.asarray(placement.rotation).T + np.asarray(placement.translation)
             in_camera = world @ rotation.T + translation
             if np.min(in_camera[:, 2]) < NEAREST_DEPTH_M:
                 continue

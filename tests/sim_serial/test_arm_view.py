@@ -75,3 +75,18 @@ def test_the_arm_hides_the_cable_in_the_image_and_in_its_mask(panda, q_grasp):
     difference = np.abs(seen.image[~near].astype(int) - bare.image[~near].astype(int))
     assert difference.max() <= 1 and np.mean(difference > 0) < 1e-4
     assert np.abs(seen.image[covered[0]].astype(int) - bare.image[covered[0]].astype(int)).mean() > 20
+
+
+def test_the_fingers_are_drawn_at_the_opening_they_are_given(panda, q_grasp):
+    view = ArmView(panda)
+
+    def finger_gap_px(opening_m: float | None) -> float:
+        found = {
+            s.name.rsplit("_", 1)[0]: s for s in view.silhouettes(q_grasp, WORLD_TO_CAMERA, DEFAULT_CAMERA, opening_m)
+        }
+        left, right = (found[name].polygon_px.mean(axis=0) for name in ("panda_leftfinger", "panda_rightfinger"))
+        return float(np.linalg.norm(left - right))
+
+    assert finger_gap_px(None) == pytest.approx(finger_gap_px(panda.finger_opening_m))
+    # 50 mm less opening at about 0.6 m from a 600 px focal length camera: tens of pixels closer.
+    assert finger_gap_px(0.06) - finger_gap_px(0.01) > 20.0

@@ -150,6 +150,7 @@ class PandaModel:
         """``finger_opening_m``: distance between the fingers for the collision model (0 to 0.08 m)."""
         if not 0.0 <= finger_opening_m <= 0.08:
             raise ConfigurationError("finger_opening_m", f"{finger_opening_m} is outside [0, 0.08] m")
+        self.finger_opening_m = finger_opening_m
         share = find_robot_description()
         description = share / "example-robot-data" / "robots" / "panda_description"
         full, collision, _visual = pin.buildModelsFromUrdf(
