@@ -35,6 +35,7 @@ from remodel_common.lifecycle import change_state
 from remodel_common.ros_cli import parse_bool
 from remodel_grasp.grasp_coordinator_node import CoordinatorConfig
 from remodel_grasp.planning.robot_description import robot_description_urdf
+from sim_serial.cables import CABLES
 from sim_serial.finger_mechanics import FINGER_MODELS
 
 from .errors import BringupError
@@ -69,7 +70,12 @@ class CellConfig:
     background: str = _setting(
         "drip", "what the camera sees behind the cable", choices=("drip", "texture", "pattern", "plain")
     )
-    cable_diameter_m: float = _setting(0.0025, "cable diameter, m (sim_world)")
+    cable: str = _setting(
+        "figure_25",
+        "the cable: figure_25 (2.5 mm), wire_3 (3.5 mm, Figure 21) or wire_4 (1 mm, Figure 22) (sim_world)",
+        tuple(CABLES),
+    )
+    cable_diameter_m: float = _setting(0.0, "cable diameter, m; 0: the cable's own (sim_world)")
     cable_sag_m: float = _setting(0.02, "cable sag at mid-span, m (sim_world)")
     repeatable_noise: bool = _setting(True, "noise fixed by the seed and the scene's state, so a run repeats")
     camera_distance_m: float = _setting(0.615, "the known camera-to-cable distance, m (dlo_detector_node)")
@@ -161,6 +167,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "tactile_noise_fraction": float(config.tactile_noise_fraction),
             "camera_noise_std": float(config.camera_noise_std),
             "background": config.background,
+            "cable": config.cable,
             "cable_diameter_m": float(config.cable_diameter_m),
             "cable_sag_m": float(config.cable_sag_m),
             "repeatable_noise": config.repeatable_noise,

@@ -14,7 +14,11 @@
    ``--output-dir``.
 
 The simulator's ground truth (``sim/world_truth``) is read here for evaluation
-only; no node of the pipeline subscribes to it.
+only; no node of the pipeline subscribes to it. So is ``sim/cable_on_supports``:
+a cable that comes off its supports (physics world) ends its trial as
+``CABLE_OFF_SUPPORTS``: the goal is cancelled, the coordinator releases and goes
+home (a ``release_only`` goal), and the cable is put back (``sim/reset_cable``)
+before the next trial.
 """
 
 from __future__ import annotations
@@ -29,24 +33,26 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from remodel_common.errors import RemodelError
 from remodel_common.progress import format_time_left, time_left_s
 from remodel_common.topics import first_order_topic, tactile_topic, wire_estimate_topic
 from remodel_grasp.errors import GraspClientError
-from remodel_grasp.grasp_client import GraspClient
+from remodel_grasp.grasp_client import GraspClient, GraspReport
 from remodel_grasp.grasp_geometry import grasp_errors
 from remodel_tactile.refined_fit import save_calibration_file
 from remodel_vision.image_conversion import to_rgb8
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from sim_serial.calibration_rig import calibrate_device_fingers
+from std_msgs.msg import Bool, Empty
 
 from remodel_msgs.action import GraspCable
 from remodel_msgs.msg import FirstOrderParams, TactileSensorData, WireContact, WireEstimate
@@ -67,6 +73,7 @@ FINGER_ID = "F001"
 FILM_RATE_HZ = 4.0  # frames a second of the trial's GIF (trial.gif), played in real time
 MAX_FILM_FRAMES = 160
 RECORDING = "run.mcap"  # every topic of the run, in --output-dir
+CABLE_OFF_SUPPORTS = "CABLE_OFF_SUPPORTS"  # a trial's outcome of its own: the cable fell, the goal was cancelled
 
 
 @dataclass
@@ -125,6 +132,11 @@ class Observer:
     camera: Image | None = None
     film: list[FilmFrame] = field(default_factory=list)
     filming_since: float | None = None  # wall time the filmed trial began; None: not filming
+    cable_on_supports: bool = True  # sim/cable_on_supports: false once the cable came off them
+
+    def on_supports(self, msg: Bool) -> None:
+        with self.lock:
+            self.cable_on_supports = bool(msg.data)
 
     def film_frame(self) -> None:
         """Keep what the camera and the pad show now, while a trial is filmed (a timer calls it)."""
@@ -176,6 +188,59 @@ class Pictures:
             _trial_film(self.film, self.filmed_trial, out / "trial.gif")
 
 
+@dataclass(frozen=True)
+class CableFell:
+    """A trial that the cable's fall ended, and the phase the goal was in when the supports lost it."""
+
+    phase: str
+
+    @property
+    def message(self) -> str:
+        return f"the cable came off its supports ({self.phase}); the goal was cancelled, the arm released and went home"
+
+
+def grasp_unless_the_cable_falls(
+    client: GraspClient, observer: Observer, reset_pub: Any, timeout_s: float, **goal: Any
+) -> GraspReport | CableFell:
+    """One goal, watched: a cable that comes off its supports cancels it, then the coordinator lets go and
+    goes home and the cable is put back. Raises GraspClientError when a goal is refused or does not end."""
+    with observer.lock:
+        fell_before = not observer.cable_on_supports
+    if not fell_before:
+        if not client.grasp(**goal):
+            raise GraspClientError("grasp_cable refused the goal; see the coordinator's log")
+        started = time.monotonic()
+        while not client.is_task_complete():
+            with observer.lock:
+                fell = not observer.cable_on_supports
+            if fell:
+                break
+            if time.monotonic() - started > timeout_s:
+                raise GraspClientError(f"the goal did not end within {timeout_s} s")
+        else:
+            return client.get_result()
+    feedback = client.get_feedback()
+    phase = feedback.phase_name if feedback is not None and not fell_before else "before the trial"
+    print(f"  the cable came off its supports ({phase}): cancelling, releasing, putting it back", flush=True)
+    if not fell_before:
+        client.cancel_task(10.0)
+        if not client.spin(client.is_task_complete, 30.0):
+            raise GraspClientError("the cancelled goal did not end within 30 s")
+    released = client.release_and_wait(60.0)
+    if not released.succeeded:
+        raise GraspClientError(f"the coordinator could not release and go home: {released.message}")
+    reset_pub.publish(Empty())
+
+    def back_on() -> bool:
+        with observer.lock:
+            return observer.cable_on_supports
+
+    if not client.spin(back_on, 30.0):
+        raise GraspClientError("sim_world did not put the cable back on its supports within 30 s")
+    client.spin(lambda: False, 1.0)  # the camera's next frames show it back
+    return CableFell(phase)
+
+
 def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context) -> tuple[list[Trial], float, Pictures]:
     """The trials, the physical world's real-time factor over them (nan for the geometric world), the pictures."""
     node = Node("grasp_demo", context=context)
@@ -189,6 +254,9 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context) 
     node.create_subscription(Clock, "/clock", observer.on_clock, 10)
     node.create_subscription(Image, "image", observer.keep("camera"), qos_profile_sensor_data)
     node.create_timer(1.0 / FILM_RATE_HZ, observer.film_frame)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(Bool, "sim/cable_on_supports", observer.on_supports, latched)
+    reset_pub = node.create_publisher(Empty, "sim/reset_cable", 10)
     # The second trial is filmed (the first begins with the long camera-pose phase).
     filmed = 1 if args.trials > 1 else 0
     executor = SingleThreadedExecutor(context=context)
@@ -217,7 +285,10 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context) 
                 observer.truth_at_first = None
                 observer.filming_since = time.monotonic() if k == filmed else None
             try:
-                result = client.grasp_and_wait(
+                result = grasp_unless_the_cable_falls(
+                    client,
+                    observer,
+                    reset_pub,
                     args.trial_timeout_s,
                     max_regrasps=args.max_regrasps,
                     recompute_camera_pose=(k == 0),
@@ -236,8 +307,11 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context) 
                     if held is not None and held.diameter_source == WireEstimate.DIAMETER_GRIPPER
                     else math.nan
                 )
-                first_truth = observer.truth_at_first if result.regrasps else final_truth
-                if result.succeeded and observer.tactile is not None:
+                if isinstance(result, CableFell):
+                    first_truth = None
+                else:
+                    first_truth = observer.truth_at_first if result.regrasps else final_truth
+                if isinstance(result, GraspReport) and result.succeeded and observer.tactile is not None:
                     snapshot = Snapshot(
                         to_rgb8(observer.debug_image) if observer.debug_image is not None else snapshot.image,
                         np.asarray(observer.tactile.voltages),
@@ -245,21 +319,26 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context) 
                         observer.estimate,
                         final_truth,
                     )
-            success = result.succeeded
-            trial = Trial(
-                k + 1,
-                result.outcome.name,
-                result.message,
-                result.regrasps,
-                result.first_pos_err_mm,
-                result.first_ang_err_rad,
-                result.final_pos_err_mm,
-                result.final_ang_err_rad,
-                *_truth_errors(first_truth),
-                *(_truth_errors(final_truth) if success else (math.nan, math.nan)),
-                diameter_mm=diameter_mm if success else math.nan,
-                seconds=time.monotonic() - start,
-            )
+            if isinstance(result, CableFell):
+                trial = Trial(
+                    k + 1, CABLE_OFF_SUPPORTS, result.message, 0, *(math.nan,) * 4, seconds=time.monotonic() - start
+                )
+            else:
+                success = result.succeeded
+                trial = Trial(
+                    k + 1,
+                    result.outcome.name,
+                    result.message,
+                    result.regrasps,
+                    result.first_pos_err_mm,
+                    result.first_ang_err_rad,
+                    result.final_pos_err_mm,
+                    result.final_ang_err_rad,
+                    *_truth_errors(first_truth),
+                    *(_truth_errors(final_truth) if success else (math.nan, math.nan)),
+                    diameter_mm=diameter_mm if success else math.nan,
+                    seconds=time.monotonic() - start,
+                )
             trials.append(trial)
             print(
                 f"  trial {k + 1:3d}/{args.trials}: {trial.outcome:<17} first |n| {trial.first_pos_err_mm:5.2f} mm "

@@ -95,8 +95,13 @@ class GraspClient:
         recompute_camera_pose: bool = False,
         on_feedback: Callable[[GraspCable.Feedback], None] | None = None,
         accept_timeout_s: float = 30.0,
+        release_only: bool = False,
     ) -> bool:
-        """Send a goal (tolerances 0: the coordinator's own); True when it was accepted."""
+        """Send a goal (tolerances 0: the coordinator's own); True when it was accepted.
+
+        ``release_only``: grasp nothing, open the gripper, back off and go home (after a cancel, which
+        leaves the arm where it stopped, or to end a session); see :meth:`release_and_wait`.
+        """
         if self._result_future is not None and not self._result_future.done():
             raise GraspClientError("a goal is still running: wait for it or cancel_task() first")
         goal = GraspCable.Goal(
@@ -105,6 +110,7 @@ class GraspClient:
             position_tolerance_mm=float(position_tolerance_mm),
             angle_tolerance_rad=float(angle_tolerance_rad),
             recompute_camera_pose=bool(recompute_camera_pose),
+            release_only=bool(release_only),
         )
         self._feedback, self._on_feedback = None, on_feedback
         sent = self.action.send_goal_async(goal, feedback_callback=self._keep_feedback)
@@ -157,6 +163,10 @@ class GraspClient:
         if not self.spin(self._result_future.done, timeout_s):
             raise GraspClientError(f"the goal did not end within {timeout_s} s")
         return self.get_result()
+
+    def release_and_wait(self, timeout_s: float = 60.0) -> GraspReport:
+        """Open the gripper, back off along the approach and go home; the goal's result (SUCCESS once home)."""
+        return self.grasp_and_wait(timeout_s, release_only=True)
 
     def destroy(self) -> None:
         self.action.destroy()

@@ -25,7 +25,9 @@ deliverable's sequence (Sections 2 and 3.6):
 A missed cable (the fingers close on nothing, or the pad feels nothing) is
 searched for along the approach before the goal gives up. Every failure ends
 with its own outcome code, the gripper open and the arm back at its home pose.
-Cancelling stops the arm and the gripper.
+Cancelling stops the arm and the gripper where they are; a ``release_only``
+goal then opens the gripper, backs off along the approach and goes home
+(as the next grasp would begin by doing).
 """
 
 from __future__ import annotations
@@ -608,7 +610,17 @@ class GraspCoordinatorNode(Node):
                     f"the PG70 reports error 0x{self.gripper.error_code:02X} ({self.gripper.error_text}) since "
                     "before this goal; the fingers are opened after acknowledging it",
                 )
-            if np.max(np.abs(self.current_q() - self.home)) > 1e-3:
+            at_home = np.max(np.abs(self.current_q() - self.home)) <= 1e-3
+            if request.release_only:
+                if at_home:
+                    await self.gripper_to(self.config.open_mm, goal)
+                else:
+                    await self.release(goal)
+                result.outcome, result.message = R.SUCCESS, "released: the gripper open, the arm at home"
+                holding = True  # nothing is held, but nothing is left to make safe either
+                goal.succeed()
+                return result
+            if not at_home:
                 await self.release(goal)  # still holding the last cable, or left elsewhere: let go, back off
             else:
                 await self.gripper_to(self.config.open_mm, goal)
@@ -657,7 +669,7 @@ class GraspCoordinatorNode(Node):
             if not holding:
                 await self._safe_end(goal, result)
             self.busy = False
-        self.get_logger().info(f"grasp_cable: outcome {result.outcome}: {result.message}")
+            self.get_logger().info(f"grasp_cable: outcome {result.outcome}: {result.message}")
         return result
 
     async def _safe_end(self, goal: ServerGoalHandle, result: GraspCable.Result) -> None:

@@ -18,6 +18,10 @@ a simulated time the caller gives. What is in the model:
   coupled as the PG70's rack couples them, and driven by one position servo
   whose force is limited to the PG70's grip force. The sensing finger's pad is
   its own geom, so the force on it is the force the pad feels;
+- the supports: end a clamped, end b in a clip that lets go when the cable pulls
+  it harder than ``PhysicsOptions.clip_hold_force_n`` (or when
+  :meth:`PhysicsCell.release_clip` says so); a released cable falls onto the
+  table and :attr:`PhysicsCell.on_supports` turns false;
 - the Panda of example-robot-data (its URDF and STL meshes, compiled by MuJoCo)
   with its joints set from the arm's state: drawn, not colliding (the planner
   keeps it clear of the cable).
@@ -42,6 +46,7 @@ from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP
 from remodel_grasp.planning.panda_model import ARM_JOINTS, SceneObject, find_robot_description
 from remodel_tactile.layout import PAD_SIDE_MM
 
+from .cables import CableMaterial
 from .errors import DeviceConfigError, SimSerialError
 from .world import FINGER_DEPTH_BEHIND_PAD_MM, CableSpec
 
@@ -60,36 +65,6 @@ REST_CLEARANCE_M = 0.12  # the gripper this far from every point of the cable ca
 
 class PhysicsModelError(SimSerialError):
     """The physical cell could not be built or stepped; the message says what and where."""
-
-
-@dataclass(frozen=True)
-class CableMaterial:
-    """What the rod is made of. The defaults are this simulation's assumptions for a 2.5 mm insulated wire.
-
-    ``bending_modulus_pa`` is the Young's modulus of a solid rod of the cable's diameter with the
-    cable's bending stiffness (1e8 Pa: EI = 1.9e-4 N m^2 for 2.5 mm, a stranded PVC wire that
-    holds its shape over a few centimetres but sags over half a metre); twisting as a rubbery
-    jacket (1/3 of it); ``density_kg_m3`` gives 12 g per metre at 2.5 mm (copper and PVC);
-    ``friction`` against the silicone pads (dry silicone on PVC grips: 1.0).
-    """
-
-    diameter_m: float = 0.0025
-    bending_modulus_pa: float = 1.0e8
-    twisting_modulus_pa: float = 3.3e7
-    density_kg_m3: float = 2450.0
-    friction: float = 1.0
-
-    def validated(self) -> CableMaterial:
-        for name, value, low, high in (
-            ("diameter_m", self.diameter_m, 0.0005, 0.01),
-            ("bending_modulus_pa", self.bending_modulus_pa, 1e5, 1e11),
-            ("twisting_modulus_pa", self.twisting_modulus_pa, 1e4, 1e11),
-            ("density_kg_m3", self.density_kg_m3, 100.0, 20000.0),
-            ("friction", self.friction, 0.05, 3.0),
-        ):
-            if not low <= value <= high:
-                raise DeviceConfigError(name, f"{value} is outside {low}..{high}")
-        return self
 
 
 @dataclass(frozen=True)
@@ -120,6 +95,11 @@ class PhysicsOptions:
     # enough that a jaw striking the cable at 30 mm/s peaks near the grip force (2 kg: 60 N).
     jaw_armature_kg: float = 0.5
     jaw_servo_gain_n_m: float = 2.0e5  # 0.05 mm of lag saturates a 5 N grip
+    # End b's clip lets go above this pull, N. Measured in this model: the settled 2.5 mm cable pulls it
+    # with 0.17 N, a 5 N grasp closing on it with at most 0.22 N; a hand that lifts the held cable
+    # reaches 2 N before the cable slips out of the 5 N grip. A light clip, as on the deliverable's
+    # supports (Figure 10), sits between the two.
+    clip_hold_force_n: float = 1.5
     with_panda: bool = True
     rest_when_idle: bool = True  # see PhysicsCell.step_to
 
@@ -132,6 +112,8 @@ class PhysicsOptions:
             raise DeviceConfigError("solver", f"'{self.solver}' is none of PGS, CG, Newton")
         if self.fine_half_span_m < 0.0:
             raise DeviceConfigError("fine_half_span_m", f"{self.fine_half_span_m} is negative")
+        if not 0.01 <= self.clip_hold_force_n <= 1000.0:
+            raise DeviceConfigError("clip_hold_force_n", f"{self.clip_hold_force_n} is outside 0.01..1000 N")
         return self
 
 
@@ -327,6 +309,9 @@ class PhysicsCell:
             ]
         )
         self._resting = False
+        self._clip = m.equality("cable_end_b").id
+        self._clip_released = False
+        self._woken = False
         self._jaw_actuator = m.actuator("jaws").id
         self._tcp_mocap = m.body_mocapid[m.body("tcp_target").id]
         self._hand_qpos = m.joint("hand").qposadr[0]
@@ -387,13 +372,36 @@ class PhysicsCell:
         steps = int(max(0, round((time_s - float(self.data.time)) / float(self.model.opt.timestep))))
         if not steps:
             return 0
-        if rest and self.options.rest_when_idle and self._idle():
+        if rest and self.options.rest_when_idle and not self._woken and self._idle():
             self._rest(self.data.time + steps * self.model.opt.timestep)
             return 0
         mujoco.mj_step(self.model, self.data, nstep=steps)
+        self._woken = False
         if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
             raise PhysicsModelError(f"the physics became unstable at t = {self.data.time:.3f} s")
+        if not self._clip_released and self.clip_force_n() > self.options.clip_hold_force_n:
+            self.release_clip()
         return steps
+
+    # -- the supports ---------------------------------------------------------------------------
+    def clip_force_n(self) -> float:
+        """How hard the cable pulls end b's clip now, N (0 once it has let go)."""
+        if self._clip_released:
+            return 0.0
+        rows = (self.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (self.data.efc_id == self._clip)
+        return float(np.linalg.norm(self.data.efc_force[rows]))
+
+    def release_clip(self) -> None:
+        """End b's clip lets go (the cable pulled it too hard, or someone knocked it out): the cable falls."""
+        self.data.eq_active[self._clip] = 0
+        self._clip_released = True
+        self._resting = False
+        self._woken = True  # still at rest this instant, but about to fall: step it
+
+    @property
+    def on_supports(self) -> bool:
+        """Whether the cable is still held by both supports (false from the moment the clip let go)."""
+        return not self._clip_released
 
     @property
     def resting(self) -> bool:
@@ -460,8 +468,18 @@ class PhysicsCell:
 
     def _contact_force(self, geoms: npt.NDArray[np.int64]) -> float:
         """Sum of the normal forces of the contacts between the cable and any of ``geoms``, N."""
+        return float(self._contacts_with(geoms)[1].sum())
+
+    def pad_contacts(self) -> tuple[FloatArray, FloatArray]:
+        """The cable's contacts on the sensing pad: their points (n, 3; world, m) and normal forces (n,; N).
+
+        Where along the pad the load sits: each touching capsule of the rod makes its own contacts.
+        """
+        return self._contacts_with(np.array([self._sensing_pad]))
+
+    def _contacts_with(self, geoms: npt.NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
         if self.data.ncon == 0:
-            return 0.0
+            return np.zeros((0, 3)), np.zeros(0)
         pairs = self.data.contact.geom
         cable = self._is_cable_geom[pairs]
         other = np.zeros(self.model.ngeom, dtype=bool)
@@ -469,11 +487,11 @@ class PhysicsCell:
         other_pairs = other[pairs]
         selected = np.flatnonzero((cable[:, 0] & other_pairs[:, 1]) | (cable[:, 1] & other_pairs[:, 0]))
         wrench = np.zeros(6)
-        total = 0.0
-        for k in selected:
+        forces = np.zeros(len(selected))
+        for i, k in enumerate(selected):
             mujoco.mj_contactForce(self.model, self.data, int(k), wrench)
-            total += float(wrench[0])
-        return total
+            forces[i] = wrench[0]
+        return np.array(self.data.contact.pos[selected]).reshape(-1, 3), forces
 
     def end_drift_m(self) -> float:
         """How far the cable's ends have left their supports, m (a cable torn off its supports reads large)."""

@@ -32,10 +32,19 @@ position shifts both supports and whose yaw turns the cable about the vertical).
 Faults for tests: ``sim/pg70_fault`` (std_msgs/UInt8, an SMP error code the
 PG70 latches) and ``camera_error_shift_m`` (the camera draws the cable
 displaced, as a mis-calibrated camera would, so the fingers miss it).
+
+The supports (physics world): end b sits in a clip that lets go when the cable
+pulls it harder than ``cable_clip_hold_force_n`` (a held cable lifted or dragged
+away); ``sim/drop_cable`` (std_msgs/Empty) knocks it out as a fault.
+``sim/cable_on_supports`` (std_msgs/Bool, latched) says whether the cable is
+still on both supports; ``sim/reset_cable`` (std_msgs/Empty) puts it back, at
+rest where it was last placed. Like ``sim/world_truth``, for the experiment
+only: no node of the real pipeline reads them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import threading
 import time
@@ -45,7 +54,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
 from remodel_common.frames import inverse
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
@@ -55,19 +64,20 @@ from remodel_vision.image_conversion import array_to_image, camera_info
 from rosgraph_msgs.msg import Clock
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import UInt8
+from std_msgs.msg import Bool, Empty, UInt8
 
 from remodel_msgs.msg import WireContact as WireContactMsg
 
 from .arm_view import ArmView, draw_silhouettes
-from .errors import SimSerialError
+from .cables import CABLES, cable_material
+from .errors import DeviceConfigError, SimSerialError
 from .finger_mechanics import FINGER_MODELS
-from .physics_cell import CableMaterial, PhysicsCell, PhysicsModelError, PhysicsOptions
+from .physics_cell import PhysicsCell, PhysicsModelError, PhysicsOptions
 from .synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
 from .tactile_physics import NO_CONTACT, SiliconeModel, WireContact
 from .virtual_finger import VirtualTactileDevice
 from .virtual_pg70 import VirtualPG70
-from .world import CableSpec, CameraRig, pad_contact
+from .world import CableSpec, CameraRig, load_tilt_along_chord, pad_contact
 
 
 @dataclass(frozen=True)
@@ -95,7 +105,14 @@ class SimWorldConfig:
     cable_end_a: tuple[float, ...] = param((0.55, -0.23, 0.40), "One support top, m (world)")
     cable_end_b: tuple[float, ...] = param((0.55, 0.23, 0.40), "The other support top, m (world)")
     cable_sag_m: float = param(0.02, "Sag of the cable at mid-span, m", 0.0, 0.3)
-    cable_diameter_m: float = param(0.0025, "Cable diameter, m", 0.0005, 0.01)
+    cable: str = param(
+        "figure_25",
+        "The cable, one of the deliverable's: figure_25 (2.5 mm, the grasp experiment's), wire_3 (3.5 mm, "
+        "Figure 21), wire_4 (1 mm, Figure 22); its diameter, stiffness, density and friction "
+        "(docs/physics_cell.md)",
+        choices=tuple(CABLES),
+    )
+    cable_diameter_m: float = param(0.0, "Cable diameter, m (0.0005 to 0.01); 0: the cable's own", 0.0, 0.01)
     camera_position: tuple[float, ...] = param((0.55, 0.0, 1.0), "Camera position, m (world); it looks straight down")
     background: str = param("drip", "What the camera sees behind the cable", choices=BACKGROUNDS)
     camera_noise_std: float = param(3.0, "Camera sensor noise per frame, grey levels", 0.0, 50.0, writable=True)
@@ -134,9 +151,22 @@ class SimWorldConfig:
         500.0,
     )
     cable_bending_modulus_pa: float = param(
-        1.0e8, "Young's modulus of a solid rod as stiff in bending as the cable, Pa (physics)", 1e5, 1e11
+        0.0,
+        "Young's modulus of a solid rod as stiff in bending as the cable, Pa (1e5 to 1e11; physics); 0: the "
+        "cable's own",
+        0.0,
+        1e11,
     )
-    cable_friction: float = param(1.0, "Friction of the cable on the pads (physics)", 0.05, 3.0)
+    cable_friction: float = param(
+        0.0, "Friction of the cable on the pads (0.05 to 3; physics); 0: the cable's own", 0.0, 3.0
+    )
+    cable_clip_hold_force_n: float = param(
+        1.5,
+        "End b's clip lets go when the cable pulls it harder than this, N (physics; end a is clamped). "
+        "The settled 2.5 mm cable pulls it with 0.17 N, a grasp closing on it with up to 0.22 N",
+        0.01,
+        1000.0,
+    )
 
 
 PARAMS = param_specs(SimWorldConfig)
@@ -157,11 +187,25 @@ class SimWorldNode(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__("sim_world", **kwargs)  # type: ignore[arg-type]
         self.config = declare_config(self, SimWorldConfig, self._on_config)
+        try:
+            self.material = cable_material(
+                self.config.cable,
+                self.config.cable_diameter_m,
+                self.config.cable_bending_modulus_pa,
+                self.config.cable_friction,
+            )
+        except DeviceConfigError as exc:
+            # Named as the parameter that set it: CableMaterial names its own fields.
+            names = {"diameter_m": "cable_diameter_m", "bending_modulus_pa": "cable_bending_modulus_pa"}
+            raise ConfigurationError(
+                names.get(exc.option, "cable_friction" if exc.option == "friction" else exc.option),
+                str(exc).split(": ", 1)[-1],
+            ) from exc
         self.cable = CableSpec(
             xyz(self.config.cable_end_a, "cable_end_a"),
             xyz(self.config.cable_end_b, "cable_end_b"),
             self.config.cable_sag_m,
-            self.config.cable_diameter_m,
+            self.material.diameter_m,
         ).validated()
         if self.config.stamp_with_sim_time and self.config.world != "physics":
             raise ConfigurationError("stamp_with_sim_time", "needs world physics: the geometric world has no clock")
@@ -216,6 +260,12 @@ class SimWorldNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, "sim/set_cable", self._on_set_cable, 10)
         self.create_subscription(UInt8, "sim/pg70_fault", self._on_pg70_fault, 10)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.on_supports_pub = self.create_publisher(Bool, "sim/cable_on_supports", latched)
+        self.on_supports_pub.publish(Bool(data=True))
+        self.cable_on_supports = True
+        self.create_subscription(Empty, "sim/drop_cable", self._on_drop_cable, 10)
+        self.create_subscription(Empty, "sim/reset_cable", self._on_reset_cable, 10)
         # The physical cell steps in its own thread: a camera frame (~0.1 s of work) or a slow callback
         # must not hold the engine, the PG70's stop and the pad back (the executor's timer would).
         self.physics_lock = threading.Lock()
@@ -259,15 +309,11 @@ class SimWorldNode(Node):
     def _build_physics(self, cable: CableSpec) -> PhysicsCell:
         """The MuJoCo cell with this cable, settled under gravity."""
         started = time.monotonic()
-        material = CableMaterial(
-            diameter_m=cable.diameter_m,
-            bending_modulus_pa=self.config.cable_bending_modulus_pa,
-            twisting_modulus_pa=self.config.cable_bending_modulus_pa / 3.0,
-            friction=self.config.cable_friction,
+        material = dataclasses.replace(self.material, diameter_m=cable.diameter_m)
+        options = PhysicsOptions(
+            timestep_s=self.config.physics_timestep_s, clip_hold_force_n=self.config.cable_clip_hold_force_n
         )
-        cell = PhysicsCell(
-            cable, self.scene_objects, material, PhysicsOptions(timestep_s=self.config.physics_timestep_s)
-        )
+        cell = PhysicsCell(cable, self.scene_objects, material, options)
         sag = float(np.max(cable.points_world()[:, 2]) - np.min(cell.cable_vertices_world()[:, 2]))
         self.get_logger().info(
             f"physics: a {cell.segments}-segment elastic rod, settled in {time.monotonic() - started:.2f} s "
@@ -309,7 +355,42 @@ class SimWorldNode(Node):
             with self.physics_lock:
                 self._rebuild_physics()
                 self.cable_world = self.physics.cable_points_world(0.002)
+                self._publish_on_supports()
         self.get_logger().info(f"cable moved: supports at {np.round(end_a, 3).tolist()}, {np.round(end_b, 3).tolist()}")
+
+    def _on_drop_cable(self, _msg: Empty) -> None:
+        if self.physics is None:
+            self.get_logger().warning("sim/drop_cable ignored: the geometric world's cable cannot fall")
+            return
+        with self.physics_lock:
+            self.get_logger().warning("fault: end b's clip knocked open (sim/drop_cable)")
+            self.physics.release_clip()
+            self._publish_on_supports()
+
+    def _on_reset_cable(self, _msg: Empty) -> None:
+        if self.physics is None:
+            return
+        with self.physics_lock:
+            self._rebuild_physics()
+            self.cable_world = self.physics.cable_points_world(0.002)
+            self.cable_moved = True
+            self._publish_on_supports()
+        self.get_logger().info("cable put back on its supports (sim/reset_cable)")
+
+    def _publish_on_supports(self) -> None:
+        """Say so when the cable came off its supports or is back on them (the physics lock is held)."""
+        cell = self.physics
+        on = cell is None or cell.on_supports
+        if on == self.cable_on_supports:
+            return
+        self.cable_on_supports = on
+        if not on and cell is not None:
+            hold_n = self.config.cable_clip_hold_force_n
+            self.get_logger().error(
+                f"physics: the cable came off end b's support (its clip holds {hold_n} N) and falls where physics "
+                "takes it. The trial cannot go on: sim/reset_cable puts it back"
+            )
+        self.on_supports_pub.publish(Bool(data=on))
 
     def _on_pg70_fault(self, msg: UInt8) -> None:
         self.pg70.inject_error(int(msg.data), self.pg70.clock())
@@ -423,6 +504,7 @@ class SimWorldNode(Node):
             elif jaw_force_n < 0.05:
                 self.pg70.release_object()
         self.physics_q = end_q
+        self._publish_on_supports()
         self.last_sim_clock_s = self.sim_clock_s()
         self.last_opening_m = cell.jaw_opening_m()
         contact, force = NO_CONTACT, 0.0
@@ -440,6 +522,10 @@ class SimWorldNode(Node):
                     cell.cable_points_world(), transform_tcp_to_world, cell.jaw_opening_m(), self.cable.diameter_m
                 )
                 if seen.on_pad:
+                    # Where along the pad the load sits, from the rod's contacts (rounded: the finger models
+                    # keep their responses by contact, and the engine's contacts jitter in the third digit).
+                    points, forces = cell.pad_contacts()
+                    tilt = load_tilt_along_chord(points, forces, transform_tcp_to_world, seen.offset_mm, seen.angle_rad)
                     contact = WireContact(
                         True,
                         seen.offset_mm,
@@ -447,6 +533,7 @@ class SimWorldNode(Node):
                         seen.curvature_per_mm,
                         self.cable.diameter_m * 1000.0,
                         force,
+                        round(tilt, 2),
                     )
         self._publish_contact(contact, force if contact.in_contact else 0.0)
         self.ticks += 1
@@ -524,17 +611,19 @@ class SimWorldNode(Node):
         facing = marker_camera[2, 3] > 0.05 and marker_camera[:3, 2] @ -marker_camera[:3, 3] > 0.0
         drawn_marker = bool(self.have_joint_states and facing)
         arm_in_view = (
-            self.arm_view.silhouettes(self.q, world_to_camera, DEFAULT_CAMERA) if self.have_joint_states else []
+            self.arm_view.silhouettes(self.q, world_to_camera, DEFAULT_CAMERA, finger_opening_m=opening_m)
+            if self.have_joint_states
+            else []
         )
         state: list[int] = []
         if self.config.repeatable_noise:
             # Noise from the seed and the scene's state: frames of a still scene repeat from run to run.
-            # (The opening matters only to a marker in view: the fingers may still be opening at home.)
+            # (The opening matters only to a marker or fingers in view: they may still be opening at home.)
             # The arm's joints matter only while it or the marker is in view: a frame of a still cable is
             # rendered once however the arm moves out of sight.
             seen = (
                 *(self.q if drawn_marker or arm_in_view else np.zeros(7)),
-                opening_m if drawn_marker else 0.0,
+                opening_m if drawn_marker or arm_in_view else 0.0,
                 *self.cable.end_a_m,
                 *self.cable.end_b_m,
                 *self.cable_world.mean(axis=0),  # the physical cable moves between still views

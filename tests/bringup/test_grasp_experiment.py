@@ -24,17 +24,27 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from remodel_bringup.cell import start_cell
-from remodel_bringup.grasp_demo import FINGER_ID, RECORDING, build_parser, cell_config
+from remodel_bringup.grasp_demo import (
+    FINGER_ID,
+    RECORDING,
+    CableFell,
+    Observer,
+    build_parser,
+    cell_config,
+    grasp_unless_the_cable_falls,
+)
 from remodel_bringup.launcher import ProcessGroup
 from remodel_common.topics import tactile_topic
 from remodel_grasp.grasp_client import GraspClient, GraspClientError, GraspReport
 from remodel_grasp.grasp_geometry import grasp_errors
+from remodel_grasp.planning.panda_model import READY_CONFIGURATION
 from remodel_grasp.regrasp_policy import Outcome
 from remodel_tactile.refined_fit import save_calibration_file
 from sensor_msgs.msg import JointState
 from sim_serial.calibration_rig import calibrate_device_fingers
-from std_msgs.msg import UInt8
+from std_msgs.msg import Bool, Empty, UInt8
 
 from remodel_msgs.action import GraspCable
 from remodel_msgs.msg import CableDetection, GripperState, WireContact
@@ -229,6 +239,39 @@ def test_cancel_stops_the_arm_where_it_is(cell):
     cell.spin_until(lambda: False, 1.0)
     np.testing.assert_allclose(joints[-1].position[:7], still, atol=1e-9)  # nothing moves after a cancel
     cell.node.destroy_subscription(subscription)
+
+
+def test_a_cable_that_falls_off_its_supports_ends_the_trial_with_its_own_outcome(cell):
+    joints: list = []
+    subscription = cell.node.create_subscription(JointState, "joint_states", joints.append, 100)
+    observer = Observer()
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    on_supports = cell.node.create_subscription(Bool, "sim/cable_on_supports", observer.on_supports, latched)
+    reset_pub = cell.node.create_publisher(Empty, "sim/reset_cable", 10)
+    drop_pub = cell.node.create_publisher(Empty, "sim/drop_cable", 10)
+    dropped: list[int] = []
+
+    def knock_the_clip_open_at_closing(feedback: GraspCable.Feedback) -> None:
+        if feedback.phase == GraspCable.Feedback.PHASE_CLOSE and not dropped:
+            drop_pub.publish(Empty())  # as if someone knocked the cable out of its clip as the fingers close
+            dropped.append(len(joints))
+
+    result = grasp_unless_the_cable_falls(
+        cell.client, observer, reset_pub, 120.0, max_regrasps=2, on_feedback=knock_the_clip_open_at_closing
+    )
+    assert dropped, "the trial never reached its closing phase"
+    assert isinstance(result, CableFell), result
+    assert result.phase != "before the trial" and "came off its supports" in result.message
+    assert observer.cable_on_supports  # put back for the next trial
+    assert cell.gripper_open()
+    np.testing.assert_allclose(joints[-1].position[:7], READY_CONFIGURATION, atol=1e-3)  # released, back home
+    with open(cell.tmp / "logs" / "sim_world.log") as log:
+        text = log.read()
+        assert "came off end b's support" in text and "put back on its supports" in text
+    report = cell.grasp(max_regrasps=5)  # the cable back where it was, the next trial goes as before
+    assert report.outcome == R.SUCCESS, report.message
+    for entity in (subscription, on_supports):
+        cell.node.destroy_subscription(entity)
 
 
 def test_planning_failure_ends_with_its_code(cell):

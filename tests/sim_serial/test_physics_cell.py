@@ -8,10 +8,11 @@ from remodel_common.frames import inverse, transform
 from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP
 from remodel_grasp.planning.panda_model import load_scene
 from scipy.spatial.transform import Rotation
+from sim_serial.cables import CABLES, CableMaterial, cable_material
 from sim_serial.errors import DeviceConfigError
 from sim_serial.pg70_physics import MotionEnd, PG70Physics
-from sim_serial.physics_cell import CableMaterial, PhysicsCell, PhysicsOptions
-from sim_serial.world import CableSpec, pad_contact
+from sim_serial.physics_cell import PhysicsCell, PhysicsOptions
+from sim_serial.world import MAX_LOAD_TILT, CableSpec, load_tilt_along_chord, pad_contact
 
 GRIP_N = 5.0
 CLOSING_SPEED_M_S = 0.06  # the coordinator's gripper speed
@@ -78,6 +79,42 @@ def test_closing_jaws_push_the_cable_to_the_middle_stop_on_it_and_press_with_the
     assert 0.07 < seen.angle_rad < 0.1  # the turned pad turned the cable with it, the rod's stiffness held it back
 
 
+def test_the_load_along_the_pad_comes_from_where_the_rods_contacts_press():
+    cell = PhysicsCell(CableSpec(), load_scene())
+    rest = cable_point_near(cell, 0.0)
+    tcp = tcp_over(rest, np.array([0.0, 0.0, 0.002]), turn_rad=0.15)
+    cell.set_arm(tcp)
+    cell.place_hand()
+    assert close_like_a_pg70(cell) is not None
+    points, forces = cell.pad_contacts()
+    assert len(forces) >= 2 and forces.sum() == pytest.approx(cell.pad_force_n())
+    on_pad = points @ np.linalg.inv(tcp @ TRANSFORM_PAD_TO_TCP)[:3, :3].T + inverse(tcp @ TRANSFORM_PAD_TO_TCP)[:3, 3]
+    assert np.all(np.abs(on_pad[:, :2]) <= 0.0125 + 1e-4)  # every contact lies on the 25 mm pad
+    seen = pad_contact(cell.cable_points_world(), tcp, cell.jaw_opening_m(), 0.0025)
+    tilt = load_tilt_along_chord(points, forces, tcp, seen.offset_mm, seen.angle_rad)
+    assert -MAX_LOAD_TILT <= tilt <= MAX_LOAD_TILT
+
+
+def test_the_load_tilt_follows_the_centre_of_force_along_the_chord():
+    tcp = tcp_over(np.array([0.55, 0.0, 0.38]), np.zeros(3))
+    pad_to_world = tcp @ TRANSFORM_PAD_TO_TCP
+
+    def world(points_pad_mm: list[tuple[float, float]]) -> np.ndarray:
+        xyz = np.array([[x / 1000.0, y / 1000.0, 0.0, 1.0] for x, y in points_pad_mm])
+        return (xyz @ pad_to_world.T)[:, :3]
+
+    # A wire along the pad's x through its centre: a 25 mm chord, h = 12.5 mm.
+    even = world([(-8.0, 0.0), (0.0, 0.0), (8.0, 0.0)])
+    assert load_tilt_along_chord(even, np.array([1.0, 1.0, 1.0]), tcp, 0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+    # Centre of force 2.5 mm toward +x: a linear load with tilt 3 * 2.5 / 12.5 = 0.6.
+    pair = world([(-5.0, 0.0), (5.0, 0.0)])
+    assert load_tilt_along_chord(pair, np.array([1.0, 3.0]), tcp, 0.0, 0.0) == pytest.approx(0.6, abs=0.01)
+    assert load_tilt_along_chord(pair, np.array([1.0, 3.0]), tcp, 0.0, np.pi) == pytest.approx(-0.6, abs=0.01)
+    one_end = world([(11.0, 0.0)])
+    assert load_tilt_along_chord(one_end, np.array([2.0]), tcp, 0.0, 0.0) == MAX_LOAD_TILT
+    assert load_tilt_along_chord(np.zeros((0, 3)), np.zeros(0), tcp, 0.0, 0.0) == 0.0
+
+
 def test_a_held_cable_is_dragged_and_springs_back_when_released():
     cell = PhysicsCell(CableSpec(), load_scene())
     rest = cable_point_near(cell, 0.0)
@@ -95,6 +132,42 @@ def test_a_held_cable_is_dragged_and_springs_back_when_released():
     cell.step_to(cell.time_s + 2.0)
     assert cell.pad_force_n() == 0.0
     assert np.linalg.norm(cable_point_near(cell, 0.0) - rest) < 5e-4  # its stiffness and weight took it back
+
+
+def test_a_cable_lifted_past_its_clips_hold_comes_off_its_supports_and_falls():
+    cell = PhysicsCell(CableSpec(), load_scene())
+    assert cell.on_supports and 0.05 < cell.clip_force_n() < 0.5  # the settled cable's own pull
+    rest = cable_point_near(cell, 0.0)
+    tcp = tcp_over(rest, np.zeros(3))
+    cell.set_arm(tcp)
+    cell.place_hand()
+    assert close_like_a_pg70(cell) is not None
+    assert cell.on_supports and cell.clip_force_n() < cell.options.clip_hold_force_n  # closing does not tear it
+    pulled = 0.0
+    for k in range(1, 161):  # up 40 mm in 0.8 s
+        lifted = tcp.copy()
+        lifted[2, 3] += 0.04 * k / 160
+        cell.set_arm(lifted)
+        pulled = max(pulled, cell.clip_force_n())
+        cell.step_to(cell.time_s + TICK_S)
+        if not cell.on_supports:
+            break
+    assert not cell.on_supports, f"the clip held, pulled with at most {pulled:.2f} N"
+    assert pulled > 0.5 * cell.options.clip_hold_force_n
+    cell.command_jaws(0.03, GRIP_N, pressing=False)
+    cell.step_to(cell.time_s + 2.0)
+    assert cell.end_drift_m() > 0.1  # end b left its support ...
+    assert cell.cable_vertices_world()[-1][2] < 0.01  # ... and lies on the table
+
+
+def test_a_clip_knocked_open_drops_the_cable_and_a_strong_clip_holds_it():
+    cell = PhysicsCell(CableSpec(), load_scene(), options=PhysicsOptions(with_panda=False))
+    cell.release_clip()
+    assert not cell.on_supports and cell.clip_force_n() == 0.0
+    cell.step_to(cell.time_s + 1.0)
+    assert cell.end_drift_m() > 0.05
+    weak = PhysicsCell(CableSpec(), load_scene(), options=PhysicsOptions(with_panda=False, clip_hold_force_n=0.05))
+    assert not weak.on_supports  # the cable's own weight pulled it out while it settled
 
 
 def test_an_idle_cable_rests_and_wakes_when_the_gripper_comes(settled):
@@ -119,11 +192,33 @@ def test_an_idle_cable_rests_and_wakes_when_the_gripper_comes(settled):
         (None, PhysicsOptions(timestep_s=0.05), "timestep_s"),
         (None, PhysicsOptions(solver="Fast"), "solver"),
         (None, PhysicsOptions(fine_segment_m=0.05, coarse_segment_m=0.01), "fine_segment_m"),
+        (None, PhysicsOptions(clip_hold_force_n=0.0), "clip_hold_force_n"),
     ],
 )
 def test_an_invalid_material_or_option_is_refused_by_name(material, options, field):
     with pytest.raises(DeviceConfigError, match=field):
         PhysicsCell(CableSpec(), material=material, options=options, settle_s=0.0)
+
+
+@pytest.mark.parametrize("name", sorted(CABLES))
+def test_each_of_the_deliverables_cables_hangs_between_its_supports(name):
+    material = CABLES[name]
+    cell = PhysicsCell(CableSpec(diameter_m=material.diameter_m), load_scene(), material)
+    vertices = cell.cable_vertices_world()
+    assert cell.on_supports and cell.end_drift_m() < 5e-4
+    assert 0.01 < CableSpec().end_a_m[2] - vertices[:, 2].min() < 0.05  # it sags, and stays up
+    geom = cell.model.body_geomadr[cell.model.body("cableB_first").id]
+    assert cell.model.geom_size[geom][0] == pytest.approx(material.diameter_m / 2)
+
+
+def test_a_cables_own_values_give_way_to_those_given_and_a_bad_one_is_refused_by_name():
+    assert cable_material("wire_4").diameter_m == pytest.approx(0.001)
+    thicker = cable_material("wire_4", diameter_m=0.002, friction=0.5)
+    assert (thicker.diameter_m, thicker.friction, thicker.bending_modulus_pa) == (0.002, 0.5, 1e8)
+    with pytest.raises(DeviceConfigError, match="diameter_m"):
+        cable_material("figure_25", diameter_m=0.02)
+    with pytest.raises(DeviceConfigError, match="wire_9"):
+        cable_material("wire_9")
 
 
 def test_the_pg70_closing_on_what_the_engine_found_ends_blocked_and_presses():

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
 from remodel_common.frames import inverse
 from remodel_grasp.grasp_sequence import marker_view_poses
@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from sim_serial.sim_world_node import SimWorldNode
 from sim_serial.synthetic import DEFAULT_CAMERA
+from std_msgs.msg import Bool, Empty
 
 from remodel_msgs.msg import WireContact
 from tests.conftest import spin_until
@@ -65,6 +66,39 @@ def test_a_malformed_scene_file_is_refused_with_the_file_and_the_object(ros_cont
     scene.write_text("objects:\n  - {name: table, shape: box, size: [1.0, 1.0], xyz: [0, 0, 0]}\n")
     with pytest.raises(ConfigurationError, match=r"scene\.yaml: object 0: .*size"):
         SimWorldNode(context=ros_context, parameter_overrides=world_params(port_dir, scene_file=str(scene)))
+
+
+def test_a_cable_diameter_outside_its_range_is_refused_by_its_parameter(ros_context, port_dir):
+    with pytest.raises(ConfigurationError, match=r"cable_diameter_m.*0\.0001 is outside"):
+        SimWorldNode(context=ros_context, parameter_overrides=world_params(port_dir, cable_diameter_m=0.0001))
+
+
+def test_a_dropped_cable_is_reported_off_its_supports_until_it_is_put_back(ros_context, executor, port_dir):
+    world = SimWorldNode(
+        context=ros_context, parameter_overrides=world_params(port_dir, camera_rate_hz=0.0, cable="wire_3")
+    )
+    viewer = Node("viewer", context=ros_context)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    states: list[bool] = []
+    viewer.create_subscription(Bool, "sim/cable_on_supports", lambda m: states.append(m.data), latched)
+    drop = viewer.create_publisher(Empty, "sim/drop_cable", 10)
+    reset = viewer.create_publisher(Empty, "sim/reset_cable", 10)
+    for node in (world, viewer):
+        executor.add_node(node)
+    try:
+        assert world.cable.diameter_m == pytest.approx(0.0035)  # Figure 21's wire
+        assert spin_until(executor, lambda: states == [True], 10)  # latched: a late subscriber hears it
+        drop.publish(Empty())
+        assert spin_until(executor, lambda: states[-1] is False, 10)
+        assert world.physics is not None
+        spin_until(executor, lambda: world.physics.end_drift_m() > 0.05, 5)  # it falls in the engine's time
+        assert world.physics.end_drift_m() > 0.05
+        reset.publish(Empty())
+        assert spin_until(executor, lambda: states[-1] is True, 20)
+        assert world.physics.end_drift_m() < 1e-3 and world.physics.on_supports
+    finally:
+        for node in (viewer, world):
+            node.destroy_node()
 
 
 def test_the_camera_draws_again_only_what_it_sees_move(ros_context, executor, port_dir):
