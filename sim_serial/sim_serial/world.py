@@ -123,16 +123,17 @@ def load_tilt_along_chord(
     offset_mm: float,
     angle_rad: float,
 ) -> float:
-    """How the load of the contacts ``points_world`` (m) with normal forces ``forces_n`` (N) varies along the
-    chord of the line (``offset_mm``, ``angle_rad``, pad frame) that lies over the pad.
+    """How the load along the chord of the line (``offset_mm``, ``angle_rad``, pad frame) that lies over
+    the pad varies, from the contacts at ``points_world`` (m) with normal forces ``forces_n`` (N).
 
-    The load is taken as linear along the chord, ``q(u) = q_mean (1 + tilt u / h)`` over the chord's half
-    length h (u from its middle, along the wire's direction (cos a, sin a)), and the tilt matches the
-    contacts' centre of force: a linear load's centroid lies ``tilt h / 3`` from the middle. 0 without
-    contacts; clipped to +-MAX_LOAD_TILT (one contact near an end of the chord is more than linear).
+    The load is taken as linear along the chord, ``q(u) = q_mid (1 + tilt (u - u_mid) / h)`` over the
+    chord's half length h, u along the wire's direction (cos a, sin a). Each contact's force samples the
+    load where it is (an engine's contact force follows the local penetration, and a rod's contacts sit
+    where its segments end, unevenly spaced: equal forces at uneven points are an even load, not one
+    heavier where the points crowd); a straight line fitted to force over u gives the tilt. 0 with fewer
+    than two contacts apart on the chord; clipped to +-MAX_LOAD_TILT.
     """
-    total = float(np.sum(forces_n))
-    if len(forces_n) == 0 or total <= 0.0:
+    if len(forces_n) < 2 or float(np.sum(forces_n)) <= 0.0:
         return 0.0
     transform_world_to_pad = inverse(transform_tcp_to_world @ TRANSFORM_PAD_TO_TCP)
     pad_mm = (points_world @ transform_world_to_pad[:3, :3].T + transform_world_to_pad[:3, 3]) * 1000.0
@@ -145,9 +146,14 @@ def load_tilt_along_chord(
     if not inside.any():
         return 0.0
     low, high = float(u[inside][0]), float(u[inside][-1])
-    middle, half_chord = 0.5 * (low + high), max(0.5 * (high - low), 1e-6)
-    centroid = float(np.sum(forces_n * ((pad_mm[:, :2] - foot) @ direction)) / total) - middle
-    return float(np.clip(3.0 * centroid / half_chord, -MAX_LOAD_TILT, MAX_LOAD_TILT))
+    middle, half_chord = 0.5 * (low + high), 0.5 * (high - low)
+    along = np.clip((pad_mm[:, :2] - foot) @ direction, low, high) - middle
+    if half_chord <= 0.0 or float(np.ptp(along)) < 1e-3:
+        return 0.0
+    slope, at_middle = np.polyfit(along, np.asarray(forces_n, dtype=float), 1)
+    if at_middle <= 0.0:
+        return 0.0
+    return float(np.clip(slope * half_chord / at_middle, -MAX_LOAD_TILT, MAX_LOAD_TILT))
 
 
 @dataclass(frozen=True)

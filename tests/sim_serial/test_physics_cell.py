@@ -92,7 +92,7 @@ def test_the_load_along_the_pad_comes_from_where_the_rods_contacts_press():
     assert np.all(np.abs(on_pad[:, :2]) <= 0.0125 + 1e-4)  # every contact lies on the 25 mm pad
     seen = pad_contact(cell.cable_points_world(), tcp, cell.jaw_opening_m(), 0.0025)
     tilt = load_tilt_along_chord(points, forces, tcp, seen.offset_mm, seen.angle_rad)
-    assert -MAX_LOAD_TILT <= tilt <= MAX_LOAD_TILT
+    assert abs(tilt) < 0.2  # a straight rod between parallel pads: about even, whatever its segments
 
 
 def test_the_load_tilt_follows_the_centre_of_force_along_the_chord():
@@ -104,14 +104,15 @@ def test_the_load_tilt_follows_the_centre_of_force_along_the_chord():
         return (xyz @ pad_to_world.T)[:, :3]
 
     # A wire along the pad's x through its centre: a 25 mm chord, h = 12.5 mm.
-    even = world([(-8.0, 0.0), (0.0, 0.0), (8.0, 0.0)])
-    assert load_tilt_along_chord(even, np.array([1.0, 1.0, 1.0]), tcp, 0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
-    # Centre of force 2.5 mm toward +x: a linear load with tilt 3 * 2.5 / 12.5 = 0.6.
+    even = world([(-11.0, 0.0), (-8.0, 0.0), (-8.0, 0.0), (2.0, 0.0), (12.0, 0.0)])
+    # Equal forces where a rod's segments end, unevenly spaced: an even load.
+    assert load_tilt_along_chord(even, np.full(5, 0.6), tcp, 0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+    # 1.6 N at -5 mm, 2.4 N at +5 mm: q = 2 N (1 + 0.04 u), tilt 0.04 * 12.5 = 0.5.
     pair = world([(-5.0, 0.0), (5.0, 0.0)])
-    assert load_tilt_along_chord(pair, np.array([1.0, 3.0]), tcp, 0.0, 0.0) == pytest.approx(0.6, abs=0.01)
-    assert load_tilt_along_chord(pair, np.array([1.0, 3.0]), tcp, 0.0, np.pi) == pytest.approx(-0.6, abs=0.01)
-    one_end = world([(11.0, 0.0)])
-    assert load_tilt_along_chord(one_end, np.array([2.0]), tcp, 0.0, 0.0) == MAX_LOAD_TILT
+    assert load_tilt_along_chord(pair, np.array([1.6, 2.4]), tcp, 0.0, 0.0) == pytest.approx(0.5, abs=1e-3)
+    assert load_tilt_along_chord(pair, np.array([1.6, 2.4]), tcp, 0.0, np.pi) == pytest.approx(-0.5, abs=1e-3)
+    assert load_tilt_along_chord(pair, np.array([0.5, 3.5]), tcp, 0.0, 0.0) == MAX_LOAD_TILT
+    assert load_tilt_along_chord(world([(11.0, 0.0)]), np.array([2.0]), tcp, 0.0, 0.0) == 0.0  # one: no slope
     assert load_tilt_along_chord(np.zeros((0, 3)), np.zeros(0), tcp, 0.0, 0.0) == 0.0
 
 
