@@ -340,8 +340,9 @@ class _PortWorker:
             samples = link.poll(fingers)
             now_ns, read_s = clock.now().nanoseconds, time.monotonic()
             for sample in samples:
-                # A legacy frame held back one poll keeps the time it was read.
-                stamp = Time(nanoseconds=now_ns - max(0, int((read_s - sample.read_s) * 1e9))).to_msg()
+                # A legacy frame held back one poll keeps the time it was read. (On simulated time the
+                # clock starts at 0 before /clock speaks: a stamp is never before it.)
+                stamp = Time(nanoseconds=max(0, now_ns - max(0, int((read_s - sample.read_s) * 1e9)))).to_msg()
                 channel = by_index[sample.finger.index]
                 volts = proto.counts_to_volts(sample.counts)
                 if channel.zero_requested:

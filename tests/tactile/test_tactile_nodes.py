@@ -127,6 +127,24 @@ def test_read_sensor_node_publishes_raw_and_offset_removed(ros_context, executor
             node.destroy_node()
 
 
+def test_on_simulated_time_before_the_clock_speaks_frames_are_stamped_zero_not_refused(ros_context, executor, port_dir):
+    """use_sim_time with no /clock yet: the node's time is 0, and a frame read a moment before the stamp
+    was taken must not go below it (rclpy refuses negative times: the reading thread died of it)."""
+    port = str(port_dir / "ttyUSB0")
+    with VirtualTactileDevice(port, ["F001"]):
+        node = read_node(ros_context, port, use_sim_time=True)
+        topic = "/" + tactile_topic(port, "F001", True)
+        rec = Recorder(ros_context, {topic: TactileSensorData})
+        for n in (node, rec):
+            executor.add_node(n)
+        try:
+            assert spin_until(executor, lambda: len(rec.got[topic]) >= 20, 15)
+            assert all((m.header.stamp.sec, m.header.stamp.nanosec) == (0, 0) for m in rec.got[topic])
+        finally:
+            for n in (node, rec):
+                n.destroy_node()
+
+
 def test_corrupt_frames_are_counted_never_published(ros_context, executor, port_dir):
     port = str(port_dir / "ttyUSB0")
     with VirtualTactileDevice(port, ["F001", "F002"], contact=Contact(offset_mm=2.0), record_sent=50000) as dev:
