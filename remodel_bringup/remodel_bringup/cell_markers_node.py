@@ -199,7 +199,8 @@ class CellMarkersNode(Node):
             radius, length = obj.size_m
             marker.scale.x = marker.scale.y = 2.0 * float(radius)
             marker.scale.z = float(length)
-        marker.color = _colour(0.6, 0.6, 0.65, 0.5)
+        # A keep-out region (where the cable hangs) is no solid: drawn faint and orange.
+        marker.color = _colour(1.0, 0.55, 0.1, 0.15) if obj.keep_out else _colour(0.6, 0.6, 0.65, 0.5)
         return marker
 
     def markers(self) -> MarkerArray:

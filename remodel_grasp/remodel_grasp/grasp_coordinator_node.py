@@ -213,6 +213,14 @@ class GraspCoordinatorNode(Node):
             timeout_s=self.config.planning_timeout_s,
             collision_model=self.config.collision_model,
         )
+        # Free-space motions also keep out of the scene's keep-out regions (where the cable hangs).
+        keep_out = [o.name for o in scene if o.keep_out]
+        keep_out_planner = (
+            JointPlanner(PandaModel(scene, tcp_offset_m=self.config.tcp_offset_m, with_keep_out=True), options,
+                         seed=self.config.seed)
+            if keep_out
+            else None
+        )  # fmt: skip
         self.motion = MotionPlanner(
             self.panda,
             JointPlanner(self.panda, options, seed=self.config.seed),
@@ -220,7 +228,10 @@ class GraspCoordinatorNode(Node):
             self.config.velocity_scale,
             self.config.acceleration_scale,
             self.config.approach_scale,
+            keep_out_planner=keep_out_planner,
         )
+        if keep_out:
+            self.get_logger().info(f"free-space motions keep out of {', '.join(keep_out)}")
         self.home = np.asarray(self.config.home_positions, dtype=float)
         # The planner's robot for robot_state_publisher / RViz / Foxglove, and each motion's TCP path.
         if self.config.publish_robot_description:

@@ -18,7 +18,7 @@ import numpy.typing as npt
 import pinocchio as pin
 from remodel_common.frames import rotation_about, transform
 
-from .errors import InvalidValueError
+from .errors import InvalidValueError, StartInCollisionError
 from .grasp_geometry import grasp_errors, offset_along
 from .planning.ik import IKSolution, solve_grasp_ik, solve_ik
 from .planning.panda_model import PandaModel
@@ -117,7 +117,7 @@ def perturb_grasp(
 
 
 def marker_view_poses(
-    camera_position_m: Sequence[float], distance_m: float = 0.5, spread_m: float = 0.08, tilt_rad: float = 0.25
+    camera_position_m: Sequence[float], distance_m: float = 0.42, spread_m: float = 0.08, tilt_rad: float = 0.25
 ) -> list[FloatArray]:
     """TCP poses that hold the finger's marker up toward a camera looking down from ``camera_position_m``.
 
@@ -125,6 +125,9 @@ def marker_view_poses(
     the world's x; four poses spread around the point ``distance_m`` below the camera and tilted, so
     that the marker corners of all of them together pin the camera's pose down far better than any one
     view (in simulation: about 1 mm and 0.13 deg, against several degrees from one face-on view).
+    Held so, the hand stands on its side and reaches about 10 cm below the TCP: at 0.5 m below the
+    camera it came down to the cable's height (0.37 to 0.41 m) beside it, and in the physical cell the
+    moves between the views knocked the cable off its supports; 0.42 m keeps it 4 cm above.
     """
     camera = np.asarray(camera_position_m, dtype=float)
     base_rotation = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # x = y_w, y = z_w, z = x_w
@@ -155,9 +158,17 @@ class MotionPlanner:
         velocity_scale: float = 0.5,
         acceleration_scale: float = 0.5,
         approach_scale: float = 0.15,
+        keep_out_planner: JointPlanner | None = None,
     ) -> None:
+        """``keep_out_planner``: a planner whose Panda has the scene's keep-out regions as obstacles; the
+        free-space motions (:meth:`to_configuration`, :meth:`to_pose`) plan with it where both their ends
+        lie outside every keep-out region."""
         self.panda = panda
         self.planner = planner
+        self.keep_out_planner = keep_out_planner
+        self.keep_out_names = (
+            {o.name for o in keep_out_planner.panda.scene if o.keep_out} if keep_out_planner is not None else set()
+        )
         self.rng = rng
         self.velocity_scale = velocity_scale
         self.acceleration_scale = acceleration_scale
@@ -172,22 +183,37 @@ class MotionPlanner:
             sample_period_s=self.sample_period_s,
         )
 
-    def _parametrize(self, waypoints: FloatArray, scale: float, blend: bool = True) -> JointTrajectory:
+    def _parametrize(
+        self, waypoints: FloatArray, scale: float, blend: bool = True, planner: JointPlanner | None = None
+    ) -> JointTrajectory:
         """Jerk-limited, within the Panda's limits (planning.trajectory); with ``blend``, through inner
-        waypoints without stopping where the blend stays inside the joint limits and collision-free."""
+        waypoints without stopping where the blend stays inside the joint limits and collision-free (for
+        ``planner``, the one that planned the path: a blend must keep out of what the path kept out of)."""
         panda = self.panda
+        planner = planner or self.planner
         return jerk_limited_parametrize(
             waypoints,
             panda.joint_names,
             panda.velocity_limits,
             panda.acceleration_limits,
             options=self._options(scale),
-            is_path_valid=self.planner.path_valid if blend else None,
+            is_path_valid=planner.path_valid if blend else None,
         )
 
+    def _free_space_path(self, q_start: FloatArray, q_goal: FloatArray) -> tuple[PlannedPath, JointPlanner]:
+        """A path around the keep-out regions too, unless an end lies inside one (a correction at the cable);
+        and the planner that planned it."""
+        if self.keep_out_planner is not None:
+            try:
+                return self.keep_out_planner.plan(q_start, q_goal), self.keep_out_planner
+            except StartInCollisionError as exc:  # the start or the goal collides
+                if not any(name in self.keep_out_names for pair in exc.pairs for name in pair):
+                    raise
+        return self.planner.plan(q_start, q_goal), self.planner
+
     def to_configuration(self, q_start: FloatArray, q_goal: FloatArray) -> PlannedMotion:
-        path = self.planner.plan(q_start, q_goal)
-        return PlannedMotion(self._parametrize(path.waypoints, 1.0), q_goal, None, path)
+        path, planner = self._free_space_path(q_start, q_goal)
+        return PlannedMotion(self._parametrize(path.waypoints, 1.0, planner=planner), q_goal, None, path)
 
     def to_pose(
         self, q_start: FloatArray, transform_tcp_to_world: FloatArray, allow_twin: bool = True
@@ -196,8 +222,8 @@ class MotionPlanner:
         target = pin.SE3(transform_tcp_to_world[:3, :3], transform_tcp_to_world[:3, 3])
         solve = solve_grasp_ik if allow_twin else solve_ik
         ik = solve(self.panda, target, q_start, self.rng)
-        path = self.planner.plan(q_start, ik.q)
-        return PlannedMotion(self._parametrize(path.waypoints, 1.0), ik.q, ik, path)
+        path, planner = self._free_space_path(q_start, ik.q)
+        return PlannedMotion(self._parametrize(path.waypoints, 1.0, planner=planner), ik.q, ik, path)
 
     def straight_to(self, q_start: FloatArray, transform_tcp_to_world: FloatArray) -> PlannedMotion:
         """The TCP along a straight line to the pose (approach and retreat), slowly."""

@@ -15,6 +15,7 @@ from remodel_grasp.errors import (
     TrajectoryError,
     UnreachablePoseError,
 )
+from remodel_grasp.grasp_sequence import MotionPlanner, marker_view_poses
 from remodel_grasp.planning.ik import FLIP_ABOUT_APPROACH, solve_grasp_ik, solve_ik
 from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION, PandaModel, load_scene
 from remodel_grasp.planning.planner import JointPlanner, PlannerOptions, cartesian_segment
@@ -56,6 +57,45 @@ def test_scene_objects_are_obstacles(panda):
     q[1], q[3] = 1.2, -1.5
     pairs = panda.colliding_pairs(q)
     assert panda.in_collision(q) and any("table" in pair for pair in pairs)
+
+
+def test_the_cables_keep_out_region_is_an_obstacle_only_where_asked_for(panda):
+    scene = load_scene()
+    assert [o.name for o in scene if o.keep_out] == ["cable_keep_out"]
+    assert "cable_keep_out" not in {o.name for o in panda.scene}  # the grasp's own motions may enter it
+    far = PandaModel(scene, with_keep_out=True)
+    at_the_cable = solve_ik(panda, grasp_pose(0.0, z=0.39), READY_CONFIGURATION, np.random.default_rng(0)).q
+    assert not panda.in_collision(at_the_cable)
+    assert any("cable_keep_out" in pair for pair in far.colliding_pairs(at_the_cable))
+
+
+def camera_pose_moves(motion: MotionPlanner) -> list[np.ndarray]:
+    """The joint samples of the camera-pose phase's motions: home, the four marker views, home."""
+    q, samples = READY_CONFIGURATION.copy(), []
+    for view in marker_view_poses((0.55, 0.0, 1.0)):
+        trajectory = motion.to_pose(q, view, allow_twin=False).trajectory
+        samples += list(trajectory.positions)
+        q = trajectory.positions[-1]
+    return samples + list(motion.to_configuration(q, READY_CONFIGURATION).trajectory.positions)
+
+
+def test_free_space_motions_keep_out_of_the_region_unless_they_end_in_it(panda):
+    far = PandaModel(load_scene(), with_keep_out=True)
+    options = PlannerOptions(timeout_s=2.0)
+
+    def motion_planner(keep_out: bool) -> MotionPlanner:
+        return MotionPlanner(
+            panda, JointPlanner(panda, options, seed=2), np.random.default_rng(2), 0.7, 0.7, 0.3,
+            keep_out_planner=JointPlanner(far, options, seed=2) if keep_out else None,
+        )  # fmt: skip
+
+    # Seed 2's plain paths sweep through where the cable hangs; kept out, none does (blends included).
+    assert any(far.in_collision(q) for q in camera_pose_moves(motion_planner(keep_out=False)))
+    motion = motion_planner(keep_out=True)
+    assert not any(far.in_collision(q) for q in camera_pose_moves(motion))
+    # A motion that ends at the cable (a correction) is planned as before, into the region.
+    correction = motion.to_pose(READY_CONFIGURATION, grasp_pose(0.0, z=0.39).homogeneous, allow_twin=False)
+    assert far.in_collision(correction.goal) and not panda.in_collision(correction.goal)
 
 
 def test_bad_scene_file_names_the_problem(tmp_path):

@@ -76,6 +76,9 @@ class SceneObject:
     size_m: tuple[float, ...]
     transform_object_to_world: FloatArray
     touches: tuple[str, ...] = ()  # robot bodies allowed to touch it (panda_link0 stands on the table)
+    # Not a solid: a region that free-space motions keep out of (where the cable hangs); the motions that
+    # go to the cable (the straight approach, the corrections, the retreat) may enter it.
+    keep_out: bool = False
 
     def geometry(self) -> coal.CollisionGeometry:
         if self.shape == "box":
@@ -127,6 +130,7 @@ def load_scene(path: str | os.PathLike[str] = DEFAULT_SCENE, _seen: tuple[Path, 
                     size_m=size,
                     transform_object_to_world=_transform(entry["xyz"], entry.get("rpy", (0.0, 0.0, 0.0))),
                     touches=tuple(entry.get("touches", ())),
+                    keep_out=bool(entry.get("keep_out", False)),
                 )
             )
         except (KeyError, TypeError, ValueError) as exc:
@@ -146,8 +150,11 @@ class PandaModel:
         scene: Sequence[SceneObject] = (),
         finger_opening_m: float = 0.06,
         tcp_offset_m: float = 0.0,
+        with_keep_out: bool = False,
     ) -> None:
-        """``finger_opening_m``: distance between the fingers for the collision model (0 to 0.08 m)."""
+        """``finger_opening_m``: distance between the fingers for the collision model (0 to 0.08 m).
+        ``with_keep_out``: the scene's keep-out regions are obstacles too (for free-space motions);
+        without, they are left out."""
         if not 0.0 <= finger_opening_m <= 0.08:
             raise ConfigurationError("finger_opening_m", f"{finger_opening_m} is outside [0, 0.08] m")
         self.finger_opening_m = finger_opening_m
@@ -181,7 +188,7 @@ class PandaModel:
         robot_geometries = list(range(geometry.ngeoms))
         geometry.addAllCollisionPairs()
         pin.removeCollisionPairs(model, geometry, str(description / "srdf" / "panda.srdf"))
-        self.scene = list(scene)
+        self.scene = [obj for obj in scene if with_keep_out or not obj.keep_out]
         for obj in self.scene:
             transform = obj.transform_object_to_world
             scene_id = geometry.addGeometryObject(
