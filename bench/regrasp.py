@@ -16,13 +16,16 @@ succeeds when the coordinator ends holding the cable within its tolerances
 cable an elastic rod the jaws push, squeeze and drag); ``--world geometric`` on the fixed cable.
 The JSON line adds ``world`` and ``real_time_factor`` (simulated over wall time, across the trials).
 
+``--cable`` picks the cable (figure_25, 2.5 mm; the deliverable's wire_3, 3.5 mm, and wire_4, 1 mm).
+The JSON's ``cable_off_supports`` counts the trials that ended with the cable pulled off its supports.
+
 ``--finger PRESET`` runs the cell with that finger physics (calibrated on 400 rig poses of it, as a lab
 calibrates its own finger); the mechanical presets make their own noise, so the tactile-noise ablation
 changes nothing there.
 
 Prints a summary, then one JSON line.
     python bench/regrasp.py [--trials 100] [--ablation-trials 20] [--finger profile|thin_layer|...]
-                            [--world physics|geometric]
+                            [--world physics|geometric] [--cable figure_25|wire_3|wire_4]
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import time
 from pathlib import Path
 
 from remodel_bringup.grasp_demo import DELIVERABLE, build_parser, run
+from sim_serial.cables import CABLES
 from sim_serial.finger_mechanics import FINGER_MODELS
 
 KEYS = {
@@ -63,6 +67,7 @@ def experiment(name: str, trials: int, seed: int, extra: list[str], output_dir: 
         success_rate=round(figures["success_rate"], 4),
         regrasps_mean=round(figures["regrasps_mean"], 3),
         diameter_mean_mm=round(figures["diameter_mean_mm"], 4),
+        cable_off_supports=int(figures["cable_off_supports"]),
         wall_s=round(figures["wall_s"], 1),
         real_time_factor=round(figures["real_time_factor"], 3),
     )
@@ -80,9 +85,13 @@ def main() -> None:
     parser.add_argument(
         "--world", default="physics", choices=("physics", "geometric"), help="the simulated world (default physics)"
     )
+    parser.add_argument("--cable", default="figure_25", choices=tuple(CABLES), help="the cable (sim_serial.cables)")
     args = parser.parse_args()
-    output_dir = Path(args.output_dir) / args.world / args.finger
-    finger = ["--finger-model", args.finger, "--calibration-poses", str(args.calibration_poses), "--world", args.world]
+    output_dir = Path(args.output_dir) / args.world / args.finger / args.cable
+    finger = [
+        *("--finger-model", args.finger, "--calibration-poses", str(args.calibration_poses)),
+        *("--world", args.world, "--cable", args.cable),
+    ]
 
     start = time.monotonic()
     main_run = experiment("all_error_sources", args.trials, args.seed, finger, output_dir)
@@ -127,7 +136,14 @@ def main() -> None:
         f"world: {args.world}"
         + (f", real-time factor {main_run['real_time_factor']:.2f}" if args.world == "physics" else "")
     )
-    figures = {"finger": args.finger, "world": args.world, **main_run, "ablations": ablations, "machine": machine}
+    figures = {
+        "finger": args.finger,
+        "world": args.world,
+        "cable": args.cable,
+        **main_run,
+        "ablations": ablations,
+        "machine": machine,
+    }
     figures["bench_wall_s"] = round(time.monotonic() - start, 1)
     print(json.dumps(figures))
 

@@ -373,6 +373,7 @@ def summary(trials: list[Trial]) -> dict[str, float]:
                 figures[f"{prefix}{stage}_{kind}_err_mean_{unit}"] = mean
                 figures[f"{prefix}{stage}_{kind}_err_std_{unit}"] = std
     figures["regrasps_mean"] = float(np.mean([t.regrasps for t in trials])) if trials else math.nan
+    figures["cable_off_supports"] = sum(t.outcome == CABLE_OFF_SUPPORTS for t in trials)
     figures["diameter_mean_mm"], figures["diameter_std_mm"] = stats([t.diameter_mm for t in ok])
     return figures
 
@@ -393,6 +394,8 @@ def print_table(figures: dict[str, float]) -> None:
             name = f"{label}, {'position' if kind == 'pos' else 'angle'} ({unit})"
             print(f"{name:33}{measured:>26}{true:>22}{f'{d_mean} +- {d_std}':>20}")
     print(f"success rate {figures['success_rate']:.0%}, {figures['regrasps_mean']:.2f} re-grasps per trial on average")
+    if figures.get("cable_off_supports"):
+        print(f"{figures['cable_off_supports']:.0f} trials ended with the cable pulled off its supports")
     if math.isfinite(figures.get("diameter_mean_mm", math.nan)):
         print(
             f"wire diameter from the gripper's opening while holding: {figures['diameter_mean_mm']:.2f} +- "

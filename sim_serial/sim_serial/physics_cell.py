@@ -151,6 +151,8 @@ def _quat_wxyz(rotation: FloatArray) -> FloatArray:
 def _scene_xml(objects: Sequence[SceneObject]) -> str:
     parts = []
     for obj in objects:
+        if obj.keep_out:
+            continue  # a region the planner keeps out of, nothing physical
         position = obj.transform_object_to_world[:3, 3]
         quat = _quat_wxyz(obj.transform_object_to_world[:3, :3])
         if obj.shape == "box":
@@ -311,6 +313,7 @@ class PhysicsCell:
         self._resting = False
         self._clip = m.equality("cable_end_b").id
         self._clip_released = False
+        self.clip_pull_at_release_n = math.nan  # what pulled the clip open (nan: knocked open, or still on)
         self._woken = False
         self._jaw_actuator = m.actuator("jaws").id
         self._tcp_mocap = m.body_mocapid[m.body("tcp_target").id]
@@ -379,8 +382,11 @@ class PhysicsCell:
         self._woken = False
         if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
             raise PhysicsModelError(f"the physics became unstable at t = {self.data.time:.3f} s")
-        if not self._clip_released and self.clip_force_n() > self.options.clip_hold_force_n:
-            self.release_clip()
+        if not self._clip_released:
+            pull = self.clip_force_n()
+            if pull > self.options.clip_hold_force_n:
+                self.clip_pull_at_release_n = pull
+                self.release_clip()
         return steps
 
     # -- the supports ---------------------------------------------------------------------------
@@ -397,6 +403,11 @@ class PhysicsCell:
         self._clip_released = True
         self._resting = False
         self._woken = True  # still at rest this instant, but about to fall: step it
+
+    def hand_to_cable_m(self) -> float:
+        """Distance from the pad's centre (the hand's target) to the nearest vertex of the rod, m."""
+        hand = self.data.mocap_pos[self._tcp_mocap]
+        return float(np.min(np.linalg.norm(self.cable_vertices_world() - hand, axis=1)))
 
     @property
     def on_supports(self) -> bool:

@@ -386,9 +386,12 @@ class SimWorldNode(Node):
         self.cable_on_supports = on
         if not on and cell is not None:
             hold_n = self.config.cable_clip_hold_force_n
+            pull_n = cell.clip_pull_at_release_n
+            why = f"pulled with {pull_n:.2f} N, its clip holds {hold_n} N" if pull_n == pull_n else "knocked open"
             self.get_logger().error(
-                f"physics: the cable came off end b's support (its clip holds {hold_n} N) and falls where physics "
-                "takes it. The trial cannot go on: sim/reset_cable puts it back"
+                f"physics: the cable came off end b's support ({why}; the pad's centre "
+                f"{cell.hand_to_cable_m() * 1000:.0f} mm from the cable, {cell.jaw_force_n():.1f} N on the jaws) and "
+                "falls where physics takes it. The trial cannot go on: sim/reset_cable puts it back"
             )
         self.on_supports_pub.publish(Bool(data=on))
 

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from remodel_common.frames import inverse, transform
 from remodel_grasp.grasp_geometry import TRANSFORM_PAD_TO_TCP
-from remodel_grasp.planning.panda_model import load_scene
+from remodel_grasp.grasp_sequence import MotionPlanner, marker_view_poses
+from remodel_grasp.planning.panda_model import READY_CONFIGURATION, PandaModel, load_scene
+from remodel_grasp.planning.planner import JointPlanner, PlannerOptions
 from scipy.spatial.transform import Rotation
 from sim_serial.cables import CABLES, CableMaterial, cable_material
 from sim_serial.errors import DeviceConfigError
@@ -169,6 +171,41 @@ def test_a_clip_knocked_open_drops_the_cable_and_a_strong_clip_holds_it():
     assert cell.end_drift_m() > 0.05
     weak = PhysicsCell(CableSpec(), load_scene(), options=PhysicsOptions(with_panda=False, clip_hold_force_n=0.05))
     assert not weak.on_supports  # the cable's own weight pulled it out while it settled
+
+
+@pytest.mark.parametrize("keep_out", [False, True])
+def test_the_camera_pose_moves_keep_clear_of_the_cable_only_around_its_keep_out_region(keep_out):
+    """The coordinator's camera-pose phase replayed on the physical cell, with the PG70 open at 30 mm."""
+    scene = load_scene()
+    panda = PandaModel(scene, tcp_offset_m=-0.0125)
+    options = PlannerOptions(timeout_s=2.0)
+    far = JointPlanner(PandaModel(scene, tcp_offset_m=-0.0125, with_keep_out=True), options, seed=2)
+    motion = MotionPlanner(
+        panda, JointPlanner(panda, options, seed=2), np.random.default_rng(2), 0.7, 0.7, 0.3,
+        keep_out_planner=far if keep_out else None,
+    )  # fmt: skip
+    cell = PhysicsCell(CableSpec(), scene, options=PhysicsOptions(with_panda=False))
+    cell.command_jaws(0.03, GRIP_N, pressing=False)
+    cell.set_arm(panda.tcp_pose(READY_CONFIGURATION).homogeneous)
+    cell.place_hand()
+    q, jaw_force_n = READY_CONFIGURATION.copy(), 0.0
+    for view in [*marker_view_poses((0.55, 0.0, 1.0)), None]:
+        trajectory = (
+            motion.to_pose(q, view, allow_twin=False)
+            if view is not None
+            else motion.to_configuration(q, READY_CONFIGURATION)
+        ).trajectory
+        start = cell.time_s
+        for t in np.arange(0.0, trajectory.times_s[-1], 0.01):
+            q_t = np.array([np.interp(t, trajectory.times_s, trajectory.positions[:, j]) for j in range(7)])
+            cell.set_arm(panda.tcp_pose(q_t).homogeneous)
+            cell.step_to(start + t + 0.01)
+            jaw_force_n = max(jaw_force_n, cell.jaw_force_n())
+        q = trajectory.positions[-1]
+    if keep_out:
+        assert jaw_force_n == 0.0 and cell.on_supports  # the jaws never touched the cable
+    else:
+        assert jaw_force_n > 1.0 and not cell.on_supports  # seed 2's plain paths strike it off its supports
 
 
 def test_an_idle_cable_rests_and_wakes_when_the_gripper_comes(settled):
