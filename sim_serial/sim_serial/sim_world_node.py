@@ -218,6 +218,7 @@ class SimWorldNode(Node):
         self.last_frame: tuple[tuple[float, ...], Image] | None = None  # the last frame's scene and image
         self.frames_rendered = 0  # camera frames drawn (a still scene's frames are published again, not drawn)
         self.ticks, self.longest_tick_gap_s = 0, 0.0
+        self.tilts_in_contact: list[float] = []  # WireContact.load_tilt of each tick in contact, for the log
         self.last_tick_wall_s: float | None = None
         self.cable_moved = False
         self.physics_paced_wall_s = 0.0
@@ -539,15 +540,25 @@ class SimWorldNode(Node):
                         round(tilt, 2),
                     )
         self._publish_contact(contact, force if contact.in_contact else 0.0)
+        if contact.in_contact:
+            self.tilts_in_contact.append(contact.load_tilt)
         self.ticks += 1
         if self.last_tick_wall_s is not None:
             self.longest_tick_gap_s = max(self.longest_tick_gap_s, wall_s - self.last_tick_wall_s)
         self.last_tick_wall_s = wall_s
         if self.sim_clock_s() - self.rtf_logged_sim_s >= 30.0:
             self.rtf_logged_sim_s = self.sim_clock_s()
+            tilts = np.abs(self.tilts_in_contact)
+            load = (
+                f"; the load's tilt along the pad over {len(tilts)} ticks in contact: median {np.median(tilts):.2f}, "
+                f"95th percentile {np.percentile(tilts, 95):.2f}"
+                if len(tilts)
+                else ""
+            )
+            self.tilts_in_contact = []
             self.get_logger().info(
                 f"physics: real-time factor {self.real_time_factor():.2f} since start; {self.ticks} ticks, "
-                f"the longest gap between two {self.longest_tick_gap_s * 1000:.0f} ms"
+                f"the longest gap between two {self.longest_tick_gap_s * 1000:.0f} ms{load}"
             )
             self.ticks, self.longest_tick_gap_s = 0, 0.0
         sim_ns = round(self.sim_clock_s() * 1e9)
@@ -576,7 +587,8 @@ class SimWorldNode(Node):
             self.get_logger().info(
                 f"physics: the cable {'lies on' if contact.in_contact else 'left'} the pad"
                 + (
-                    f" at {contact.offset_mm:.2f} mm, {contact.angle_rad:.3f} rad, {force:.1f} N"
+                    f" at {contact.offset_mm:.2f} mm, {contact.angle_rad:.3f} rad, {force:.1f} N, the load's tilt "
+                    f"along it {contact.load_tilt:+.2f}"
                     if contact.in_contact
                     else ""
                 )
