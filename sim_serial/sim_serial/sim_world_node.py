@@ -56,6 +56,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
+from remodel_common.fast_lane import FastLane
 from remodel_common.frames import inverse
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, marker_in_world
@@ -258,7 +259,11 @@ class SimWorldNode(Node):
         self.finger.start()
         self.pg70.start()
         self.truth_pub = self.create_publisher(WireContactMsg, "sim/world_truth", 10)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
+        # The arm's state on a thread of its own: the camera's render (~0.1 s) holds the executor, and the
+        # physics must not learn late where the hand is (the jaws closed up to 8 mm short of the approach's
+        # end when it did: the arm's state was up to 188 ms old).
+        self.lane = FastLane(self)
+        self.lane.add(JointState, "joint_states", qos_profile_sensor_data, self._on_joint_states)
         self.create_subscription(PoseStamped, "sim/set_cable", self._on_set_cable, 10)
         self.create_subscription(UInt8, "sim/pg70_fault", self._on_pg70_fault, 10)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -680,6 +685,8 @@ class SimWorldNode(Node):
         self.info_pub.publish(self.info)
 
     def destroy_node(self) -> None:
+        if getattr(self, "lane", None) is not None:
+            self.lane.stop()
         if getattr(self, "physics_thread", None) is not None:
             self.physics_stop.set()
             self.physics_thread.join(timeout=2.0)  # type: ignore[union-attr]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import time
 
 import numpy as np
 import pinocchio as pin
@@ -98,6 +99,27 @@ def test_a_dropped_cable_is_reported_off_its_supports_until_it_is_put_back(ros_c
         assert world.physics.end_drift_m() < 1e-3 and world.physics.on_supports
     finally:
         for node in (viewer, world):
+            node.destroy_node()
+
+
+def test_the_arms_state_reaches_the_physics_while_the_executor_is_busy(ros_context, port_dir):
+    """joint_states are served by a thread of their own: a camera render (~0.1 s) holding sim_world's
+    executor must not leave the physics with an old arm state. Here the executor is not spun at all."""
+    world = SimWorldNode(context=ros_context, parameter_overrides=world_params(port_dir, camera_rate_hz=0.0))
+    arm = Node("arm", context=ros_context)
+    publisher = arm.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
+    q = READY_CONFIGURATION + 0.01
+    try:
+        deadline = time.monotonic() + 10.0
+        while not world.have_joint_states and time.monotonic() < deadline:
+            msg = JointState(name=list(ARM_JOINTS), position=list(q))
+            msg.header.stamp = arm.get_clock().now().to_msg()
+            publisher.publish(msg)
+            time.sleep(0.01)
+        assert world.have_joint_states, "no joint state reached sim_world without its executor"
+        np.testing.assert_allclose(world.q, q)
+    finally:
+        for node in (arm, world):
             node.destroy_node()
 
 
