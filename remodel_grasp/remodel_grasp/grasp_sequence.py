@@ -125,10 +125,11 @@ def marker_view_poses(
     the world's x; four poses spread around the point ``distance_m`` below the camera and tilted, so
     that the marker corners of all of them together pin the camera's pose down far better than any one
     view (in simulation, with the views at 0.5 m: about 1 mm and 0.13 deg, against several degrees from
-    one face-on view; not measured again at 0.42 m). Held so, the hand stands on its side and reaches
-    about 10 cm below the TCP: at 0.5 m below the camera it came down to the cable's height (0.37 to
-    0.41 m) beside it, and in the physical cell the moves between the views knocked the cable off its
-    supports; 0.42 m keeps it 4 cm above.
+    one face-on view; at 0.42 m, in make demo, the camera's position within 0.5 mm).
+
+    Held so, the hand stands on its side and reaches about 10 cm below the TCP: at 0.5 m below the
+    camera it came down to the cable's height (0.37 to 0.41 m) beside it, and in the physical cell the
+    moves between the views knocked the cable off its supports; 0.42 m keeps it 4 cm above.
     """
     camera = np.asarray(camera_position_m, dtype=float)
     base_rotation = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # x = y_w, y = z_w, z = x_w
