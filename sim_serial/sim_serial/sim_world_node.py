@@ -519,7 +519,8 @@ class SimWorldNode(Node):
         contact, force = NO_CONTACT, 0.0
         if not cell.resting:
             self.cable_moved = True
-            force = cell.pad_force_n()
+            points, forces = cell.pad_contacts()  # where along the pad, and how hard
+            force = float(forces.sum())
             if force > 3.0 * force_limit_n:
                 # A transient of the engine (a jaw striking the cable); the finger's range ends at 100 N.
                 self.get_logger().warning(
@@ -531,9 +532,8 @@ class SimWorldNode(Node):
                     cell.cable_points_world(), transform_tcp_to_world, cell.jaw_opening_m(), self.cable.diameter_m
                 )
                 if seen.on_pad:
-                    # Where along the pad the load sits, from the rod's contacts (rounded: the finger models
+                    # How the load varies along the pad, from the rod's contacts (rounded: the finger models
                     # keep their responses by contact, and the engine's contacts jitter in the third digit).
-                    points, forces = cell.pad_contacts()
                     tilt = load_tilt_along_chord(points, forces, transform_tcp_to_world, seen.offset_mm, seen.angle_rad)
                     contact = WireContact(
                         True,
