@@ -40,9 +40,10 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import RemodelError
 from remodel_common.progress import format_time_left, time_left_s
+from remodel_common.qos import LATCHED
 from remodel_common.topics import first_order_topic, tactile_topic, wire_estimate_topic
 from remodel_grasp.errors import GraspClientError
 from remodel_grasp.grasp_client import GraspClient, GraspReport
@@ -138,6 +139,11 @@ class Observer:
         with self.lock:
             self.cable_on_supports = bool(msg.data)
 
+    def supported(self) -> bool:
+        """Whether the cable is on its supports, as sim_world last said."""
+        with self.lock:
+            return self.cable_on_supports
+
     def film_frame(self) -> None:
         """Keep what the camera and the pad show now, while a trial is filmed (a timer calls it)."""
         with self.lock:
@@ -204,16 +210,13 @@ def grasp_unless_the_cable_falls(
 ) -> GraspReport | CableFell:
     """One goal, watched: a cable that comes off its supports cancels it, then the coordinator lets go and
     goes home and the cable is put back. Raises GraspClientError when a goal is refused or does not end."""
-    with observer.lock:
-        fell_before = not observer.cable_on_supports
+    fell_before = not observer.supported()
     if not fell_before:
         if not client.grasp(**goal):
             raise GraspClientError("grasp_cable refused the goal; see the coordinator's log")
         started = time.monotonic()
         while not client.is_task_complete():
-            with observer.lock:
-                fell = not observer.cable_on_supports
-            if fell:
+            if not observer.supported():
                 break
             if time.monotonic() - started > timeout_s:
                 raise GraspClientError(f"the goal did not end within {timeout_s} s")
@@ -231,11 +234,7 @@ def grasp_unless_the_cable_falls(
         raise GraspClientError(f"the coordinator could not release and go home: {released.message}")
     reset_pub.publish(Empty())
 
-    def back_on() -> bool:
-        with observer.lock:
-            return observer.cable_on_supports
-
-    if not client.spin(back_on, 30.0):
+    if not client.spin(observer.supported, 30.0):
         raise GraspClientError("sim_world did not put the cable back on its supports within 30 s")
     client.spin(lambda: False, 1.0)  # the camera's next frames show it back
     return CableFell(phase)
@@ -254,8 +253,7 @@ def run_trials(args: argparse.Namespace, group: ProcessGroup, context: Context) 
     node.create_subscription(Clock, "/clock", observer.on_clock, 10)
     node.create_subscription(Image, "image", observer.keep("camera"), qos_profile_sensor_data)
     node.create_timer(1.0 / FILM_RATE_HZ, observer.film_frame)
-    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    node.create_subscription(Bool, "sim/cable_on_supports", observer.on_supports, latched)
+    node.create_subscription(Bool, "sim/cable_on_supports", observer.on_supports, LATCHED)
     reset_pub = node.create_publisher(Empty, "sim/reset_cable", 10)
     # The second trial is filmed (the first begins with the long camera-pose phase).
     filmed = 1 if args.trials > 1 else 0

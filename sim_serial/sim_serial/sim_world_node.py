@@ -54,10 +54,11 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
 from remodel_common.fast_lane import FastLane
 from remodel_common.frames import inverse
+from remodel_common.qos import LATCHED
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_grasp.grasp_geometry import DEFAULT_TRANSFORM_MARKER_TO_FINGER, marker_in_world
 from remodel_grasp.planning.panda_model import ARM_JOINTS, DEFAULT_SCENE, PandaModel, load_scene
@@ -266,8 +267,7 @@ class SimWorldNode(Node):
         self.lane.add(JointState, "joint_states", qos_profile_sensor_data, self._on_joint_states)
         self.create_subscription(PoseStamped, "sim/set_cable", self._on_set_cable, 10)
         self.create_subscription(UInt8, "sim/pg70_fault", self._on_pg70_fault, 10)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.on_supports_pub = self.create_publisher(Bool, "sim/cable_on_supports", latched)
+        self.on_supports_pub = self.create_publisher(Bool, "sim/cable_on_supports", LATCHED)
         self.on_supports_pub.publish(Bool(data=True))
         self.cable_on_supports = True
         self.create_subscription(Empty, "sim/drop_cable", self._on_drop_cable, 10)

@@ -24,7 +24,6 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from remodel_bringup.cell import start_cell
 from remodel_bringup.grasp_demo import (
     FINGER_ID,
@@ -36,6 +35,7 @@ from remodel_bringup.grasp_demo import (
     grasp_unless_the_cable_falls,
 )
 from remodel_bringup.launcher import ProcessGroup
+from remodel_common.qos import LATCHED
 from remodel_common.topics import tactile_topic
 from remodel_grasp.grasp_client import GraspClient, GraspClientError, GraspReport
 from remodel_grasp.grasp_geometry import grasp_errors
@@ -245,8 +245,7 @@ def test_a_cable_that_falls_off_its_supports_ends_the_trial_with_its_own_outcome
     joints: list = []
     subscription = cell.node.create_subscription(JointState, "joint_states", joints.append, 100)
     observer = Observer()
-    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    on_supports = cell.node.create_subscription(Bool, "sim/cable_on_supports", observer.on_supports, latched)
+    on_supports = cell.node.create_subscription(Bool, "sim/cable_on_supports", observer.on_supports, LATCHED)
     reset_pub = cell.node.create_publisher(Empty, "sim/reset_cable", 10)
     drop_pub = cell.node.create_publisher(Empty, "sim/drop_cable", 10)
     dropped: list[int] = []

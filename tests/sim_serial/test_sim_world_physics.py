@@ -10,9 +10,10 @@ import pinocchio as pin
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
 from remodel_common.frames import inverse
+from remodel_common.qos import LATCHED
 from remodel_grasp.grasp_sequence import marker_view_poses
 from remodel_grasp.planning.ik import solve_ik
 from remodel_grasp.planning.panda_model import ARM_JOINTS, READY_CONFIGURATION, PandaModel
@@ -79,9 +80,8 @@ def test_a_dropped_cable_is_reported_off_its_supports_until_it_is_put_back(ros_c
         context=ros_context, parameter_overrides=world_params(port_dir, camera_rate_hz=0.0, cable="wire_3")
     )
     viewer = Node("viewer", context=ros_context)
-    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     states: list[bool] = []
-    viewer.create_subscription(Bool, "sim/cable_on_supports", lambda m: states.append(m.data), latched)
+    viewer.create_subscription(Bool, "sim/cable_on_supports", lambda m: states.append(m.data), LATCHED)
     drop = viewer.create_publisher(Empty, "sim/drop_cable", 10)
     reset = viewer.create_publisher(Empty, "sim/reset_cable", 10)
     for node in (world, viewer):
