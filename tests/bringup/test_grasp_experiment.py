@@ -75,7 +75,13 @@ class Cell:
         self.ports = tmp / "dev"
         self.ports.mkdir()
         quick = {"detection_timeout_s": 4.0, "search_offsets_mm": [6.0]}  # keep the fault tests short
-        start_cell(self.group, cell_config(self.args, self.ports, self.calibration, quick))
+        try:
+            start_cell(self.group, cell_config(self.args, self.ports, self.calibration, quick))
+        except BaseException:
+            # A cell that did not come up must not outlive the module: its nodes would answer every later test.
+            self.print_log_tails()
+            self.group.stop()
+            raise
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = Node("experiment_test", context=self.context)
