@@ -8,7 +8,9 @@ see docs/tactile_finger_models.md). The estimators are first calibrated on
 the simulated bench rig (--calibration-poses of its own poses, read through a
 real pty); the test contacts are new: --contacts over the whole range and
 --near-goal-contacts near the grasp goal (|offset| <= 1 mm, |angle| <= 0.05 rad),
-where the re-grasp decides. Prints a summary, then one JSON line.
+where the re-grasp decides, and --tilted-contacts near the goal whose load varies
+along the wire (WireContact.load_tilt uniform in +-0.3, as a cable pulled to one
+side presses one end of the chord harder). Prints a summary, then one JSON line.
 
     python bench/wire_accuracy.py [--finger profile] [--contacts 1000] [--seed 0]
 """
@@ -16,6 +18,7 @@ where the re-grasp decides. Prints a summary, then one JSON line.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import time
@@ -63,6 +66,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="the finger's seed (as tactile_device --seed)")
     parser.add_argument("--calibration-poses", type=int, default=400)
     parser.add_argument("--near-goal-contacts", type=int, default=500)
+    parser.add_argument(
+        "--tilted-contacts", type=int, default=500, help="near the goal, the load tilted along the wire by up to 0.3"
+    )
     parser.add_argument("--finger", default="profile", choices=FINGER_MODELS, help="the simulated finger's model")
     args = parser.parse_args()
 
@@ -87,6 +93,12 @@ def main() -> None:
     truth = contacts(args.contacts, rng)
     frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in truth], dtype=np.float64)
     near_frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in near], dtype=np.float64)
+    # Drawn last, so that the contacts above stay those of earlier runs.
+    tilted = [
+        dataclasses.replace(c, load_tilt=float(rng.uniform(-0.3, 0.3)))
+        for c in contacts(args.tilted_contacts, rng, max_offset_mm=1.0, max_angle_rad=0.05)
+    ]
+    tilted_frames = np.array([counts_to_volts(physics.sample_counts(c, rng)) - offset for c in tilted])
 
     stages.update(2, "Algorithm 1 and refined fits")
     seed_est = SeedWireEstimator()
@@ -125,8 +137,8 @@ def main() -> None:
     # The learned-response estimator (wire_params_node's default), from the same calibration.
     learned_est = LearnedWireEstimator(calibration.learned)
 
-    def learned_errors(frame_set, truth_set):  # type: ignore[no-untyped-def]
-        fits = [learned_est.estimate(f) for f in frame_set]
+    def learned_errors(frame_set, truth_set, estimator=learned_est):  # type: ignore[no-untyped-def]
+        fits = [estimator.estimate(f) for f in frame_set]
         pairs = [(f, c) for f, c in zip(fits, truth_set, strict=True) if f.in_contact]
         offset_err = np.array([abs(f.offset_mm - c.offset_mm) for f, c in pairs])
         angle_err = np.array([abs(f.angle_rad - c.angle_rad) for f, c in pairs])
@@ -139,6 +151,12 @@ def main() -> None:
     stages.update(4, "learned fits and timing")
     learn_off, learn_ang, learn_inside = learned_errors(frames, truth)
     near_learn_off, near_learn_ang, near_learn_inside = learned_errors(near_frames, near)
+    tilt_learn_off, tilt_learn_ang, tilt_learn_inside = learned_errors(tilted_frames, tilted)
+    even_est = LearnedWireEstimator(calibration.learned, follow_load_tilt=False)
+    tilt_even_off, tilt_even_ang, _ = learned_errors(tilted_frames, tilted, even_est)
+    tilt_seed = [seed_est.estimate(f) for f in tilted_frames]
+    tilt_seed_off = np.array([abs(f.offset_mm - c.offset_mm) for f, c in zip(tilt_seed, tilted, strict=True)])
+    tilt_seed_ang = np.array([abs(f.angle_rad - c.angle_rad) for f, c in zip(tilt_seed, tilted, strict=True)])
     # wire_params_node has Algorithm 1's fit of each frame already: time the learned estimate given it.
     # (Row views of an array are new objects at each iteration: pair each frame with its seed explicitly.)
     with_seeds = [(frame, seed_est.estimate(frame)) for frame in frames]
@@ -193,6 +211,13 @@ def main() -> None:
         f"{learn_inside[1] * 100:.1f} % (near the goal {near_learn_inside[0] * 100:.1f} / "
         f"{near_learn_inside[1] * 100:.1f} %); {learned_us:.1f} us a frame beside Algorithm 1's fit"
     )
+    print(
+        f"near the goal, the load tilted along the wire ({args.tilted_contacts} contacts, tilt up to 0.3): offset / "
+        f"angle MAE Algorithm 1 {np.nanmean(tilt_seed_off):.3f} mm / {np.nanmean(tilt_seed_ang):.4f} rad, learned "
+        f"{np.mean(tilt_learn_off):.3f} mm / {np.mean(tilt_learn_ang):.4f} rad (inside 2 sigma "
+        f"{tilt_learn_inside[0] * 100:.1f} / {tilt_learn_inside[1] * 100:.1f} %), learned assuming an even load "
+        f"{np.mean(tilt_even_off):.3f} mm / {np.mean(tilt_even_ang):.4f} rad"
+    )
     for d, (so, ro, sa, ra) in per_diameter.items():
         print(f"  {d} mm wire: offset MAE {so:.3f} -> {ro:.3f} mm, angle MAE {sa:.4f} -> {ra:.4f} rad")
     print(
@@ -234,6 +259,15 @@ def main() -> None:
                 "learned_angle_inside_2sigma": round(learn_inside[1], 3),
                 "near_learned_offset_inside_2sigma": round(near_learn_inside[0], 3),
                 "near_learned_angle_inside_2sigma": round(near_learn_inside[1], 3),
+                "tilted_contacts": args.tilted_contacts,
+                "tilted_seed_offset_mae_mm": round(float(np.nanmean(tilt_seed_off)), 4),
+                "tilted_seed_angle_mae_rad": round(float(np.nanmean(tilt_seed_ang)), 5),
+                "tilted_learned_offset_mae_mm": round(float(np.mean(tilt_learn_off)), 4),
+                "tilted_learned_angle_mae_rad": round(float(np.mean(tilt_learn_ang)), 5),
+                "tilted_learned_offset_inside_2sigma": round(tilt_learn_inside[0], 3),
+                "tilted_learned_angle_inside_2sigma": round(tilt_learn_inside[1], 3),
+                "tilted_even_load_offset_mae_mm": round(float(np.mean(tilt_even_off)), 4),
+                "tilted_even_load_angle_mae_rad": round(float(np.mean(tilt_even_ang)), 5),
                 # Given Algorithm 1's fit of the frame, as in wire_params_node (seed_fit_us_per_frame more alone).
                 "learned_us_per_frame": round(learned_us, 1),
                 "refined_force_rel_err": round(float(np.mean(force)), 4),

@@ -26,8 +26,16 @@ are a linear least-squares solution, so the search is over two numbers only. A c
 response has narrow valleys that one start misses), a few iterations each, then the best on to
 convergence. All of it is compiled (numba).
 
+The load need not be even along the wire: a cable pulled to one side, a jaw not quite parallel or a
+curved cable press one end of the chord harder. The final fit therefore has a third unknown, the
+tilt, that scales each cell's response by 1 + tilt * u_k / 10 mm (u_k the cell's place along the
+wire), found with the pose (the amplitudes still projected out) and held near an even load by a
+weak prior; its uncertainty widens the pose's. Left out, a tilt of 0.3 biased the angle by about
+0.01 rad near the goal.
+
 Choices made on a validation split (contacts of seed 777, not the benchmark's test contacts): learned
-shifts, 0.5 mm knots, six starts of four iterations (docs/BENCHMARKS.md).
+shifts, 0.5 mm knots, six starts of four iterations, the tilt in the final fit only (the starts' fits
+keep an even load) and its prior (docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -46,6 +54,10 @@ from .wire_fit import SeedWireEstimator, WireFit
 
 SPAN_MM = 15.0  # the response functions are learned over distances 0..SPAN_MM from the wire's line
 KNOT_SPACING_MM = 0.5
+TILT_PER_MM = 0.1  # the load's tilt is stated per 10 mm along the wire
+# The tilt's prior, as a fraction of the frame's energy per unit tilt squared: chosen on the validation
+# split (seed 777; 0.003 against 0, 0.01, 0.03, 0.1, 0.3 and 1, docs/BENCHMARKS.md).
+TILT_PRIOR = 0.003
 
 
 def _bspline_basis(d: FloatArray, knots: FloatArray, slope: bool = False) -> FloatArray:
@@ -242,6 +254,9 @@ class LearnedFit:
     offset_std_mm: float
     angle_std_rad: float
     rms_residual_v: float
+    # How the load varies along the wire: the response's factor is 1 + load_tilt * u / 10 mm, u the place
+    # along the wire from the pad's centre, toward +x at angle 0 (0 with follow_load_tilt off).
+    load_tilt: float = 0.0
 
 
 class LearnedWireEstimator:
@@ -264,10 +279,17 @@ class LearnedWireEstimator:
         start_iterations: int = 2,
         grid_offset_step_mm: float = 0.5,
         grid_angle_step_rad: float = 0.1,
+        follow_load_tilt: bool = True,
+        tilt_prior: float = TILT_PRIOR,
     ) -> None:
-        """The coarse grid spans +-``max_offset_mm`` and +-1.5 rad in the given steps."""
+        """The coarse grid spans +-``max_offset_mm`` and +-1.5 rad in the given steps. ``follow_load_tilt``:
+        the final fit also finds how the load varies along the wire (see the module docstring), held
+        near an even load by ``tilt_prior`` (the cost of a tilt of 1 per 10 mm, as a fraction of the
+        frame's energy)."""
         if len(response.gains) != layout.cell_count:
             raise InvalidValueError(f"the response has {len(response.gains)} gains, the pad {layout.cell_count} cells")
+        if not tilt_prior >= 0.0:
+            raise InvalidValueError(f"tilt_prior must be >= 0, got {tilt_prior}")
         self.response = response
         self.layout = layout
         self.seed = SeedWireEstimator(layout, contact_threshold_v=contact_threshold_v)
@@ -293,7 +315,9 @@ class LearnedWireEstimator:
         self._grid_design = np.ascontiguousarray(design.transpose(0, 2, 1)).reshape(-1, design.shape[1])
         gram = np.einsum("gkj,gkl->gjl", design, design)
         self._grid_gram_inv = np.ascontiguousarray(np.linalg.inv(gram + 1e-9 * np.eye(gram.shape[1])))
-        self._out = np.zeros(5)
+        self._out = np.zeros(6)
+        # The kernel's switch: a negative weight leaves the tilt out.
+        self._tilt_weight = tilt_prior if follow_load_tilt else -1.0
 
     def _design(self, offsets: FloatArray, angles: FloatArray) -> FloatArray:
         d = np.abs(signed_distances(self._x, self._y, offsets, angles))
@@ -304,26 +328,28 @@ class LearnedWireEstimator:
         if the caller has it (only its contact decision is used)."""
         dv = np.ascontiguousarray(delta_v, dtype=np.float64)
         if not (seed if seed is not None else self.seed.estimate(dv)).in_contact:
-            return LearnedFit(False, 0.0, 0.0, math.nan, math.nan, 0.0)
+            return LearnedFit(False, 0.0, 0.0, math.nan, math.nan, 0.0, 0.0)
         out = self._out
         _learned_kernel(
             dv, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm, self.response.span_mm,
             self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv, self.iterations, self.starts,
-            self.start_iterations, out,
+            self.start_iterations, self._tilt_weight, TILT_PER_MM, out,
         )  # fmt: skip
-        offset, angle, offset_std, angle_std, rms = (float(v) for v in out)
+        offset, angle, offset_std, angle_std, rms, tilt = (float(v) for v in out)
         offset_std *= self.response.offset_std_scale
         angle_std *= self.response.angle_std_scale
-        # The same line with the angle turned by pi has the opposite offset.
+        # The same line with the angle turned by pi has the opposite offset (and runs the other way).
         turns = math.floor((angle + math.pi / 2) / math.pi)
         angle -= turns * math.pi
-        offset *= -1.0 if turns % 2 else 1.0
-        return LearnedFit(True, offset, angle, offset_std, angle_std, rms)
+        if turns % 2:
+            offset, tilt = -offset, -tilt
+        return LearnedFit(True, offset, angle, offset_std, angle_std, rms, tilt)
 
 
 @compiled_fast
-def _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design):  # type: ignore[no-untyped-def]
-    """design[k, j] = g_k B_j(|d_k|) at the pose, d_design[k, j] its derivative in d_k (signed)."""
+def _response_at(x, y, gains, coef, h, span, offset, angle, tilt, tilt_per_mm, design, d_design):  # type: ignore[no-untyped-def]
+    """design[k, j] = g_k B_j(|d_k|) (1 + tilt * u_k * tilt_per_mm) at the pose, d_design[k, j] its
+    derivative in d_k (signed); u_k is the cell's place along the wire, mm (the load varies along it)."""
     c, s = math.cos(angle), math.sin(angle)
     count = coef.shape[1]
     for k in range(x.size):
@@ -350,10 +376,11 @@ def _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design):  
             t3 / 6.0,
         )
         v0, v1, v2, v3 = -0.5 * s2, 1.5 * t2 - 2.0 * t, -1.5 * t2 + t + 0.5, 0.5 * t2
-        slope_scale = gains[k] / h if d >= 0.0 else -gains[k] / h
+        gain = gains[k] * (1.0 + tilt * (x[k] * c + y[k] * s) * tilt_per_mm)
+        slope_scale = gain / h if d >= 0.0 else -gain / h
         for j in range(coef.shape[0]):
             b0, b1, b2, b3 = coef[j, cell], coef[j, cell + 1], coef[j, cell + 2], coef[j, cell + 3]
-            design[k, j] = gains[k] * (w0 * b0 + w1 * b1 + w2 * b2 + w3 * b3)
+            design[k, j] = gain * (w0 * b0 + w1 * b1 + w2 * b2 + w3 * b3)
             d_design[k, j] = slope_scale * (v0 * b0 + v1 * b1 + v2 * b2 + v3 * b3)
 
 
@@ -425,9 +452,9 @@ def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[n
 @compiled
 def _learned_kernel(  # type: ignore[no-untyped-def]
     dv, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
-    start_iterations, out,
+    start_iterations, tilt_weight, tilt_per_mm, out,
 ):  # fmt: skip
-    """out = (offset, angle, offset std, angle std, rms residual): the coarse grid's projected cost, then
+    """out = (offset, angle, offset std, angle std, rms residual, load tilt): the coarse grid's projected cost, then
     Gauss-Newton from each of its ``starts`` best poses that are not neighbours on the grid; the lowest
     cost wins (a narrow response has narrow valleys that one start can miss)."""
     total = dv @ dv
@@ -453,7 +480,7 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
                 best, best_cost = g, costs[g]
         chosen[c] = best
     # A few iterations from each start, then the best on to convergence.
-    trial = np.empty(5)
+    trial = np.empty(6)
     out[4] = np.inf
     for c in range(starts):
         if chosen[c] < 0:
@@ -472,38 +499,76 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
             curvature = lo + hi - 2.0 * costs[g]
             if curvature > 0.0:
                 angle += 0.5 * (lo - hi) / curvature * (grid[g + 1, 1] - grid[g, 1])
-        _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, start_iterations, trial)
+        _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, -1.0, tilt_per_mm, start_iterations, trial)
         if trial[4] < out[4]:
             out[:] = trial
-    _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], iterations, out)
+    # The tilt's prior scales with the frame's energy (a fraction of it per unit tilt squared).
+    prior = tilt_weight * total if tilt_weight >= 0.0 else -1.0
+    _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], prior, tilt_per_mm, iterations, out)
 
 
 @compiled_fast
-def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, iterations, out):  # type: ignore[no-untyped-def]
-    """Gauss-Newton on (offset, angle) from the given pose; out as in _learned_kernel."""
+def _solve_symmetric(a, b, p):  # type: ignore[no-untyped-def]
+    """Solve a[:p, :p] x = b[:p] in place in b (Gaussian elimination, p <= 3, a positive definite);
+    a is overwritten. Returns False where a pivot vanishes."""
+    for i in range(p):
+        if a[i, i] <= 1e-300:
+            return False
+        for r in range(i + 1, p):
+            f = a[r, i] / a[i, i]
+            for col in range(i, p):
+                a[r, col] -= f * a[i, col]
+            b[r] -= f * b[i]
+    for i in range(p - 1, -1, -1):
+        for col in range(i + 1, p):
+            b[i] -= a[i, col] * b[col]
+        b[i] /= a[i, i]
+    return True
+
+
+@compiled_fast
+def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, tilt_weight, tilt_per_mm, iterations, out):  # type: ignore[no-untyped-def]
+    """Gauss-Newton on (offset, angle) from the given pose; out as in _learned_kernel. With
+    ``tilt_weight`` >= 0 a third unknown, the load's tilt along the wire (the response times
+    1 + tilt * u * tilt_per_mm, u the place along the wire), held near 0 by a prior that adds
+    tilt_weight * tilt^2 to the cost; its uncertainty widens the pose's."""
     n, m = x.size, coef.shape[0]
+    p = 3 if tilt_weight >= 0.0 else 2
+    prior = max(tilt_weight, 0.0)
     design = np.empty((n, m))
     d_design = np.empty((n, m))
     amplitudes = np.empty(m)
     residual = np.empty(n)
     trial_residual = np.empty(n)
     gram = np.empty((m, m))
-    jacobian = np.empty((n, 2))
-    _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design)
+    jacobian = np.zeros((n, 3))
+    normal = np.empty((3, 3))
+    rhs = np.empty(3)
+    move = np.empty(3)
+    tilt = 0.0
+    _response_at(x, y, gains, coef, h, span, offset, angle, tilt, tilt_per_mm, design, d_design)
     cost = _project(dv, design, gram, amplitudes, residual)
     projection = np.empty(m)
     for _ in range(iterations + 1):
         # d(residual_k)/d(pose) = -sum_j a_j dB_jk/dd * dd_k/d(pose); dd/doffset = -1,
         # dd/dangle = -y sin t - x cos t; then projected off the design's columns (the amplitudes
-        # follow the pose: Kaufman's variable-projection Jacobian).
+        # follow the pose: Kaufman's variable-projection Jacobian). The tilt's factor also turns with
+        # the angle (du/dangle = y cos t - x sin t).
         c, s = math.cos(angle), math.sin(angle)
         for k in range(n):
             slope = 0.0
+            fitted = 0.0
             for j in range(m):
                 slope += d_design[k, j] * amplitudes[j]
+                fitted += design[k, j] * amplitudes[j]
             jacobian[k, 0] = slope
             jacobian[k, 1] = slope * (y[k] * s + x[k] * c)
-        for col in range(2):
+            if p == 3:
+                along = (x[k] * c + y[k] * s) * tilt_per_mm
+                untilted = fitted / (1.0 + tilt * along)
+                jacobian[k, 1] -= untilted * tilt * (y[k] * c - x[k] * s) * tilt_per_mm
+                jacobian[k, 2] = -untilted * along
+        for col in range(p):
             for j in range(m):
                 acc = 0.0
                 for k in range(n):
@@ -515,54 +580,80 @@ def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, iterations, out
                     jacobian[k, col] -= design[k, j] * projection[j]
         if _ == iterations:
             break  # the last pass only refreshes the Jacobian, for the covariance
-        a00 = a01 = a11 = b0 = b1 = 0.0
-        for k in range(n):
-            j0, j1 = jacobian[k, 0], jacobian[k, 1]
-            a00 += j0 * j0
-            a01 += j0 * j1
-            a11 += j1 * j1
-            b0 += j0 * residual[k]
-            b1 += j1 * residual[k]
-        det = (a00 + 1e-12) * (a11 + 1e-12) - a01 * a01
-        if det <= 0.0:
+        for i in range(p):
+            acc = 0.0
+            for k in range(n):
+                acc += jacobian[k, i] * residual[k]
+            rhs[i] = acc
+            for col in range(i, p):
+                acc = 0.0
+                for k in range(n):
+                    acc += jacobian[k, i] * jacobian[k, col]
+                normal[i, col] = acc
+                normal[col, i] = acc
+            normal[i, i] += 1e-12
+        if p == 3:
+            normal[2, 2] += prior
+            rhs[2] += prior * tilt
+        for i in range(p):
+            move[i] = -rhs[i]
+        if not _solve_symmetric(normal, move, p):
             break
-        move0 = -((a11 + 1e-12) * b0 - a01 * b1) / det
-        move1 = -((a00 + 1e-12) * b1 - a01 * b0) / det
+        if p == 3:
+            # Keep the tilted load positive over the pad (|u| * tilt_per_mm stays under about 1.8).
+            move[2] = min(max(tilt + move[2], -0.5), 0.5) - tilt
         improved = False
+        trial_cost = cost
         for _halving in range(2):
-            _response_at(x, y, gains, coef, h, span, offset + move0, angle + move1, design, d_design)
+            _response_at(
+                x, y, gains, coef, h, span, offset + move[0], angle + move[1], tilt + move[2] if p == 3 else 0.0,
+                tilt_per_mm, design, d_design,
+            )  # fmt: skip
             trial_cost = _project(dv, design, gram, amplitudes, trial_residual)
+            if p == 3:
+                trial_cost += prior * (tilt + move[2]) ** 2
             if trial_cost < cost:
                 improved = True
                 break
-            move0 *= 0.5
-            move1 *= 0.5
+            for i in range(p):
+                move[i] *= 0.5
         if not improved:
-            _response_at(x, y, gains, coef, h, span, offset, angle, design, d_design)
+            _response_at(x, y, gains, coef, h, span, offset, angle, tilt, tilt_per_mm, design, d_design)
             _project(dv, design, gram, amplitudes, residual)
             iterations = _ + 1  # one more pass for the Jacobian at the kept pose, then stop
             continue
-        offset += move0
-        angle += move1
+        offset += move[0]
+        angle += move[1]
+        if p == 3:
+            tilt += move[2]
         cost = trial_cost
         residual[:] = trial_residual
-        if abs(move0) < 1e-5 and abs(move1) < 1e-6:
+        if abs(move[0]) < 1e-5 and abs(move[1]) < 1e-6:
             iterations = _ + 1
-    dof = max(n - 2 - m, 1)
-    sigma2 = cost / dof
-    a00 = a01 = a11 = 0.0
+    squares = 0.0
     for k in range(n):
-        a00 += jacobian[k, 0] * jacobian[k, 0]
-        a01 += jacobian[k, 0] * jacobian[k, 1]
-        a11 += jacobian[k, 1] * jacobian[k, 1]
-    det = a00 * a11 - a01 * a01
+        squares += residual[k] * residual[k]
+    dof = max(n - p - m, 1)
+    sigma2 = squares / dof
+    # The pose's covariance: the inverse normal matrix (the tilt's prior included), its first 2 x 2.
+    for i in range(p):
+        for col in range(p):
+            acc = 0.0
+            for k in range(n):
+                acc += jacobian[k, i] * jacobian[k, col]
+            normal[i, col] = acc
+    if p == 3:
+        normal[2, 2] += prior
     out[0], out[1] = offset, angle
-    if det > 0.0:
-        out[2] = math.sqrt(max(sigma2 * a11 / det, 0.0))
-        out[3] = math.sqrt(max(sigma2 * a00 / det, 0.0))
-    else:
-        out[2] = out[3] = math.nan
-    out[4] = math.sqrt(cost / n)
+    out[2] = out[3] = math.nan
+    for i in range(2):
+        for col in range(p):
+            move[col] = 1.0 if col == i else 0.0
+        scratch = normal.copy()
+        if _solve_symmetric(scratch, move, p) and move[i] > 0.0:
+            out[2 + i] = math.sqrt(sigma2 * move[i])
+    out[4] = math.sqrt(squares / n)
+    out[5] = tilt
 
 
 def warm_up() -> None:

@@ -84,3 +84,54 @@ def test_a_learned_response_survives_the_calibration_file_and_a_broken_one_is_re
     save_calibration_file(path, {"F001": RefinedCalibration(learned=broken)})
     with pytest.raises(ConfigurationError, match="spline coefficients"):
         load_calibration_file(path)
+
+
+def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
+    """A noise-free frame of the response times 1 + tilt * u / 10 mm (u along the wire) gives back the pose
+    and the tilt (with no prior holding the tilt back; the analytic Jacobian is what makes it exact);
+    without following the tilt the pose is off."""
+    response, _ = thick_layer_rig
+    estimator = LearnedWireEstimator(response, tilt_prior=0.0)
+    even = LearnedWireEstimator(response, follow_load_tilt=False)
+    x, y = estimator._x, estimator._y
+    rng = np.random.default_rng(5)
+    even_errors = []
+    for _ in range(20):
+        offset, angle, tilt = rng.uniform(-3, 3), rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4)
+        along = x * np.cos(angle) + y * np.sin(angle)
+        frame = (estimator._design(np.array(offset), np.array(angle)) @ np.array([1.0, 0.1])) * (1 + tilt * along / 10)
+        fit = estimator.estimate(frame)
+        assert fit.offset_mm == pytest.approx(offset, abs=1e-3) and fit.angle_rad == pytest.approx(angle, abs=1e-4)
+        assert fit.load_tilt == pytest.approx(tilt, abs=2e-3)
+        if abs(tilt) > 0.2:
+            even_errors.append(abs(even.estimate(frame).angle_rad - angle))
+    assert len(even_errors) > 5 and np.mean(even_errors) > 20 * 1e-4
+    with pytest.raises(InvalidValueError, match="tilt_prior"):
+        LearnedWireEstimator(response, tilt_prior=-1.0)
+
+
+def test_contacts_whose_load_varies_along_the_wire_keep_their_angle():
+    """On a simulated finger whose load varies along the chord (as a cable pulled to one side loads it),
+    the estimate that follows the tilt keeps the angle near the goal; the even-load fit is biased."""
+    options = RigOptions(seed=0, pose_count=300, finger_model="profile")
+    poses, frames = record_device_fingers(["F001"], options)["F001"]
+    response = learn_response(frames, np.array([[p.offset_mm, p.angle_rad] for p in poses]))
+    from sim_serial.tactile_physics import FingerPhysics, SiliconeModel
+
+    finger = FingerPhysics(seed=0, silicone=SiliconeModel(noise_fraction=0.01))
+    rng = np.random.default_rng(21)
+    rest = counts_to_volts(np.mean([finger.sample_counts(NO_CONTACT, rng) for _ in range(50)], axis=0))
+    followed, even, signs = [], [], []
+    tilting, flat = LearnedWireEstimator(response), LearnedWireEstimator(response, follow_load_tilt=False)
+    for _ in range(40):
+        tilt = rng.choice([-1, 1]) * rng.uniform(0.2, 0.4)
+        truth = WireContact(
+            offset_mm=rng.uniform(-1, 1), angle_rad=rng.uniform(-0.05, 0.05), force_n=rng.uniform(1, 4), load_tilt=tilt
+        )
+        frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
+        fit = tilting.estimate(frame)
+        followed.append(abs(fit.angle_rad - truth.angle_rad))
+        even.append(abs(flat.estimate(frame).angle_rad - truth.angle_rad))
+        signs.append(np.sign(fit.load_tilt) == np.sign(tilt))
+    assert np.mean(followed) < 0.008 and np.mean(even) > 2 * np.mean(followed)
+    assert np.mean(signs) > 0.9
