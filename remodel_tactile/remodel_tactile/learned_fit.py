@@ -33,9 +33,13 @@ wire), found with the pose (the amplitudes still projected out) and held near an
 weak prior; its uncertainty widens the pose's. Left out, a tilt of 0.3 biased the angle by about
 0.01 rad near the goal.
 
+The starts run in the order of their grid cost and stop once one explains the frame down to the
+calibration frames' own misfit (most frames need one); the grid's costs are computed in single
+precision (they only rank the starts).
+
 Choices made on a validation split (contacts of seed 777, not the benchmark's test contacts): learned
-shifts, 0.5 mm knots, six starts of four iterations, the tilt in the final fit only (the starts' fits
-keep an even load) and its prior (docs/BENCHMARKS.md).
+shifts, 0.5 mm knots, six starts of two iterations, the tilt in the final fit only (the starts' fits
+keep an even load), its prior and when the starts stop (docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -58,6 +62,10 @@ TILT_PER_MM = 0.1  # the load's tilt is stated per 10 mm along the wire
 # The tilt's prior, as a fraction of the frame's energy per unit tilt squared: chosen on the validation
 # split (seed 777; 0.003 against 0, 0.01, 0.03, 0.1, 0.3 and 1, docs/BENCHMARKS.md).
 TILT_PRIOR = 0.003
+# Starts stop once one leaves no more misfit than the calibration frames had on average: chosen on the
+# validation split (1.0 against 0, 0.8, 1.5, 2 and 3: 30 % less time, the same errors but for the
+# profile finger's offset over the whole range, 0.024 -> 0.028 mm).
+ENOUGH_RMS_FACTOR = 1.0
 
 
 def _bspline_basis(d: FloatArray, knots: FloatArray, slope: bool = False) -> FloatArray:
@@ -281,15 +289,19 @@ class LearnedWireEstimator:
         grid_angle_step_rad: float = 0.1,
         follow_load_tilt: bool = True,
         tilt_prior: float = TILT_PRIOR,
+        enough_rms_factor: float = ENOUGH_RMS_FACTOR,
     ) -> None:
         """The coarse grid spans +-``max_offset_mm`` and +-1.5 rad in the given steps. ``follow_load_tilt``:
         the final fit also finds how the load varies along the wire (see the module docstring), held
         near an even load by ``tilt_prior`` (the cost of a tilt of 1 per 10 mm, as a fraction of the
-        frame's energy)."""
+        frame's energy). The starts stop early once one leaves an rms residual within
+        ``enough_rms_factor`` times the calibration's (0: every start runs)."""
         if len(response.gains) != layout.cell_count:
             raise InvalidValueError(f"the response has {len(response.gains)} gains, the pad {layout.cell_count} cells")
         if not tilt_prior >= 0.0:
             raise InvalidValueError(f"tilt_prior must be >= 0, got {tilt_prior}")
+        if not enough_rms_factor >= 0.0:
+            raise InvalidValueError(f"enough_rms_factor must be >= 0, got {enough_rms_factor}")
         self.response = response
         self.layout = layout
         self.seed = SeedWireEstimator(layout, contact_threshold_v=contact_threshold_v)
@@ -312,12 +324,16 @@ class LearnedWireEstimator:
         # The design of every grid pose and its inverse Gram matrix, computed once: G x K x J, G x J x J.
         design = self._design(self._grid[:, 0], self._grid[:, 1])
         # Stored (G * J) x K, pose-major: the grid's costs start with one matrix-vector product.
-        self._grid_design = np.ascontiguousarray(design.transpose(0, 2, 1)).reshape(-1, design.shape[1])
+        self._grid_design = (
+            np.ascontiguousarray(design.transpose(0, 2, 1)).reshape(-1, design.shape[1]).astype(np.float32)
+        )
         gram = np.einsum("gkj,gkl->gjl", design, design)
         self._grid_gram_inv = np.ascontiguousarray(np.linalg.inv(gram + 1e-9 * np.eye(gram.shape[1])))
         self._out = np.zeros(6)
         # The kernel's switch: a negative weight leaves the tilt out.
         self._tilt_weight = tilt_prior if follow_load_tilt else -1.0
+        # Starts stop once one explains the frame down to the misfit of the calibration frames.
+        self._enough_rms_v = enough_rms_factor * response.rms_residual_v
 
     def _design(self, offsets: FloatArray, angles: FloatArray) -> FloatArray:
         d = np.abs(signed_distances(self._x, self._y, offsets, angles))
@@ -333,7 +349,7 @@ class LearnedWireEstimator:
         _learned_kernel(
             dv, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm, self.response.span_mm,
             self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv, self.iterations, self.starts,
-            self.start_iterations, self._tilt_weight, TILT_PER_MM, out,
+            self.start_iterations, self._tilt_weight, TILT_PER_MM, self._enough_rms_v, out,
         )  # fmt: skip
         offset, angle, offset_std, angle_std, rms, tilt = (float(v) for v in out)
         offset_std *= self.response.offset_std_scale
@@ -440,7 +456,9 @@ def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[n
     """costs[g]: the least-squares residual of dv at grid pose g, from its design ((G * J) x K, pose-major)
     and inverse Gram matrix (G x J x J)."""
     count, m = grid_gram_inv.shape[0], grid_gram_inv.shape[1]
-    rhs = grid_design @ dv  # one BLAS matrix-vector product: G * J dot products of K cells
+    # One BLAS matrix-vector product, G * J dot products of K cells, in single precision: the grid
+    # only ranks the poses to start from (half the memory to stream, the largest part of a frame's time).
+    rhs = grid_design @ dv.astype(grid_design.dtype)
     for g in range(count):
         explained = 0.0
         for j in range(m):
@@ -449,10 +467,29 @@ def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[n
         costs[g] = total - explained
 
 
+@compiled_fast
+def _choose_starts(costs, angles_per_offset, chosen):  # type: ignore[no-untyped-def]
+    """chosen[c]: the grid pose of lowest cost that is no neighbour of chosen[:c] on the grid (-1 where
+    none is left). Each pick sets its own and its neighbours' costs to infinity in a copy, so that
+    every further pick is one plain arg-min (a neighbour test per pose cost more than the search)."""
+    masked = costs.copy()
+    offsets = costs.size // angles_per_offset
+    for c in range(chosen.size):
+        g = np.argmin(masked)
+        if not masked[g] < np.inf:
+            chosen[c:] = -1
+            return
+        chosen[c] = g
+        io, ia = g // angles_per_offset, g % angles_per_offset
+        for i in range(max(io - 1, 0), min(io + 2, offsets)):
+            for j in range(max(ia - 1, 0), min(ia + 2, angles_per_offset)):
+                masked[i * angles_per_offset + j] = np.inf
+
+
 @compiled
 def _learned_kernel(  # type: ignore[no-untyped-def]
     dv, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
-    start_iterations, tilt_weight, tilt_per_mm, out,
+    start_iterations, tilt_weight, tilt_per_mm, enough_rms_v, out,
 ):  # fmt: skip
     """out = (offset, angle, offset std, angle std, rms residual, load tilt): the coarse grid's projected cost, then
     Gauss-Newton from each of its ``starts`` best poses that are not neighbours on the grid; the lowest
@@ -462,25 +499,10 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
     costs = np.empty(count)
     _grid_costs(dv, total, grid_design, grid_gram_inv, costs)
     chosen = np.full(starts, -1)
-    for c in range(starts):
-        best, best_cost = -1, np.inf
-        for g in range(count):
-            if costs[g] >= best_cost:
-                continue
-            near = False
-            for p in range(c):
-                q = chosen[p]
-                if (
-                    abs(g // angles_per_offset - q // angles_per_offset) <= 1
-                    and abs(g % angles_per_offset - q % angles_per_offset) <= 1
-                ):
-                    near = True
-                    break
-            if not near:
-                best, best_cost = g, costs[g]
-        chosen[c] = best
+    _choose_starts(costs, angles_per_offset, chosen)
     # A few iterations from each start, then the best on to convergence.
     trial = np.empty(6)
+    scratch = _gauss_newton_scratch(x.size, coef.shape[0])
     out[4] = np.inf
     for c in range(starts):
         if chosen[c] < 0:
@@ -499,12 +521,16 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
             curvature = lo + hi - 2.0 * costs[g]
             if curvature > 0.0:
                 angle += 0.5 * (lo - hi) / curvature * (grid[g + 1, 1] - grid[g, 1])
-        _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, -1.0, tilt_per_mm, start_iterations, trial)
+        _gauss_newton(
+            dv, x, y, gains, coef, h, span, offset, angle, -1.0, tilt_per_mm, start_iterations, False, scratch, trial
+        )
         if trial[4] < out[4]:
             out[:] = trial
+        if out[4] <= enough_rms_v:
+            break  # explained down to the finger's own misfit: no later start can do much better
     # The tilt's prior scales with the frame's energy (a fraction of it per unit tilt squared).
     prior = tilt_weight * total if tilt_weight >= 0.0 else -1.0
-    _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], prior, tilt_per_mm, iterations, out)
+    _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], prior, tilt_per_mm, iterations, True, scratch, out)
 
 
 @compiled_fast
@@ -527,29 +553,35 @@ def _solve_symmetric(a, b, p):  # type: ignore[no-untyped-def]
 
 
 @compiled_fast
-def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, tilt_weight, tilt_per_mm, iterations, out):  # type: ignore[no-untyped-def]
-    """Gauss-Newton on (offset, angle) from the given pose; out as in _learned_kernel. With
-    ``tilt_weight`` >= 0 a third unknown, the load's tilt along the wire (the response times
-    1 + tilt * u * tilt_per_mm, u the place along the wire), held near 0 by a prior that adds
-    tilt_weight * tilt^2 to the cost; its uncertainty widens the pose's."""
+def _gauss_newton_scratch(n, m):  # type: ignore[no-untyped-def]
+    """The work arrays of :func:`_gauss_newton`, made once per frame (allocating them at every start
+    cost more than a Gauss-Newton step)."""
+    return (
+        np.empty((n, m)), np.empty((n, m)), np.empty(m), np.empty(n), np.empty(n), np.empty((m, m)),
+        np.zeros((n, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(m),
+    )  # fmt: skip
+
+
+@compiled_fast
+def _gauss_newton(  # type: ignore[no-untyped-def]
+    dv, x, y, gains, coef, h, span, offset, angle, tilt_weight, tilt_per_mm, iterations, covariance, scratch, out
+):
+    """Gauss-Newton on (offset, angle) from the given pose; out as in _learned_kernel (the deviations
+    only with ``covariance``, NaN without). With ``tilt_weight`` >= 0 a third unknown, the load's tilt
+    along the wire (the response times 1 + tilt * u * tilt_per_mm, u the place along the wire), held
+    near 0 by a prior that adds tilt_weight * tilt^2 to the cost; its uncertainty widens the pose's."""
     n, m = x.size, coef.shape[0]
     p = 3 if tilt_weight >= 0.0 else 2
     prior = max(tilt_weight, 0.0)
-    design = np.empty((n, m))
-    d_design = np.empty((n, m))
-    amplitudes = np.empty(m)
-    residual = np.empty(n)
-    trial_residual = np.empty(n)
-    gram = np.empty((m, m))
-    jacobian = np.zeros((n, 3))
-    normal = np.empty((3, 3))
-    rhs = np.empty(3)
-    move = np.empty(3)
+    design, d_design, amplitudes, residual, trial_residual, gram, jacobian, normal, inverse, rhs, move, projection = (
+        scratch
+    )
     tilt = 0.0
     _response_at(x, y, gains, coef, h, span, offset, angle, tilt, tilt_per_mm, design, d_design)
     cost = _project(dv, design, gram, amplitudes, residual)
-    projection = np.empty(m)
     for _ in range(iterations + 1):
+        if _ == iterations and not covariance:
+            break  # the last pass would only refresh the Jacobian, for the covariance
         # d(residual_k)/d(pose) = -sum_j a_j dB_jk/dd * dd_k/d(pose); dd/doffset = -1,
         # dd/dangle = -y sin t - x cos t; then projected off the design's columns (the amplitudes
         # follow the pose: Kaufman's variable-projection Jacobian). The tilt's factor also turns with
@@ -633,6 +665,12 @@ def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, tilt_weight, ti
     squares = 0.0
     for k in range(n):
         squares += residual[k] * residual[k]
+    out[0], out[1] = offset, angle
+    out[2] = out[3] = math.nan
+    out[4] = math.sqrt(squares / n)
+    out[5] = tilt
+    if not covariance:
+        return
     dof = max(n - p - m, 1)
     sigma2 = squares / dof
     # The pose's covariance: the inverse normal matrix (the tilt's prior included), its first 2 x 2.
@@ -644,16 +682,12 @@ def _gauss_newton(dv, x, y, gains, coef, h, span, offset, angle, tilt_weight, ti
             normal[i, col] = acc
     if p == 3:
         normal[2, 2] += prior
-    out[0], out[1] = offset, angle
-    out[2] = out[3] = math.nan
     for i in range(2):
         for col in range(p):
             move[col] = 1.0 if col == i else 0.0
-        scratch = normal.copy()
-        if _solve_symmetric(scratch, move, p) and move[i] > 0.0:
+        inverse[:, :] = normal
+        if _solve_symmetric(inverse, move, p) and move[i] > 0.0:
             out[2 + i] = math.sqrt(sigma2 * move[i])
-    out[4] = math.sqrt(squares / n)
-    out[5] = tilt
 
 
 def warm_up() -> None:
