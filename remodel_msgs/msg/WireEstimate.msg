@@ -24,3 +24,6 @@ uint8 diameter_source           # where diameter_mm comes from, one of:
 uint8 DIAMETER_UNKNOWN=0        #   nothing observes it now (the fingers are not closed on the wire)
 uint8 DIAMETER_GRIPPER=1        #   the PG70's opening, fingers closed and still on the wire
 float32 force_n                 # contact force, newtons (0: not estimated)
+float32 load_tilt               # how the load varies along the wire: the pad's response scales by
+                                # 1 + load_tilt * u / 10 mm, u along (cos(angle), sin(angle)) from the
+                                # pad centre (0: an even load, or not estimated: the refined estimator)

@@ -255,15 +255,18 @@ class WireParamsNode(Node):
                 learned = finger.learned.estimate(volts, seed=fit)
                 in_contact, offset_mm, angle_rad = learned.in_contact, learned.offset_mm, learned.angle_rad
                 offset_std_mm, angle_std_rad = learned.offset_std_mm, learned.angle_std_rad
+                load_tilt = learned.load_tilt
             else:
                 refined = finger.refined.estimate(volts, seed=fit)
                 in_contact, offset_mm, angle_rad = refined.in_contact, refined.offset_mm, refined.angle_rad
                 offset_std_mm, angle_std_rad = finger.refined.uncertainty(volts, refined)
+                load_tilt = 0.0
             estimate.in_contact = in_contact
             estimate.offset_mm = offset_mm
             estimate.angle_rad = angle_rad
             estimate.offset_std_mm = offset_std_mm
             estimate.angle_std_rad = angle_std_rad
+            estimate.load_tilt = load_tilt
             # The pad's own diameter and force are not published: they carry no information on most
             # fingers (docs/BENCHMARKS.md). The gripper's opening gives the diameter while it holds the wire.
             stamp_s = header.stamp.sec + header.stamp.nanosec * 1e-9

@@ -371,7 +371,10 @@ def test_the_estimator_parameter_picks_the_estimate_published(ros_context, execu
     )
     try:
         learned = LearnedWireEstimator(response)
-        frame = (learned._design(np.array(1.3), np.array(0.2)) @ np.array([0.8, 0.05])).astype(np.float32)
+        # The load tilted along the wire: the response times 1 + 0.3 * u / 10 mm.
+        along = learned._x * np.cos(0.2) + learned._y * np.sin(0.2)
+        frame = (learned._design(np.array(1.3), np.array(0.2)) @ np.array([0.8, 0.05])) * (1 + 0.3 * along / 10)
+        frame = frame.astype(np.float32)
         msg = frame_message("F009", frame)
 
         def arrived() -> bool:
@@ -382,8 +385,10 @@ def test_the_estimator_parameter_picks_the_estimate_published(ros_context, execu
         got = rec.got["/wire_estimate_F009"][0]
         volts = frame.astype(np.float64)
         if estimator == "learned":
-            assert got.offset_mm == pytest.approx(1.3, abs=1e-3) and got.angle_rad == pytest.approx(0.2, abs=1e-4)
+            assert got.offset_mm == pytest.approx(1.3, abs=2e-3) and got.angle_rad == pytest.approx(0.2, abs=5e-4)
+            assert got.load_tilt == pytest.approx(0.3, abs=0.02)
         else:
+            assert got.load_tilt == 0.0  # the refined estimator assumes an even load
             expected = RefinedWireEstimator(calibration).estimate(volts)
             assert got.offset_mm == pytest.approx(expected.offset_mm, abs=1e-4)
             assert abs(got.offset_mm - 1.3) > 1e-3  # not the learned answer: the profile family differs
