@@ -393,7 +393,7 @@ class SimWorldNode(Node):
         if not on and cell is not None:
             hold_n = self.config.cable_clip_hold_force_n
             pull_n = cell.clip_pull_at_release_n
-            why = f"pulled with {pull_n:.2f} N, its clip holds {hold_n} N" if pull_n == pull_n else "knocked open"
+            why = f"pulled with {pull_n:.2f} N, its clip holds {hold_n} N" if np.isfinite(pull_n) else "knocked open"
             self.get_logger().error(
                 f"physics: the cable came off end b's support ({why}; the pad's centre "
                 f"{cell.hand_to_cable_m() * 1000:.0f} mm from the cable, {cell.jaw_force_n():.1f} N on the jaws) and "
