@@ -115,13 +115,13 @@ def main() -> None:
             ]
         )
 
-    def near_errors(estimate):  # type: ignore[no-untyped-def]
-        fits = [estimate(f) for f in near_frames]
+    def near_errors(estimate, frame_set=near_frames, truth_set=near):  # type: ignore[no-untyped-def]
+        fits = [estimate(f) for f in frame_set]
         return tuple(
             np.array(
                 [
                     abs(getattr(f, attr) - getattr(c, attr)) if f.in_contact else np.nan
-                    for f, c in zip(fits, near, strict=True)
+                    for f, c in zip(fits, truth_set, strict=True)
                 ]
             )
             for attr in ("offset_mm", "angle_rad")
@@ -154,9 +154,7 @@ def main() -> None:
     tilt_learn_off, tilt_learn_ang, tilt_learn_inside = learned_errors(tilted_frames, tilted)
     even_est = LearnedWireEstimator(calibration.learned, follow_load_tilt=False)
     tilt_even_off, tilt_even_ang, _ = learned_errors(tilted_frames, tilted, even_est)
-    tilt_seed = [seed_est.estimate(f) for f in tilted_frames]
-    tilt_seed_off = np.array([abs(f.offset_mm - c.offset_mm) for f, c in zip(tilt_seed, tilted, strict=True)])
-    tilt_seed_ang = np.array([abs(f.angle_rad - c.angle_rad) for f, c in zip(tilt_seed, tilted, strict=True)])
+    tilt_seed_off, tilt_seed_ang = near_errors(seed_est.estimate, tilted_frames, tilted)
     # wire_params_node has Algorithm 1's fit of each frame already: time the learned estimate given it.
     # (Row views of an array are new objects at each iteration: pair each frame with its seed explicitly.)
     with_seeds = [(frame, seed_est.estimate(frame)) for frame in frames]
