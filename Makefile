@@ -19,7 +19,7 @@ PACKAGE_DIRS := remodel_common/remodel_common remodel_tactile/remodel_tactile re
 # Each test run gets a DDS domain of its own, limited to this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: help setup test lint typecheck demo demo-tactile bench lock clean
+.PHONY: help setup test lint typecheck demo demo-tactile bench weights lock clean
 
 help:
 	@echo "make demo   - set up, then run the grasp / re-grasp experiment (Figure 25) and write out/ (the main job)"
@@ -27,6 +27,8 @@ help:
 	@echo "make test   - set up, then lint, type-check and run the whole test suite"
 	@echo "make setup  - create .venv, install pinned deps, build remodel_msgs, install the packages"
 	@echo "make bench  - run the benchmarks under bench/"
+	@echo "make weights - rebuild the segmentation network's weights from the shipped recipe into out/weights/"
+	@echo "               (hours on 2 cores; needs ../shared/datasets; an interrupted run resumes at its stage)"
 
 setup: $(STAMP_PKGS)
 
@@ -70,6 +72,9 @@ demo: setup
 
 demo-tactile: setup
 	$(VENV)/bin/tactile_demo --output-dir out/tactile
+
+weights: setup
+	$(VENV)/bin/train_segmentation --recipe shipped --real-data ../shared/datasets --output out/weights/cable_seg.pt
 
 bench: setup
 	$(PY) bench/wire_accuracy.py

@@ -54,6 +54,7 @@ from torch.nn import functional
 
 from .backgrounds import default_cache_dir, fetch_backgrounds, load_backgrounds
 from .errors import BackgroundsError, InvalidValueError
+from .segmentation_recipes import MACHINE_FLAGS, Recipe, finished_stage, load_recipe, stage_argv, stage_file
 from .synthetic import PHOTO, SceneSpec, render_empty_scene, render_scene
 
 WIDTHS = (16, 24, 48, 64, 96)
@@ -458,6 +459,72 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         "torch": torch.__version__,
         "machine": f"{platform.machine()}, {torch.get_num_threads()} threads",
     }
+    if getattr(args, "recipe_stage", None) is not None:  # a stage of a recipe: its flags, to know it again
+        record["recipe_stage"] = list(args.recipe_stage)
+    output.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def _machine_argv(args: argparse.Namespace) -> list[str]:
+    """The flags of MACHINE_FLAGS as the user gave them, for every stage of a recipe."""
+    argv: list[str] = []
+    for flag in MACHINE_FLAGS:
+        value = getattr(args, flag.removeprefix("--").replace("-", "_"))
+        if value != "":
+            argv += [flag, str(value)]
+    return argv
+
+
+def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    if args.iterations < 1 or args.batch < 2 or args.synthetic < 1:
+        parser.error("--iterations, --synthetic must be positive and --batch at least 2")
+    if not 0.0 < args.real_fraction < 1.0:
+        parser.error("--real-fraction must be between 0 and 1 (exclusive)")
+    if len(args.widths) < 2 or min(args.widths) < 1:
+        parser.error("--widths needs at least two positive channel counts")
+    if args.init_weights and not Path(args.init_weights).is_file():
+        parser.error(f"--init-weights {args.init_weights}: no such file")
+
+
+def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe: Recipe) -> dict[str, object]:
+    """Every stage of ``recipe`` in turn (reusing finished ones), then the last stage's weights at --output."""
+    output = Path(args.output)
+    work_dir = Path(args.work_dir) if args.work_dir else output.with_name(output.stem + "_stages")
+    work_dir.mkdir(parents=True, exist_ok=True)
+    machine = _machine_argv(args)
+    total = len(recipe.stages)
+    for index, stage in enumerate(recipe.stages):
+        argv = stage_argv(recipe, index, work_dir, machine, args.init_weights)
+        if args.print_stages:
+            print("train_segmentation " + " ".join(argv))
+            continue
+        if finished_stage(work_dir, index, stage):
+            print(
+                f"[train_segmentation] recipe {recipe.name}: stage {index + 1}/{total} ({stage.name}) is in "
+                f"{stage_file(work_dir, index, stage)} already, reused"
+            )
+            continue
+        print(
+            f"[train_segmentation] recipe {recipe.name}: stage {index + 1}/{total} ({stage.name}): "
+            + " ".join(stage.arguments),
+            flush=True,
+        )
+        stage_args = parser.parse_args(argv)
+        _check_stage(parser, stage_args)
+        stage_args.recipe_stage = stage.arguments
+        train(stage_args)
+    if args.print_stages:
+        return {}
+    last = stage_file(work_dir, total - 1, recipe.stages[-1])
+    record: dict[str, object] = json.loads(last.with_suffix(".json").read_text())
+    record.update(
+        recipe=recipe.name,
+        recipe_description=recipe.description,
+        recipe_stages=[stage.name for stage in recipe.stages],
+        recipe_work_dir=str(work_dir),
+    )
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_bytes(last.read_bytes())
     output.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
     return record
 
@@ -550,16 +617,44 @@ def main(argv: list[str] | None = None) -> int:
         default="auto",
         help="where to train: auto (a GPU where torch sees one, else the CPU), cpu, cuda",
     )
+    parser.add_argument(
+        "--recipe",
+        default="",
+        help="run a whole recipe of stages instead of one: 'shipped' (rebuilds remodel_vision/data/cable_seg.pt) "
+        "or a JSON file (sim_serial/segmentation_recipes.py); only --real-data, --threads, --device, --precision, "
+        "--output, --init-weights and --work-dir go with it",
+    )
+    parser.add_argument(
+        "--work-dir", default="", help="with --recipe: where each stage's weights go (default OUTPUT_stages/)"
+    )
+    parser.add_argument(
+        "--print-stages", action="store_true", help="with --recipe: print each stage's command and train nothing"
+    )
     args = parser.parse_args(argv)
-    if args.iterations < 1 or args.batch < 2 or args.synthetic < 1:
-        parser.error("--iterations, --synthetic must be positive and --batch at least 2")
-    if not 0.0 < args.real_fraction < 1.0:
-        parser.error("--real-fraction must be between 0 and 1 (exclusive)")
-    if len(args.widths) < 2 or min(args.widths) < 1:
-        parser.error("--widths needs at least two positive channel counts")
-    if args.init_weights and not Path(args.init_weights).is_file():
-        parser.error(f"--init-weights {args.init_weights}: no such file")
     try:
+        if args.recipe:
+            defaults = vars(parser.parse_args([]))
+            own = {"recipe", "work_dir", "print_stages", "output", "init_weights"}
+            own |= {flag.removeprefix("--").replace("-", "_") for flag in MACHINE_FLAGS}
+            clashing = sorted(k for k, v in vars(args).items() if k not in own and v != defaults[k])
+            if clashing:
+                parser.error(
+                    "--recipe sets the training flags itself; leave out "
+                    + ", ".join("--" + k.replace("_", "-") for k in clashing)
+                )
+            if os.environ.get("WORLD_SIZE", "1") != "1":
+                parser.error(
+                    "--recipe runs in one process; under torchrun run its stages one by one "
+                    "(--print-stages prints them)"
+                )
+            if args.init_weights and not Path(args.init_weights).is_file():
+                parser.error(f"--init-weights {args.init_weights}: no such file")
+            recipe = load_recipe(args.recipe)
+            record = run_recipe(parser, args, recipe)
+            if record:
+                print(f"wrote {args.output} and its record: recipe {recipe.name}, {len(recipe.stages)} stages")
+            return 0
+        _check_stage(parser, args)
         record = train(args)
     except (DatasetError, WeightsError, InvalidValueError, BackgroundsError) as exc:
         print(f"[train_segmentation] error: {exc}", file=sys.stderr)

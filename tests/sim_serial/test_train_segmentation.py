@@ -101,3 +101,80 @@ def test_strong_crops_turn_a_quarter_half_the_time_but_never_a_set_with_one_side
     assert vertical([(image, mask, False)]) == 0
     _, classic = augment_batch([(image, mask, True)], 32, np.random.default_rng(0), (320, 240))
     assert all(classic[k, 0].sum(1).max() >= classic[k, 0].sum(0).max() for k in range(32))  # classic never turns
+
+
+def _tiny_recipe(tmp_path, stages=2, extra: list[str] | None = None):
+    tiny = [a for a in TINY if a not in ("--threads", "1")]
+    recipe = {
+        "name": "tiny",
+        "description": "two steps a stage",
+        "stages": [
+            {"name": f"s{k + 1}", "arguments": [*tiny, "--seed", str(k), *(extra or [])]} for k in range(stages)
+        ],
+    }
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(recipe))
+    return path
+
+
+def test_a_recipe_runs_its_stages_in_turn_and_reuses_finished_ones(tmp_path):
+    recipe = _tiny_recipe(tmp_path)
+    command = [sys.executable, "-m", "sim_serial.train_segmentation", "--recipe", str(recipe), "--threads", "1"]
+    done = _run([*command, "--output", "out/w.pt"], tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    stages = tmp_path / "out" / "w_stages"
+    first, second = (json.loads((stages / f"0{k}_s{k}.json").read_text()) for k in (1, 2))
+    assert "initial_weights" not in first["data"]
+    assert second["data"]["initial_weights"] == "out/w_stages/01_s1.pt"  # each stage starts from the one before
+    assert second["data"]["initial_weights_record"]["seed"] == 0 and second["seed"] == 1
+    record = json.loads((tmp_path / "out" / "w.json").read_text())
+    assert record["recipe"] == "tiny" and record["recipe_stages"] == ["s1", "s2"]
+    assert (tmp_path / "out" / "w.pt").read_bytes() == (stages / "02_s2.pt").read_bytes()
+    # Run again: both stages are found finished and reused, nothing is retrained.
+    again = _run([*command, "--output", "out/w.pt"], tmp_path)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert again.stdout.count("reused") == 2 and "training" not in again.stdout + again.stderr
+    # A changed stage is not taken for the finished one.
+    changed = _tiny_recipe(tmp_path, extra=["--lr", "1e-3"])
+    rerun = _run([*command[:-4], "--recipe", str(changed), "--threads", "1", "--output", "out/w.pt"], tmp_path)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    assert "reused" not in rerun.stdout
+
+
+def test_the_shipped_recipe_prints_six_chained_stages_that_parse():
+    import contextlib
+    import io
+
+    from sim_serial.segmentation_recipes import SHIPPED
+    from sim_serial.train_segmentation import main
+
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["--recipe", "shipped", "--print-stages", "--real-data", "D", "--output", "o/c.pt"]) == 0
+    lines = printed.getvalue().splitlines()
+    assert len(lines) == len(SHIPPED.stages) == 6
+    for k, line in enumerate(lines):
+        words = line.split()
+        assert words[0] == "train_segmentation" and words[words.index("--real-data") + 1] == "D"
+        assert words[words.index("--output") + 1] == f"o/c_stages/{k + 1:02d}_{SHIPPED.stages[k].name}.pt"
+        if k:
+            assert (
+                words[words.index("--init-weights") + 1]
+                == lines[k - 1].split()[lines[k - 1].split().index("--output") + 1]
+            )
+    assert "--full-resolution" not in lines[1] and "--full-resolution" in lines[2]
+
+
+def test_a_recipe_is_refused_with_what_is_wrong(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"stages": [{"arguments": ["--iterations", "2", "--output", "x.pt"]}]}))
+    base = [sys.executable, "-m", "sim_serial.train_segmentation"]
+    done = _run([*base, "--recipe", str(bad)], tmp_path)
+    assert done.returncode == 1 and "stage 1" in done.stderr and "--output" in done.stderr
+    done = _run([*base, "--recipe", "no_such_recipe"], tmp_path)
+    assert done.returncode == 1 and "shipped" in done.stderr
+    done = _run([*base, "--recipe", "shipped", "--iterations", "5"], tmp_path)
+    assert done.returncode == 2 and "--iterations" in done.stderr and not list(tmp_path.glob("**/*.pt"))
+    (tmp_path / "broken.json").write_text("{not json")
+    done = _run([*base, "--recipe", str(tmp_path / "broken.json")], tmp_path)
+    assert done.returncode == 1 and "not a JSON recipe" in done.stderr
