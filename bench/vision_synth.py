@@ -43,7 +43,7 @@ from remodel_vision.marker_pose import (
     invert_transform,
     transform_error,
 )
-from remodel_vision.segmentation import CableSegmenter
+from remodel_vision.segmentation import DEFAULT_WEIGHTS, CableSegmenter
 from remodel_vision.stereo import StereoError, StereoRig, grasp_pose_stereo, stereo_camera_above
 from sim_serial.synthetic import (
     SceneSpec,
@@ -201,17 +201,18 @@ def main() -> None:
     parser.add_argument("--arm-poses", type=int, default=4)
     parser.add_argument("--frames", type=int, default=5)
     parser.add_argument("--seed", type=int, default=777, help="not the training seed: these scenes are new")
+    parser.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="network weights (default: the shipped ones)")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     start = time.monotonic()
-    results = grasp_errors(args.scenes, rng, CableSegmenter())
+    results = grasp_errors(args.scenes, rng, CableSegmenter(args.weights))
     print(
         f"grasp frame on {args.scenes} scenes ({results['grasp_missed']} without a cable found): point "
         f"{results['grasp_point_err_px_median']:.2f} px / {results['grasp_point_err_mm_median']:.2f} mm median "
         f"(p90 {results['grasp_point_err_px_p90']:.2f} px), axis {results['grasp_axis_err_deg_median']:.2f} deg "
         f"median (p90 {results['grasp_axis_err_deg_p90']:.2f})"
     )
-    results.update(stereo_errors(args.stereo_scenes, rng, CableSegmenter()))
+    results.update(stereo_errors(args.stereo_scenes, rng, CableSegmenter(args.weights)))
     print(
         f"stereo (second camera 0.12 m above, supports up to 8 cm off the known distance), {args.stereo_scenes} "
         f"scenes, {results['stereo_failed']} without a match: grasp point (same image point, 3D) "
