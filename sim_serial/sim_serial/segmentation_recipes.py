@@ -45,7 +45,8 @@ _REAL = ("--full-resolution",)
 _RANDOMISED = ("--scenes", "randomised", "--augment", "strong", "--photo-backgrounds", "fetch", "--synthetic", "800")
 
 # The stages of the weights in remodel_vision/data/cable_seg.pt, in the order they were trained (each
-# stage's record, with the one before inside it, is in cable_seg.json). Stages 1 to 3 mirrored
+# stage's record, with the one before inside it, is in cable_seg.json): about 3 h 20 min on machine A's
+# 2 cores (stage times 29, 11, 17, 13, 13, 14, 22 and 25 minutes). Stages 1 to 3 mirrored
 # cables_dataset's crops (`--no-mirror` with no names), as they were run; stages 1 to 4 were trained
 # before a fifth of the crops were put against an image edge, which today's code always does, so a
 # rebuild follows the recipe but is not bit for bit the shipped file.
@@ -62,6 +63,16 @@ SHIPPED = Recipe(
         Stage("full_resolution_2", (*_REAL, "--iterations", "3000", "--lr", "1e-3", "--real-fraction", "0.75")),
         Stage("full_resolution_3", (*_REAL, "--iterations", "3000", "--lr", "7e-4", "--real-fraction", "0.8")),
         Stage("full_resolution_4", (*_REAL, "--iterations", "3000", "--lr", "5e-4", "--real-fraction", "0.8")),
+        # Session 16 (issue 15): the randomised domain (thick, shaded, bundled cables, hard negatives,
+        # photographs, camera effects, quarter turns), then a stage heavier on the real photographs.
+        Stage(
+            "randomised",
+            (*_REAL, *_RANDOMISED, "--iterations", "6000", "--lr", "7e-4", "--real-fraction", "0.65", "--seed", "7"),
+        ),
+        Stage(
+            "randomised_real_heavy",
+            (*_REAL, *_RANDOMISED, "--iterations", "3000", "--lr", "4e-4", "--real-fraction", "0.8", "--seed", "8"),
+        ),
     ),
 )
 

@@ -529,7 +529,8 @@ def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe
     return record
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of train_segmentation (also what each stage of a recipe is parsed with)."""
     parser = argparse.ArgumentParser(
         prog="train_segmentation",
         description=__doc__.split("\n\n")[0],
@@ -630,6 +631,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--print-stages", action="store_true", help="with --recipe: print each stage's command and train nothing"
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         if args.recipe:

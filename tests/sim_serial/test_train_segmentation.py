@@ -141,7 +141,7 @@ def test_a_recipe_runs_its_stages_in_turn_and_reuses_finished_ones(tmp_path):
     assert "reused" not in rerun.stdout
 
 
-def test_the_shipped_recipe_prints_six_chained_stages_that_parse():
+def test_the_shipped_recipe_prints_eight_chained_stages_that_parse():
     import contextlib
     import io
 
@@ -152,7 +152,7 @@ def test_the_shipped_recipe_prints_six_chained_stages_that_parse():
     with contextlib.redirect_stdout(printed):
         assert main(["--recipe", "shipped", "--print-stages", "--real-data", "D", "--output", "o/c.pt"]) == 0
     lines = printed.getvalue().splitlines()
-    assert len(lines) == len(SHIPPED.stages) == 6
+    assert len(lines) == len(SHIPPED.stages) == 8
     for k, line in enumerate(lines):
         words = line.split()
         assert words[0] == "train_segmentation" and words[words.index("--real-data") + 1] == "D"
@@ -178,3 +178,31 @@ def test_a_recipe_is_refused_with_what_is_wrong(tmp_path):
     (tmp_path / "broken.json").write_text("{not json")
     done = _run([*base, "--recipe", str(tmp_path / "broken.json")], tmp_path)
     assert done.returncode == 1 and "not a JSON recipe" in done.stderr
+
+
+def test_the_shipped_recipe_is_what_the_shipped_weights_record_says_they_were_trained_with():
+    from remodel_vision.segmentation import DEFAULT_WEIGHTS
+    from sim_serial.segmentation_recipes import SHIPPED
+    from sim_serial.train_segmentation import build_parser
+
+    record = json.loads(DEFAULT_WEIGHTS.with_suffix(".json").read_text())
+    chain = []
+    while record is not None:  # each stage's record holds the one it started from
+        chain.append(record)
+        record = record["data"].get("initial_weights_record")
+    chain.reverse()
+    assert len(chain) == len(SHIPPED.stages)
+    parser = build_parser()
+    for stage, trained in zip(SHIPPED.stages, chain, strict=True):
+        args = parser.parse_args(list(stage.arguments))
+        assert args.iterations == trained["iterations"], stage.name
+        assert args.lr == pytest.approx(trained["learning_rate"]), stage.name
+        assert args.real_fraction == pytest.approx(trained["real_fraction"]), stage.name
+        assert args.seed == trained["seed"], stage.name
+        assert args.scenes == trained["data"].get("scenes", "classic"), stage.name
+        assert args.augment == trained["data"].get("augment", "classic"), stage.name
+        assert args.synthetic == trained["data"]["synthetic_scenes"], stage.name
+    # The network turns full-resolution at the stage that asks for it first.
+    first_full = next(k for k, trained in enumerate(chain) if "full resolution" in trained["network"])
+    asking = [k for k, stage in enumerate(SHIPPED.stages) if "--full-resolution" in stage.arguments]
+    assert asking[0] == first_full
