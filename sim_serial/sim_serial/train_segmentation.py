@@ -494,11 +494,24 @@ def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe
     machine = _machine_argv(args)
     total = len(recipe.stages)
     for index, stage in enumerate(recipe.stages):
+        if "--real-fraction" in stage.arguments and not args.real_data:
+            parser.error(
+                f"recipe {recipe.name} trains on real photographs (stage {index + 1}, {stage.name}): "
+                "give --real-data (e.g. ../shared/datasets)"
+            )
+    if not args.print_stages and any(
+        a == "--photo-backgrounds" and b == "fetch"
+        for stage in recipe.stages
+        for a, b in zip(stage.arguments, stage.arguments[1:], strict=False)
+    ):
+        fetch_backgrounds(None)  # now, not hours into the rebuild: without the photographs a later stage fails
+    retrained = False  # once a stage is trained anew, the ones after it start from new weights
+    for index, stage in enumerate(recipe.stages):
         argv = stage_argv(recipe, index, work_dir, machine, args.init_weights)
         if args.print_stages:
             print("train_segmentation " + " ".join(argv))
             continue
-        if finished_stage(work_dir, index, stage):
+        if not retrained and finished_stage(work_dir, index, stage):
             print(
                 f"[train_segmentation] recipe {recipe.name}: stage {index + 1}/{total} ({stage.name}) is in "
                 f"{stage_file(work_dir, index, stage)} already, reused"
@@ -513,6 +526,7 @@ def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe
         _check_stage(parser, stage_args)
         stage_args.recipe_stage = stage.arguments
         train(stage_args)
+        retrained = True
     if args.print_stages:
         return {}
     last = stage_file(work_dir, total - 1, recipe.stages[-1])

@@ -103,14 +103,12 @@ def test_strong_crops_turn_a_quarter_half_the_time_but_never_a_set_with_one_side
     assert all(classic[k, 0].sum(1).max() >= classic[k, 0].sum(0).max() for k in range(32))  # classic never turns
 
 
-def _tiny_recipe(tmp_path, stages=2, extra: list[str] | None = None):
+def _tiny_recipe(tmp_path, stages=2):
     tiny = [a for a in TINY if a not in ("--threads", "1")]
     recipe = {
         "name": "tiny",
         "description": "two steps a stage",
-        "stages": [
-            {"name": f"s{k + 1}", "arguments": [*tiny, "--seed", str(k), *(extra or [])]} for k in range(stages)
-        ],
+        "stages": [{"name": f"s{k + 1}", "arguments": [*tiny, "--seed", str(k)]} for k in range(stages)],
     }
     path = tmp_path / "tiny.json"
     path.write_text(json.dumps(recipe))
@@ -134,11 +132,14 @@ def test_a_recipe_runs_its_stages_in_turn_and_reuses_finished_ones(tmp_path):
     again = _run([*command, "--output", "out/w.pt"], tmp_path)
     assert again.returncode == 0, again.stderr[-2000:]
     assert again.stdout.count("reused") == 2 and "training" not in again.stdout + again.stderr
-    # A changed stage is not taken for the finished one.
-    changed = _tiny_recipe(tmp_path, extra=["--lr", "1e-3"])
-    rerun = _run([*command[:-4], "--recipe", str(changed), "--threads", "1", "--output", "out/w.pt"], tmp_path)
+    # A changed first stage is trained anew, and so is the one after it, which starts from its weights.
+    data = json.loads(recipe.read_text())
+    data["stages"][0]["arguments"] += ["--lr", "1e-3"]
+    recipe.write_text(json.dumps(data))
+    rerun = _run([*command, "--output", "out/w.pt"], tmp_path)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
     assert "reused" not in rerun.stdout
+    assert json.loads((stages / "01_s1.json").read_text())["learning_rate"] == 1e-3
 
 
 def test_the_shipped_recipe_prints_eight_chained_stages_that_parse():
@@ -175,6 +176,8 @@ def test_a_recipe_is_refused_with_what_is_wrong(tmp_path):
     assert done.returncode == 1 and "shipped" in done.stderr
     done = _run([*base, "--recipe", "shipped", "--iterations", "5"], tmp_path)
     assert done.returncode == 2 and "--iterations" in done.stderr and not list(tmp_path.glob("**/*.pt"))
+    done = _run([*base, "--recipe", "shipped"], tmp_path)  # it trains on real photographs: say where they are
+    assert done.returncode == 2 and "--real-data" in done.stderr and not list(tmp_path.glob("**/*.pt"))
     (tmp_path / "broken.json").write_text("{not json")
     done = _run([*base, "--recipe", str(tmp_path / "broken.json")], tmp_path)
     assert done.returncode == 1 and "not a JSON recipe" in done.stderr
