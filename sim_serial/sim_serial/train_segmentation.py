@@ -167,16 +167,39 @@ def synthetic_pool(
 REAL_SETS = ("cables_dataset", "cables_segmentation_real")
 
 
+IGNORED = -1.0  # a target pixel that the loss leaves out (see real_pool's ignore_band_px)
+
+
+def ignore_band(soft: np.ndarray, band_px: int) -> np.ndarray:
+    """``soft`` with the pixels within ``band_px`` of its cable, and not on it, set to IGNORED.
+
+    For masks drawn narrower than the cables (cables_dataset's strokes): there the loss neither rewards
+    nor punishes a prediction, so the network is not taught to draw cables as thin as the strokes.
+    """
+    if band_px <= 0:
+        return soft
+    cable = (soft > 0).astype(np.uint8)
+    size = 2 * band_px + 1
+    near = cv2.dilate(cable, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
+    out = soft.copy()
+    out[near & (cable == 0)] = IGNORED
+    return out
+
+
 def real_pool(
     root: str,
     full_resolution: bool = False,
     no_mirror: tuple[str, ...] = NO_MIRROR_DEFAULT,
     sets: tuple[str, ...] = REAL_SETS,
+    ignore_band_px: int = 0,
+    ignore_band_sets: tuple[str, ...] = NO_MIRROR_DEFAULT,
 ) -> tuple[Pool, dict[str, list[str]]]:
     """The training split of the real datasets named in ``sets`` at the network's input size, and the names
     used (and held out). Leaving a set out trains without any of its images (leave-one-dataset-out).
 
     Crops of the datasets named in ``no_mirror`` are never flipped left-right (see NO_MIRROR_DEFAULT).
+    The masks of ``ignore_band_sets`` get an ignored band ``ignore_band_px`` wide around them
+    (:func:`ignore_band`; 0: none).
     """
     unknown = set(sets) - set(REAL_SETS)
     if unknown or not sets:
@@ -192,8 +215,10 @@ def real_pool(
         record[f"{name}_train"] = [s.name for s in train]
         record[f"{name}_validation_never_trained_on"] = [s.name for s in loader(root, "val")]
         record[f"{name}_test_never_trained_on"] = [s.name for s in loader(root, "test")]
+        band = ignore_band_px if name in ignore_band_sets else 0
         for sample in train:
-            pool.append((*_at_input_size(sample.image_rgb(), sample.mask(), full_resolution), name not in no_mirror))
+            image, soft = _at_input_size(sample.image_rgb(), sample.mask(), full_resolution)
+            pool.append((image, ignore_band(soft, band), name not in no_mirror))
     return pool, record
 
 
@@ -264,7 +289,8 @@ def augment_batch(
             img, msk = _strong_photometric(img, np.ascontiguousarray(msk), rng)
             img = np.clip(img, 0, 1)
         xs.append(((img - MEAN) / STD).transpose(2, 0, 1))
-        ys.append(np.clip(msk, 0.0, 1.0)[None].astype(np.float32))
+        # Resampling blurs an ignored band's edge into negative fractions: any of them stays ignored.
+        ys.append(np.where(msk < 0, IGNORED, np.clip(msk, 0.0, 1.0))[None].astype(np.float32))
     return torch.from_numpy(np.ascontiguousarray(np.stack(xs))), torch.from_numpy(np.ascontiguousarray(np.stack(ys)))
 
 
@@ -293,12 +319,18 @@ def lovasz_hinge(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 def loss_fn(logits: torch.Tensor, target: torch.Tensor, kind: str = "bce+dice") -> torch.Tensor:
     """Binary cross-entropy plus soft Dice (``bce+dice``) or plus the Lovasz hinge (``bce+lovasz``)."""
-    bce = functional.binary_cross_entropy_with_logits(logits, target, pos_weight=torch.tensor(1.5))
+    # Pixels marked IGNORED (an ignored band around narrow masks) count in neither term.
+    weight = (target >= 0).to(logits.dtype)
+    target = target.clamp(min=0.0)
+    bce_map = functional.binary_cross_entropy_with_logits(
+        logits, target, pos_weight=torch.tensor(1.5), reduction="none"
+    )
+    bce = (bce_map * weight).sum() / weight.sum().clamp(min=1.0)
     if kind == "bce+lovasz":
-        return bce + lovasz_hinge(logits, target)
+        return bce + lovasz_hinge(logits, target)  # the hinge takes ignored pixels as background
     if kind != "bce+dice":
         raise InvalidValueError(f"loss must be one of {LOSSES}, got {kind!r}")
-    prob = torch.sigmoid(logits)
+    prob = torch.sigmoid(logits) * weight
     inter = (prob * target).sum(dim=(1, 2, 3))
     soft_dice = 1 - (2 * inter + 1) / (prob.sum(dim=(1, 2, 3)) + target.sum(dim=(1, 2, 3)) + 1)
     return bce + soft_dice.mean()
@@ -380,8 +412,17 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     )
     real: Pool | None = None
     if args.real_data:
-        real, names = real_pool(args.real_data, net.full_resolution, tuple(args.no_mirror), tuple(args.real_sets))
+        real, names = real_pool(
+            args.real_data,
+            net.full_resolution,
+            tuple(args.no_mirror),
+            tuple(args.real_sets),
+            args.ignore_band_px,
+            tuple(args.ignore_band_sets),
+        )
         data_record.update(real_data=str(args.real_data), never_mirrored=list(args.no_mirror), **names)
+        if args.ignore_band_px:
+            data_record.update(ignore_band_px=args.ignore_band_px, ignore_band_sets=list(args.ignore_band_sets))
     # channels-last runs the convolutions about 1.5 times faster on the CPU (oneDNN).
     net = net.to(device=job.device, memory_format=torch.channels_last)  # type: ignore[call-overload]
     model: torch.nn.Module = net
@@ -484,6 +525,8 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error("--widths needs at least two positive channel counts")
     if args.init_weights and not Path(args.init_weights).is_file():
         parser.error(f"--init-weights {args.init_weights}: no such file")
+    if not 0 <= args.ignore_band_px <= 20:
+        parser.error(f"--ignore-band-px must be between 0 and 20 pixels, got {args.ignore_band_px}")
 
 
 def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe: Recipe) -> dict[str, object]:
@@ -611,6 +654,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=list(NO_MIRROR_DEFAULT),
         help="real datasets whose crops are never flipped left-right, because their masks are offset to one side "
         f"(default: {' '.join(NO_MIRROR_DEFAULT)}; give none to mirror all)",
+    )
+    parser.add_argument(
+        "--ignore-band-px",
+        type=int,
+        default=0,
+        help="leave out of the loss a band this many pixels wide around the masks of --ignore-band-sets "
+        "(masks drawn narrower than the cables; default 0, none)",
+    )
+    parser.add_argument(
+        "--ignore-band-sets",
+        nargs="*",
+        default=list(NO_MIRROR_DEFAULT),
+        choices=REAL_SETS,
+        help=f"real datasets whose masks are narrower than the cables (default: {' '.join(NO_MIRROR_DEFAULT)})",
     )
     parser.add_argument(
         "--loss",

@@ -209,3 +209,32 @@ def test_the_shipped_recipe_is_what_the_shipped_weights_record_says_they_were_tr
     first_full = next(k for k, trained in enumerate(chain) if "full resolution" in trained["network"])
     asking = [k for k, stage in enumerate(SHIPPED.stages) if "--full-resolution" in stage.arguments]
     assert asking[0] == first_full
+
+
+def test_an_ignored_band_around_narrow_masks_is_left_out_of_the_loss():
+    import numpy as np
+    import torch
+    from sim_serial.train_segmentation import IGNORED, augment_batch, ignore_band, loss_fn
+
+    soft = np.zeros((60, 80), np.float32)
+    soft[28:32, :] = 1.0  # a stroke 4 px wide, drawn narrower than its cable
+    banded = ignore_band(soft, 3)
+    assert np.all(banded[28:32] == 1.0)  # the stroke stays cable
+    assert np.all(banded[25:28] == IGNORED) and np.all(banded[32:35] == IGNORED)  # 3 px either side: ignored
+    assert np.all(banded[:25] == 0.0) and np.all(banded[35:] == 0.0)  # farther out: background, as before
+    assert np.array_equal(ignore_band(soft, 0), soft)
+    # Crops keep the band ignored (resampling may blur its edge, never into cable or background).
+    image = np.full((60, 80, 3), 128, np.uint8)
+    _, y = augment_batch([(image, banded, True)], 8, np.random.default_rng(0), (40, 30))
+    values = set(np.unique(y.numpy()).round(6))
+    assert IGNORED in values and all(v == IGNORED or 0.0 <= v <= 1.0 for v in values)
+    # What the network says on ignored pixels changes nothing; on the others it does.
+    target = torch.from_numpy(banded)[None, None]
+    logits = torch.zeros_like(target)
+    base = loss_fn(logits, target)
+    on_band = logits.clone()
+    on_band[target == IGNORED] = 5.0
+    assert float(loss_fn(on_band, target)) == pytest.approx(float(base), abs=1e-6)
+    off_band = logits.clone()
+    off_band[target == 0.0] = 5.0
+    assert float(loss_fn(off_band, target)) > float(base) + 0.1
