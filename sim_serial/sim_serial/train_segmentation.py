@@ -506,11 +506,16 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     return record
 
 
+def _dest(flag: str) -> str:
+    """The attribute argparse keeps ``flag`` under (``--real-data`` -> ``real_data``)."""
+    return flag.removeprefix("--").replace("-", "_")
+
+
 def _machine_argv(args: argparse.Namespace) -> list[str]:
     """The flags of MACHINE_FLAGS as the user gave them, for every stage of a recipe."""
     argv: list[str] = []
     for flag in MACHINE_FLAGS:
-        value = getattr(args, flag.removeprefix("--").replace("-", "_"))
+        value = getattr(args, _dest(flag))
         if value != "":
             argv += [flag, str(value)]
     return argv
@@ -533,7 +538,8 @@ def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe
     """Every stage of ``recipe`` in turn (reusing finished ones), then the last stage's weights at --output."""
     output = Path(args.output)
     work_dir = Path(args.work_dir) if args.work_dir else output.with_name(output.stem + "_stages")
-    work_dir.mkdir(parents=True, exist_ok=True)
+    if not args.print_stages:  # printing the commands leaves nothing behind
+        work_dir.mkdir(parents=True, exist_ok=True)
     machine = _machine_argv(args)
     total = len(recipe.stages)
     for index, stage in enumerate(recipe.stages):
@@ -712,7 +718,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.recipe:
             defaults = vars(parser.parse_args([]))
             own = {"recipe", "work_dir", "print_stages", "output", "init_weights"}
-            own |= {flag.removeprefix("--").replace("-", "_") for flag in MACHINE_FLAGS}
+            own |= {_dest(flag) for flag in MACHINE_FLAGS}
             clashing = sorted(k for k, v in vars(args).items() if k not in own and v != defaults[k])
             if clashing:
                 parser.error(
