@@ -78,6 +78,43 @@ def test_a_free_segment_is_free_between_its_samples_too(panda, spheres):
     assert checked >= 5
 
 
+def test_a_chains_reach_bounds_the_motion_of_the_bodies_it_carries(spheres):
+    # The bound behind a step near an obstacle: bodies carried by joints up to J move no more than the sum
+    # of |dq_j| times row J of the chain reach (the joints beyond J do not move them at all).
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        q = rng.uniform(-2.5, 2.5, spheres.dof)
+        dq = rng.normal(size=spheres.dof) * 0.02
+        moved = np.linalg.norm(spheres.sphere_centres(q + dq) - spheres.sphere_centres(q), axis=1)
+        for chain in range(spheres.dof):
+            carried = (spheres.sphere_joint >= 0) & (spheres.sphere_joint <= chain)
+            bound = float(np.abs(dq) @ spheres.chain_reach_m[chain])
+            assert np.max(moved[carried]) <= bound
+        assert np.all(spheres.chain_reach_m[0, 1:] == 0.0)  # the first link moves with the first joint only
+    np.testing.assert_allclose(spheres.chain_reach_m[-1], spheres.reach_m)
+
+
+def test_segments_grazing_obstacles_are_free_only_where_the_meshes_are():
+    # Near the shelf the walk steps by the meshes' distance, bounded per chain: free must mean free densely.
+    panda = PandaModel(load_scene(BENCH_SCENES / "shelf.yaml"))
+    spheres = SphereModel(panda)
+    rng = np.random.default_rng(12)
+    free = refused = decided_by_meshes = 0
+    while free < 12:
+        q = panda.random_configuration(rng)
+        if not 0.006 < spheres.clearance_m(q) < 0.03:
+            continue
+        q_to = np.clip(q + rng.normal(size=panda.dof) * 0.15, panda.lower_limits, panda.upper_limits)
+        spheres.mesh_checks = 0
+        if not spheres.segment_free(q, q_to):
+            refused += 1
+            continue
+        free += 1
+        decided_by_meshes += spheres.mesh_checks > 0
+        assert panda.segment_valid(q, q_to, 0.0005)
+    assert refused > 0 and decided_by_meshes >= 6
+
+
 def test_a_segment_through_the_table_is_refused_and_costs_few_checks(panda, spheres):
     into_table = READY_CONFIGURATION.copy()
     into_table[1], into_table[3] = 1.2, -1.5

@@ -357,13 +357,15 @@ def _local_reach(
     out: FloatArray,
 ) -> None:
     """Per joint, the farthest point it moves from the joint's origin (m), at the placed configuration, over
-    the bodies' bounding spheres.
+    the bodies' bounding spheres: ``out[J, j]`` over the bodies carried by joints ``j`` to ``J`` only (the
+    chain up to joint ``J``; zero for ``j > J``), so the last row is over every body.
 
     While no robot point moves more than some delta, no point gets farther than this plus two deltas
     from the origin (both move), so a step bounded with that reach is sound: the walks use it in place
     of the configuration-free bound, which is about twice as large near the arm's reach.
     """
-    out[:] = 0.0
+    out[:, :] = 0.0
+    dof = out.shape[0]
     for b in range(body_joint.shape[0]):
         joint = body_joint[b]
         for j in range(joint + 1):  # work[b]: the body's bounding sphere, placed by _safe_motion
@@ -371,8 +373,9 @@ def _local_reach(
             d1 = work[b, 1] - origins[j, 1]
             d2 = work[b, 2] - origins[j, 2]
             reach = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + body_radius[b]
-            if reach > out[j]:
-                out[j] = reach
+            for chain in range(joint, dof):
+                if reach > out[chain, j]:
+                    out[chain, j] = reach
 
 
 @compiled
@@ -380,6 +383,53 @@ def _step_reach(bound: FloatArray, local: FloatArray, delta: float, out: FloatAr
     for j in range(bound.shape[0]):
         out[j] = min(bound[j], local[j] + 2.0 * delta)
     return out
+
+
+@compiled
+def _mesh_step(
+    path: FloatArray,
+    segment: int,
+    t: float,
+    reach: FloatArray,
+    local_reach: FloatArray,
+    safe_m: float,
+    distances_m: FloatArray,
+    pairs: IntArray,
+    pair_chain: IntArray,
+    chain_bound: FloatArray,
+    floor_m: float,
+) -> tuple[bool, int, float]:
+    """From (segment, t), where the meshes of the touching ``pairs`` are ``distances_m`` apart and every
+    other pair allows ``safe_m`` of motion: (blocked, and else the place the next step reaches).
+
+    Two robot bodies close their gap at most twice as fast as either moves, so they bound every point's
+    step with the other pairs. A body near an obstacle bounds the step of its own chain only (the bodies
+    carried by the joints up to its own, ``pair_chain``): the joints beyond it do not move it, and the
+    reach of the joints before it is measured to that chain, not to the farthest body (``chain_bound``
+    and ``local_reach`` rows, as :func:`_local_reach` writes them). The nearer of the places."""
+    dof = path.shape[1]
+    delta = safe_m
+    for i in range(pairs.shape[0]):
+        if distances_m[i] <= floor_m:
+            return True, segment, t
+        if pair_chain[pairs[i]] < 0:
+            delta = min(delta, distances_m[i] / 2.0)
+    delta *= 0.98  # 2 % short: rounding never decides
+    step_reach = np.empty(dof)
+    for j in range(dof):
+        step_reach[j] = min(reach[j], local_reach[dof - 1, j] + 2.0 * delta)
+    segment_out, t_out = _advance(path, step_reach, segment, t, delta)
+    for i in range(pairs.shape[0]):
+        chain = pair_chain[pairs[i]]
+        if chain < 0:
+            continue
+        gap = 0.98 * distances_m[i]
+        for j in range(dof):
+            step_reach[j] = min(chain_bound[chain, j], local_reach[chain, j] + 2.0 * gap)
+        s_i, t_i = _advance(path, step_reach, segment, t, gap)
+        if s_i < segment_out or (s_i == segment_out and t_i < t_out):
+            segment_out, t_out = s_i, t_i
+    return False, segment_out, t_out
 
 
 @compiled
@@ -411,11 +461,13 @@ def _walk(
     """Walks the polyline ``path`` (rows) from (segment, t) to its last row, checked, in steps within which
     no robot point can reach anything. Returns (arrived, segment, t, configurations checked, safe motion m,
     touching pairs): where some pairs' spheres touch, the walk stops there with their ids in ``touching``,
-    the safe motion of all the other pairs, and the reach of each joint there in ``local_reach``."""
+    the safe motion of all the other pairs, and the reach of each joint there in ``local_reach`` (dof x dof, as
+    :func:`_local_reach` writes it)."""
     work, rotations, origins = _scratch(body_joint.shape[0], sphere_radius.shape[0], path.shape[1])
     bounds = np.empty(obstacle_pairs.shape[0] + body_pairs.shape[0])
     step_reach = np.empty(path.shape[1])
     last = path.shape[0] - 1
+    last_row = path.shape[1] - 1
     q = np.empty(path.shape[1])
     checks = 0
     while True:
@@ -454,7 +506,7 @@ def _walk(
         if count > 0:
             return False, segment, t, checks, safe, count
         delta = 0.98 * safe  # 2 % short: rounding never decides
-        segment, t = _advance(path, _step_reach(reach, local_reach, delta, step_reach), segment, t, delta)
+        segment, t = _advance(path, _step_reach(reach, local_reach[last_row], delta, step_reach), segment, t, delta)
 
 
 @compiled
@@ -557,6 +609,11 @@ class SphereModel:
         self.obstacle_pair_id = np.array(obstacle_pair_id, dtype=np.int64)
         self._touching = np.empty(len(geometry.collisionPairs), dtype=np.int64)
         self.reach_m = self._reach()
+        self.chain_reach_m = np.array([self._reach(chain) for chain in range(self.dof)])
+        # Per collision pair: the last joint carrying the robot body of an obstacle pair (the chain that moves
+        # it); -1 for a pair of two robot bodies, and for the fixed base, which no joint moves.
+        self.pair_chain = np.full(len(geometry.collisionPairs), -1, dtype=np.int64)
+        self.pair_chain[self.obstacle_pair_id] = self.body_joint[self.obstacle_pairs[:, 0]]
         self.checks = 0  # configurations checked with the spheres, for benchmarks
         self.mesh_checks = 0  # ... and with the meshes, where the spheres touched something
         self.panda = panda
@@ -567,12 +624,14 @@ class SphereModel:
     def sphere_count(self) -> int:
         return int(self.sphere_radius.shape[0])
 
-    def _reach(self) -> FloatArray:
-        """Per joint, an upper bound (m) on the distance from its axis of any sphere point it moves."""
+    def _reach(self, chain: int | None = None) -> FloatArray:
+        """Per joint, an upper bound (m) on the distance from its axis of any sphere point it moves (of the
+        bodies carried by joints up to ``chain`` only, when given)."""
         link = np.linalg.norm(self.joint_translations, axis=1)
         reach = np.zeros(self.dof)
+        last = self.dof - 1 if chain is None else chain
         for j in range(self.dof):
-            for k in np.flatnonzero(self.sphere_joint >= j):
+            for k in np.flatnonzero((self.sphere_joint >= j) & (self.sphere_joint <= last)):
                 chain = float(np.sum(link[j + 1 : self.sphere_joint[k] + 1]))
                 reach[j] = max(reach[j], chain + np.linalg.norm(self.sphere_local[k]) + self.sphere_radius[k])
         return reach
@@ -617,7 +676,7 @@ class SphereModel:
         """A lower bound (m) of :meth:`clearance_m`, exact where it is below the padding: the meshes are
         asked only about the pairs whose spheres touch (much cheaper than every pair)."""
         path = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
-        local_reach = np.empty(path.shape[1])
+        local_reach = np.empty((path.shape[1], path.shape[1]))
         _, _, _, checked, _, count = _walk(
             path, 0, 0.0, self.reach_m, self.options.padding_m, self._touching, local_reach, *self._arguments()
         )
@@ -643,7 +702,7 @@ class SphereModel:
         segment, t = 0, 0.0
         arguments = self._arguments()
         q = np.empty(path.shape[1])
-        local_reach, step_reach = np.empty(path.shape[1]), np.empty(path.shape[1])
+        local_reach = np.empty((path.shape[1], path.shape[1]))
         while True:
             arrived, segment, t, checked, safe_m, count = _walk(
                 path, segment, t, self.reach_m, self.options.padding_m, self._touching, local_reach, *arguments
@@ -652,13 +711,26 @@ class SphereModel:
             if arrived:
                 return True
             _at(path, segment, t, q)
-            exact_m = self._touching_safe_m(q, count, floor_m)
-            if exact_m < 0.0:
-                return False
+            self.mesh_checks += 1
+            pairs = self._touching[:count]
+            distances_m = np.array(self.panda.pair_distances_m(q, pairs))
             if segment >= path.shape[0] - 1:
-                return True
-            delta = 0.98 * min(safe_m, exact_m)
-            segment, t = _advance(path, _step_reach(self.reach_m, local_reach, delta, step_reach), segment, t, delta)
+                return bool(np.all(distances_m > floor_m))
+            blocked, segment, t = _mesh_step(
+                path,
+                segment,
+                t,
+                self.reach_m,
+                local_reach,
+                safe_m,
+                distances_m,
+                pairs,
+                self.pair_chain,
+                self.chain_reach_m,
+                floor_m,
+            )
+            if blocked:
+                return False
 
     def _touching_safe_m(self, q: FloatArray, count: int, floor_m: float) -> float:
         """The safe motion (m) from the meshes for the first ``count`` pairs of ``_touching``; -1 if one of
@@ -678,7 +750,7 @@ class SphereModel:
         """Whether one of a few configurations inside a long segment (midpoint first) collides: most blocked
         segments are caught at a probe or two, before a walk that would creep up to the obstacle."""
         steps = min(int(np.max(np.abs(segment[1] - segment[0])) / _PROBE_SPACING_RAD), len(_PROBE_FRACTIONS))
-        local_reach = np.empty(segment.shape[1])
+        local_reach = np.empty((segment.shape[1], segment.shape[1]))
         for fraction in _PROBE_FRACTIONS[:steps]:
             q = segment[:1] + (segment[1:] - segment[:1]) * fraction
             arrived, _, _, checked, _, count = _walk(
