@@ -11,7 +11,7 @@ from remodel_common.errors import ConfigurationError
 from remodel_grasp.errors import PlanningTimeoutError
 from remodel_grasp.planning.ik import solve_ik
 from remodel_grasp.planning.panda_model import READY_CONFIGURATION, PandaModel, load_scene
-from remodel_grasp.planning.sphere_planner import SpherePlanner, SpherePlannerOptions
+from remodel_grasp.planning.sphere_planner import SpherePlanner, SpherePlannerOptions, _Tree
 from remodel_grasp.planning.spheres import SphereModel, SphereOptions, hull_surface_samples
 
 BENCH_SCENES = Path(__file__).resolve().parents[2] / "bench" / "scenes"
@@ -140,6 +140,8 @@ def test_bad_sphere_options_are_refused():
         SphereOptions(spheres_per_link=0).validated()
     with pytest.raises(ConfigurationError, match="range_rad"):
         SpherePlannerOptions(range_rad=-1.0).validated()
+    with pytest.raises(ConfigurationError, match="corner_fractions"):
+        SpherePlannerOptions(corner_fractions=(0.7, 1.5)).validated()
 
 
 def test_scene_files_extend_others_and_are_checked(tmp_path):
@@ -163,10 +165,11 @@ def test_scene_files_extend_others_and_are_checked(tmp_path):
         load_scene(twice)
 
 
+@pytest.mark.parametrize("lazy", [True, False])
 @pytest.mark.parametrize("scene", ["shelf", "cluttered"])
-def test_the_planner_finds_clear_paths_where_the_straight_line_collides(scene):
+def test_the_planner_finds_clear_paths_where_the_straight_line_collides(scene, lazy):
     panda = PandaModel(load_scene(BENCH_SCENES / f"{scene}.yaml"))
-    planner = SpherePlanner(panda, seed=4, options=SpherePlannerOptions(timeout_s=5.0))
+    planner = SpherePlanner(panda, seed=4, options=SpherePlannerOptions(timeout_s=5.0, lazy_edges=lazy))
     rng = np.random.default_rng(5)
     planned = 0
     while planned < 3:
@@ -177,6 +180,49 @@ def test_the_planner_finds_clear_paths_where_the_straight_line_collides(scene):
         planned += 1
         np.testing.assert_allclose(path[[0, -1]], [q_a, q_b])
         assert len(path) > 2 and panda.path_valid(path, 0.002)
+        assert lazy or planner.cut_edges == 0
+
+
+def test_lazy_edges_found_blocked_are_cut_and_the_trees_grow_on():
+    # A thin board between the probes of a long edge: the lazy check passes, the walk does not.
+    panda = PandaModel(load_scene(BENCH_SCENES / "shelf.yaml"))
+    planner = SpherePlanner(panda, seed=0, options=SpherePlannerOptions(timeout_s=5.0, range_rad=2.5))
+    rng = np.random.default_rng(8)
+    cuts = planned = 0
+    while planned < 12 and cuts == 0:
+        q_a, q_b = free_configurations(panda, 2, seed=int(rng.integers(1 << 30)))
+        if panda.segment_valid(q_a, q_b, 0.005):
+            continue
+        path = planner.plan(q_a, q_b)
+        planned += 1
+        cuts += planner.cut_edges
+        assert panda.path_valid(path, 0.002)
+    assert cuts > 0
+
+
+def test_a_tree_cut_drops_the_node_and_all_grown_from_it():
+    tree = _Tree(np.zeros(2))
+    a = tree.add(np.array([1.0, 0.0]), 0)
+    b = tree.add(np.array([2.0, 0.0]), a)
+    c = tree.add(np.array([0.0, 1.0]), 0)
+    tree.add(np.array([3.0, 0.0]), b)
+    tree.cut(a)
+    assert tree.nearest(np.array([2.9, 0.0])) == 0  # a, b and b's child are gone
+    assert tree.nearest(np.array([0.1, 0.9])) == c
+    assert tree.branch(c)[-1].tolist() == [0.0, 0.0]
+
+
+def test_a_corner_in_open_space_is_cut_and_the_path_stays_free(panda):
+    planner = SpherePlanner(panda)
+    corner = READY_CONFIGURATION + np.array([0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    path = np.stack([READY_CONFIGURATION, corner, corner + np.array([0.0, 0.0, 0.0, 0.0, 0.6, 0.0, 0.0])])
+    cut = planner._cut_corners(path)
+    assert len(cut) == 4 and not np.any(np.all(np.isclose(cut, corner), axis=1))
+    np.testing.assert_allclose(cut[1], corner + (path[0] - corner) * 0.7)
+    assert planner.spheres.path_free(cut)
+    # Where no cut is free, the corner stays as it was.
+    planner._free = lambda q_from, q_to: False  # type: ignore[method-assign]
+    np.testing.assert_array_equal(planner._cut_corners(path), path)
 
 
 def _with_post(tmp_path: Path, x_m: float, y_m: float, z_m: float) -> PandaModel:

@@ -13,11 +13,13 @@ neither converges there.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
+from remodel_common.compiled import compiled
 
 from remodel_grasp.errors import NoCollisionFreeIKError, UnreachablePoseError
 
@@ -52,6 +54,52 @@ class IKSolution:
     flipped: bool = False  # the solution reaches the pose turned by pi about the approach axis
 
 
+@compiled
+def _damped_step(
+    jacobian: FloatArray,
+    error: FloatArray,
+    damping: float,
+    max_step_rad: float,
+    q: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+) -> None:
+    """``q`` moved (in place) by the damped least-squares step J^T (J J^T + damping I)^-1 error, its largest
+    joint motion capped at ``max_step_rad``, clipped to the limits. One compiled call: numpy's overhead on
+    6 x 6 arrays was most of an iteration's time."""
+    rows, dof = jacobian.shape
+    # J J^T + damping I is symmetric positive definite: Cholesky, by hand (numba's LAPACK binding costs a
+    # third of a second to load in every process).
+    chol = np.zeros((rows, rows))
+    for i in range(rows):
+        for k in range(i + 1):
+            total = damping if i == k else 0.0
+            for j in range(dof):
+                total += jacobian[i, j] * jacobian[k, j]
+            for m in range(k):
+                total -= chol[i, m] * chol[k, m]
+            chol[i, k] = math.sqrt(total) if i == k else total / chol[k, k]
+    y = np.empty(rows)
+    for i in range(rows):  # L y = error, then L^T x = y
+        total = error[i]
+        for m in range(i):
+            total -= chol[i, m] * y[m]
+        y[i] = total / chol[i, i]
+    for i in range(rows - 1, -1, -1):
+        total = y[i]
+        for m in range(i + 1, rows):
+            total -= chol[m, i] * y[m]
+        y[i] = total / chol[i, i]
+    dq = np.zeros(dof)
+    for j in range(dof):
+        for i in range(rows):
+            dq[j] += jacobian[i, j] * y[i]
+    largest = np.max(np.abs(dq))
+    scale = max_step_rad / largest if largest > max_step_rad else 1.0
+    for j in range(dof):
+        q[j] = min(max(q[j] + dq[j] * scale, lower[j]), upper[j])
+
+
 def _converge(
     panda: PandaModel, target: pin.SE3, q0: FloatArray, options: IKOptions
 ) -> tuple[FloatArray, int, float, float]:
@@ -63,25 +111,19 @@ def _converge(
     err_p = err_r = np.inf
     window = options.stall_iterations
     history = np.full(options.max_iterations + 1, np.inf)
-    diagonal = np.diag_indices(6)
+    frame = panda.tcp_frame_id
     for iteration in range(1, options.max_iterations + 1):
         pin.framesForwardKinematics(model, data, q)
-        error = pin.log6(data.oMf[panda.tcp_frame_id].actInv(target)).vector  # in the TCP frame
-        err_p, err_r = float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
+        error = pin.log6(data.oMf[frame].actInv(target)).vector  # in the TCP frame
+        err_p, err_r = math.hypot(*error[:3]), math.hypot(*error[3:])
         if err_p < options.position_tolerance_m and err_r < options.rotation_tolerance_rad:
             return q, iteration, err_p, err_r
         # Stalled (pressed against a joint limit, or circling): a restart does better than more steps.
         history[iteration] = err_p + 0.1 * err_r
         if iteration > window and history[iteration] > options.stall_ratio * history[iteration - window]:
             return q, iteration, err_p, err_r
-        jacobian = pin.computeFrameJacobian(model, data, q, panda.tcp_frame_id, pin.ReferenceFrame.LOCAL)
-        jj = jacobian @ jacobian.T
-        jj[diagonal] += options.damping
-        dq = jacobian.T @ np.linalg.solve(jj, error)
-        largest = np.max(np.abs(dq))
-        if largest > options.max_step_rad:
-            dq *= options.max_step_rad / largest
-        q = np.clip(q + dq, lower, upper)
+        jacobian = pin.computeFrameJacobian(model, data, q, frame, pin.ReferenceFrame.LOCAL)
+        _damped_step(jacobian, error, options.damping, options.max_step_rad, q, lower, upper)
     return q, options.max_iterations, err_p, err_r
 
 

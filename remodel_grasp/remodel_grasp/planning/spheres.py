@@ -624,12 +624,12 @@ class SphereModel:
     def sphere_count(self) -> int:
         return int(self.sphere_radius.shape[0])
 
-    def _reach(self, chain: int | None = None) -> FloatArray:
+    def _reach(self, last_joint: int | None = None) -> FloatArray:
         """Per joint, an upper bound (m) on the distance from its axis of any sphere point it moves (of the
-        bodies carried by joints up to ``chain`` only, when given)."""
+        bodies carried by joints up to ``last_joint`` only, when given)."""
         link = np.linalg.norm(self.joint_translations, axis=1)
         reach = np.zeros(self.dof)
-        last = self.dof - 1 if chain is None else chain
+        last = self.dof - 1 if last_joint is None else last_joint
         for j in range(self.dof):
             for k in np.flatnonzero((self.sphere_joint >= j) & (self.sphere_joint <= last)):
                 chain = float(np.sum(link[j + 1 : self.sphere_joint[k] + 1]))
@@ -667,6 +667,13 @@ class SphereModel:
     def segment_free(self, q_from: FloatArray, q_to: FloatArray, min_clearance_m: float | None = None) -> bool:
         """Whether the straight joint segment, both ends included, is free everywhere, not only at samples."""
         return self.path_free(np.vstack([q_from, q_to]), min_clearance_m)
+
+    def segment_probably_free(self, q_from: FloatArray, q_to: FloatArray, min_clearance_m: float | None = None) -> bool:
+        """Whether ``q_to`` and a few configurations inside the segment (one per 0.15 rad of the largest joint
+        motion, at most seven) are free: the cheap check of a lazy planner, which must still walk the segment
+        (:meth:`segment_free`) before it relies on it."""
+        floor_m = self.options.min_clearance_m if min_clearance_m is None else min_clearance_m
+        return self.config_free(q_to, floor_m) and not self._probe_blocked(np.vstack([q_from, q_to]), floor_m)
 
     def clearance_m(self, q: FloatArray) -> float:
         """The meshes' smallest distance (m) over the checked pairs at ``q``; zero or less where they touch."""

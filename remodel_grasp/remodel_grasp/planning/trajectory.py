@@ -155,6 +155,9 @@ class _Segment:
     end: FloatArray
     trajectory: RuckigTrajectory = field(repr=False)
     straight: bool = False
+    samples: tuple[float, tuple[FloatArray, FloatArray, FloatArray, FloatArray]] | None = field(
+        default=None, repr=False
+    )
 
     @property
     def duration_s(self) -> float:
@@ -218,15 +221,26 @@ def _segment(
 
 
 def _sample_segment(segment: _Segment, period_s: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Times (after the segment's start) and states at every ``period_s`` and at its end."""
+    """Times (after the segment's start) and states at every ``period_s`` and at its end (kept on the segment:
+    a blended segment is sampled for its collision check and again for the trajectory)."""
+    if segment.samples is None or segment.samples[0] != period_s:
+        segment.samples = (period_s, _sample_states(segment, period_s))
+    return segment.samples[1]
+
+
+def _sample_states(segment: _Segment, period_s: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     duration = segment.duration_s
     times = np.append(np.arange(period_s, duration, period_s), duration) if duration > 0 else np.zeros(0)
-    states = [segment.at_time(float(t)) for t in times]
     dof = len(segment.start)
-    q = np.array([s[0] for s in states]).reshape(len(times), dof)
-    v = np.array([s[1] for s in states]).reshape(len(times), dof)
-    a = np.array([s[2] for s in states]).reshape(len(times), dof)
-    return times, q, v, a
+    if len(times) == 0:
+        return times, np.zeros((0, dof)), np.zeros((0, dof)), np.zeros((0, dof))
+    at_time = segment.trajectory.at_time
+    # (sample, position / velocity / acceleration, profile dof): one array, not three per sample.
+    raw = np.array([at_time(t) for t in times.tolist()], dtype=float).reshape(len(times), 3, -1)
+    if not segment.straight:
+        return times, raw[:, 0], raw[:, 1], raw[:, 2]
+    delta = segment.end - segment.start  # the one profile is of s in [0, 1] along the segment
+    return times, segment.start + raw[:, 0, :1] * delta, raw[:, 1, :1] * delta, raw[:, 2, :1] * delta
 
 
 def _scaled_limits(
