@@ -1,7 +1,8 @@
 """tactile_calibrate: a simulated bench rig for the wire estimators.
 
 As on a real rig, a wire of known diameter is pressed on the pad at known
-poses and forces; the frames are read through the real link (pseudo-terminal,
+poses and forces (uniform over the pad; ``--near-goal-share`` puts a share of
+them near the grasp goal); the frames are read through the real link (pseudo-terminal,
 protocol, offset removal) and :func:`remodel_tactile.refined_fit.calibrate_finger`
 learns the finger from them: the refined estimator's constants and the learned
 estimator's response functions (remodel_tactile.learned_fit). The estimator never sees the
@@ -39,6 +40,11 @@ from .virtual_finger import VirtualTactileDevice
 DEFAULT_DIAMETERS_MM = (1.0, 2.0, 2.5, 3.5)
 
 
+# The rig's poses near the grasp goal: a little wider than where the re-grasp ends (1 mm, 0.05 rad).
+NEAR_GOAL_OFFSET_MM = 1.5
+NEAR_GOAL_ANGLE_RAD = 0.1
+
+
 def random_poses(
     count: int,
     rng: np.random.Generator,
@@ -46,17 +52,26 @@ def random_poses(
     max_offset_mm: float = 8.0,
     max_angle_rad: float = 0.5,
     force_range_n: tuple[float, float] = (0.8, 4.0),
+    near_goal_share: float = 0.0,
 ) -> list[WireContact]:
-    """Poses a rig would visit: uniform offsets, angles and forces, the given wire diameters."""
-    return [
-        WireContact(
-            offset_mm=float(rng.uniform(-max_offset_mm, max_offset_mm)),
-            angle_rad=float(rng.uniform(-max_angle_rad, max_angle_rad)),
-            diameter_mm=float(rng.choice(np.asarray(diameters_mm))),
-            force_n=float(rng.uniform(*force_range_n)),
+    """Poses a rig would visit: uniform offsets, angles and forces, the given wire diameters. Every
+    ``1 / near_goal_share``-th pose (when above zero) lies near the grasp goal instead (offset within
+    NEAR_GOAL_OFFSET_MM, angle within NEAR_GOAL_ANGLE_RAD), where the re-grasp decides."""
+    every = round(1.0 / near_goal_share) if near_goal_share > 0.0 else 0
+    poses = []
+    for k in range(count):
+        near = every > 0 and k % every == every - 1
+        offset_mm = NEAR_GOAL_OFFSET_MM if near else max_offset_mm
+        angle_rad = NEAR_GOAL_ANGLE_RAD if near else max_angle_rad
+        poses.append(
+            WireContact(
+                offset_mm=float(rng.uniform(-offset_mm, offset_mm)),
+                angle_rad=float(rng.uniform(-angle_rad, angle_rad)),
+                diameter_mm=float(rng.choice(np.asarray(diameters_mm))),
+                force_n=float(rng.uniform(*force_range_n)),
+            )
         )
-        for _ in range(count)
-    ]
+    return poses
 
 
 def record_frames(
@@ -102,6 +117,10 @@ class RigOptions:
     pose_seed: int = 1
     finger_model: str = "profile"
     port_dir: str | None = None
+    # The share of the poses near the grasp goal (random_poses). Off by default: on the validation contacts
+    # a quarter there made the learned estimate better near the goal (thick layer 0.018 -> 0.012 mm) but its
+    # 2 sigma too narrow over the whole pad on the thick layer (95.0 -> 90.0 % of the offset errors inside).
+    near_goal_share: float = 0.0
 
 
 def record_device_fingers(
@@ -119,7 +138,7 @@ def record_device_fingers(
                 link.identify()
                 result = {}
                 for finger_id in finger_ids:
-                    poses = random_poses(options.pose_count, rng)
+                    poses = random_poses(options.pose_count, rng, near_goal_share=options.near_goal_share)
                     bar = ProgressBar(f"rig: pressing {finger_id}", len(poses)) if progress else None
                     on_pose = bar.update if bar is not None else None
                     result[finger_id] = (poses, record_frames(device, link, finger_id, poses, on_pose=on_pose))
@@ -142,7 +161,7 @@ def calibrate_device_fingers(
     progress: bool = False,
 ) -> dict[str, RefinedCalibration]:
     """The rig's recordings (:func:`record_device_fingers`), each calibrated (``progress``: bars on stderr)."""
-    options = RigOptions(seed, pose_count, pose_seed, finger_model, port_dir)
+    options = RigOptions(seed, pose_count, pose_seed, finger_model, port_dir)  # near_goal_share: the default
     recorded = record_device_fingers(finger_ids, options, progress)
     return {fid: calibrate_finger(frames, known_contacts(poses)) for fid, (poses, frames) in recorded.items()}
 
@@ -163,6 +182,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="the tactile_device's seed (default 0)")
     parser.add_argument("--poses", type=int, default=300, help="poses recorded per finger (default 300)")
     parser.add_argument(
+        "--near-goal-share",
+        type=float,
+        default=RigOptions.near_goal_share,
+        help=f"share of the poses near the grasp goal (offset within {NEAR_GOAL_OFFSET_MM} mm, angle within "
+        f"{NEAR_GOAL_ANGLE_RAD} rad), the rest over the whole pad (default {RigOptions.near_goal_share})",
+    )
+    parser.add_argument(
         "--finger-model", default="profile", choices=FINGER_MODELS, help="the tactile_device's finger_model"
     )
     parser.add_argument(
@@ -180,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.poses < 20:
         parser.error("--poses must be at least 20")
+    if not 0.0 <= args.near_goal_share <= 0.5:
+        parser.error(f"--near-goal-share {args.near_goal_share} is outside [0, 0.5]: the pad's range must stay covered")
     if not args.output and not args.write_recording:
         parser.error("give --output, --write-recording, or both")
     if args.write_recording and (args.recording or len(args.finger_ids) != 1):
@@ -189,7 +217,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.recording:
             calibrations = {args.finger_ids[0]: calibrate_recording(args.recording)}
         else:
-            options = RigOptions(seed=args.seed, pose_count=args.poses, finger_model=args.finger_model)
+            options = RigOptions(
+                seed=args.seed,
+                pose_count=args.poses,
+                finger_model=args.finger_model,
+                near_goal_share=args.near_goal_share,
+            )
             recorded = record_device_fingers(args.finger_ids, options, progress=True)
             if args.write_recording:
                 poses, frames = recorded[args.finger_ids[0]]
