@@ -186,6 +186,7 @@ def run_scene(name: str, args: argparse.Namespace, rng: np.random.Generator) -> 
     planner = JointPlanner(panda, PlannerOptions(collision_model=args.collision_model), seed=args.seed)
     queries = scene_queries(panda, rng, args.scene_pairs, args.scene_regrasps)
     total_ms, ik_ms, plan_ms, param_ms, baseline_ms = [], [], [], [], []
+    planned_durations_s = []  # trajectories of the moves that needed more than a straight line
     failures: dict[str, int] = {}
     succeeded = colliding = needed_planner = baseline_failures = baseline_colliding = limit_breaks = 0
     bar = ProgressBar(f"scene {name}", len(queries))
@@ -212,6 +213,8 @@ def run_scene(name: str, args: argparse.Namespace, rng: np.random.Generator) -> 
         plan_ms.append((t2 - t1) * 1e3)
         param_ms.append((t3 - t2) * 1e3)
         needed_planner += path.planner != "straight_line"
+        if path.planner != "straight_line":
+            planned_durations_s.append(trajectory.duration_s)
         colliding += not (
             panda.path_valid(path.waypoints, DENSE_CHECK_RAD)
             and panda.path_valid(trajectory.positions, DENSE_CHECK_RAD)
@@ -245,6 +248,8 @@ def run_scene(name: str, args: argparse.Namespace, rng: np.random.Generator) -> 
         "baseline_failures": baseline_failures,
         "baseline_colliding_paths": baseline_colliding,
         "speedup_vs_baseline": round(median_baseline / median_plan, 2),
+        "planned_trajectory_s_mean": round(float(np.mean(planned_durations_s)), 3) if planned_durations_s else 0.0,
+        "_planned_trajectory_s": planned_durations_s,  # type: ignore[dict-item]
         "_total_ms": total_ms,  # type: ignore[dict-item]
         "_plan_ms": plan_ms,  # type: ignore[dict-item]
         "_baseline_ms": baseline_ms,  # type: ignore[dict-item]
@@ -375,7 +380,7 @@ def main() -> None:
     if scenes:
         every = {
             key: [value for s in scenes.values() for value in s[key]]  # type: ignore[attr-defined]
-            for key in ("_total_ms", "_plan_ms", "_baseline_ms")
+            for key in ("_total_ms", "_plan_ms", "_baseline_ms", "_planned_trajectory_s")
         }
         queries = sum(int(s["queries"]) for s in scenes.values())
         figures["scene_success_rate"] = round(
@@ -390,6 +395,8 @@ def main() -> None:
         figures["scene_total_ms_median"] = round(float(np.median(every["_total_ms"])), 3)
         figures["scene_total_ms_p95"] = round(float(np.percentile(every["_total_ms"], 95)), 3)
         figures["scene_plan_ms_median"] = round(float(np.median(every["_plan_ms"])), 3)
+        # Path quality beside the speed: the mean duration of the trajectories that needed the planner (s).
+        figures["scene_planned_trajectory_s_mean"] = round(float(np.mean(every["_planned_trajectory_s"])), 3)
         figures["baseline_ms_median"] = round(float(np.median(every["_baseline_ms"])), 3)
         figures["baseline_colliding_paths"] = sum(int(s["baseline_colliding_paths"]) for s in scenes.values())
         figures["speedup_vs_baseline"] = round(figures["baseline_ms_median"] / figures["scene_plan_ms_median"], 2)
