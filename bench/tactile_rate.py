@@ -100,13 +100,19 @@ def key_tag(fingers: int, rate_hz: float) -> str:
 
 
 def run_config(
-    fingers: int, seconds: float, workdir: Path, priority: int = 0, rate_hz: float = 500.0, fused: bool = False
+    fingers: int,
+    seconds: float,
+    workdir: Path,
+    priority: int = 0,
+    rate_hz: float = 500.0,
+    fused: bool = False,
+    wire_params_niceness: int = 0,
 ) -> dict[str, float]:
     ids = [f"F{k + 1:03d}" for k in range(fingers)]
     realtime = ["--realtime-priority", str(priority)]
     # Fused: read_sensor_node fits Algorithm 1 itself; wire_params_node only the refined estimate.
     reader_extra = ["--rate-hz", str(rate_hz), "--fit-algorithm-1", "true" if fused else "false"]
-    fitter_extra = ["--publish-algorithm-1", "false" if fused else "true"]
+    fitter_extra = ["--publish-algorithm-1", "false" if fused else "true", "--niceness", str(wire_params_niceness)]
     port = str(workdir / f"ttyUSB{fingers}")
     with ProcessGroup(workdir / f"logs_{fingers}f") as group:
         device = group.start(
@@ -215,6 +221,14 @@ def main() -> None:
         action="store_true",
         help="read_sensor_node fits Algorithm 1 itself (fit_algorithm_1), wire_params_node only the refined estimate",
     )
+    parser.add_argument(
+        "--wire-params-niceness",
+        type=int,
+        default=0,
+        choices=range(20),
+        metavar="0..19",
+        help="wire_params_node's niceness: its work yields the cores to the frame's path (default 0: unchanged)",
+    )
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 30))
@@ -227,11 +241,14 @@ def main() -> None:
         "realtime_priority": args.realtime_priority,
         "rate_hz": args.rate_hz,
         "fused": args.fused,
+        "wire_params_niceness": args.wire_params_niceness,
     }
     with tempfile.TemporaryDirectory(prefix="remodel_bench_") as tmp:
         for n in args.fingers:
             print(f"{n} finger(s): measuring for {args.seconds:g} s ...", flush=True)
-            r = run_config(n, args.seconds, Path(tmp), args.realtime_priority, args.rate_hz, args.fused)
+            r = run_config(
+                n, args.seconds, Path(tmp), args.realtime_priority, args.rate_hz, args.fused, args.wire_params_niceness
+            )
             results.update(r)
             t = key_tag(n, args.rate_hz)
             print(

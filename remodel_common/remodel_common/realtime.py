@@ -47,3 +47,34 @@ def set_realtime_priority(priority: int, task_dir: Path = Path("/proc/self/task"
             raise RealtimeError(f"SCHED_FIFO priority {priority} refused ({exc.strerror}): {HOW_TO_ALLOW}") from exc
         changed += 1
     return changed
+
+
+MAX_NICENESS = 19
+
+
+def set_niceness(niceness: int, task_dir: Path = Path("/proc/self/task")) -> int:
+    """Set the nice value of every thread of this process to ``niceness`` (0 to 19); 0 does nothing.
+
+    The ordinary scheduler's other lever, and one that needs no rights when it only raises the value: a
+    process doing work that can wait (the refined wire estimate) yields the cores to the one on the
+    frame's path (read_sensor_node fitting Algorithm 1) when both are ready. Threads started later
+    inherit it. Returns the number of threads changed; RealtimeError when out of range or refused.
+    """
+    if niceness == 0:
+        return 0
+    if not 0 <= niceness <= MAX_NICENESS:
+        raise RealtimeError(f"niceness {niceness} is outside 0 to {MAX_NICENESS} (0: unchanged)")
+    if not hasattr(os, "setpriority") or not task_dir.is_dir():
+        raise RealtimeError("per-thread nice values need Linux; set niceness to 0")
+    changed = 0
+    for entry in sorted(task_dir.iterdir()):
+        try:  # on Linux PRIO_PROCESS with a thread's id sets that thread alone
+            os.setpriority(os.PRIO_PROCESS, int(entry.name), niceness)
+        except ProcessLookupError:
+            continue
+        except PermissionError as exc:
+            raise RealtimeError(
+                f"nice value {niceness} refused ({exc.strerror}): lowering it needs CAP_SYS_NICE"
+            ) from exc
+        changed += 1
+    return changed

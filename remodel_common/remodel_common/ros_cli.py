@@ -47,7 +47,7 @@ from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 from .errors import ConfigurationError, RealtimeError, RemodelError
-from .realtime import set_realtime_priority
+from .realtime import set_niceness, set_realtime_priority
 
 
 @dataclass(frozen=True)
@@ -192,6 +192,29 @@ def apply_realtime_priority(node: Node, priority: int) -> bool:
         return False
     if changed:
         node.get_logger().info(f"{changed} threads at SCHED_FIFO priority {priority}")
+    return True
+
+
+def niceness_param() -> Any:
+    """The ``niceness`` field of a node whose work can wait for the frame's path (read at start-up)."""
+    return param(
+        0,
+        "nice value of this process's threads, 0 to 19 (needs no rights): a smaller share of the cores under "
+        "the ordinary scheduler, so that the processes on the frame's path run first; 0: unchanged",
+        0,
+        19,
+    )
+
+
+def apply_niceness(node: Node, niceness: int) -> bool:
+    """The ``niceness`` parameter, or a warning when the system refuses it (the node runs on unchanged)."""
+    try:
+        changed = set_niceness(niceness)
+    except RealtimeError as exc:
+        node.get_logger().warning(f"niceness {niceness} not applied: {exc}")
+        return False
+    if changed:
+        node.get_logger().info(f"{changed} threads at nice value {niceness}")
     return True
 
 

@@ -28,8 +28,10 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
 from remodel_common.fast_lane import FastLane
 from remodel_common.ros_cli import (
+    apply_niceness,
     apply_realtime_priority,
     declare_config,
+    niceness_param,
     param,
     param_specs,
     realtime_priority_param,
@@ -103,6 +105,7 @@ class WireParamsConfig:
         0.5, "A gripper state older than this at a frame's time does not give its diameter, s", 0.01, 10.0
     )
     realtime_priority: int = realtime_priority_param()
+    niceness: int = niceness_param()
 
 
 PARAMS = param_specs(WireParamsConfig)
@@ -151,6 +154,7 @@ class WireParamsNode(Node):
         self._discover()
         # The fast lane's thread, started later from this one, inherits the priority.
         apply_realtime_priority(self, self.config.realtime_priority)
+        apply_niceness(self, self.config.niceness)
         self.get_logger().info(
             "waiting for tactile topics" + (f" of {', '.join(self.config.fingers)}" if self.config.fingers else "")
         )

@@ -84,3 +84,42 @@ def test_an_unprivileged_process_is_refused_with_advice():
     result = run_child("65534")  # nobody
     assert "refused" in result, result
     assert "rtprio" in str(result["refused"]) and "realtime_priority to 0" in str(result["refused"])
+
+
+NICE_CHILD = """
+import json, os, threading
+from remodel_common.realtime import set_niceness
+before = threading.Thread(target=threading.Event().wait, args=(5,), daemon=True)
+before.start()
+changed = set_niceness(7)
+later = {}
+def report():
+    later["nice"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+after = threading.Thread(target=report)
+after.start(); after.join()
+values = {}
+for tid in os.listdir("/proc/self/task"):
+    try:
+        values[tid] = os.getpriority(os.PRIO_PROCESS, int(tid))
+    except ProcessLookupError:
+        pass
+print(json.dumps({"changed": changed, "values": sorted(values.values()), "later": later["nice"],
+                  "before": os.getpriority(os.PRIO_PROCESS, before.native_id)}))
+"""
+
+
+def test_niceness_reaches_every_thread_and_those_started_later():
+    out = subprocess.run([sys.executable, "-c", NICE_CHILD], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["changed"] >= 2  # the main thread and the one started before
+    assert set(result["values"]) == {7} and result["later"] == 7 and result["before"] == 7
+
+
+@pytest.mark.parametrize("niceness", [-1, 20])
+def test_a_niceness_out_of_range_is_refused(niceness):
+    from remodel_common.realtime import set_niceness
+
+    with pytest.raises(RealtimeError, match="outside 0 to 19"):
+        set_niceness(niceness)
+    assert set_niceness(0) == 0
