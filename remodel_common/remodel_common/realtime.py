@@ -12,6 +12,7 @@ they have started their threads; 0 leaves the process alone. No rclpy here.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 from .errors import RealtimeError
@@ -37,14 +38,24 @@ def set_realtime_priority(priority: int, task_dir: Path = Path("/proc/self/task"
         raise RealtimeError(f"real-time priority {priority} is outside 1 to {MAX_PRIORITY} (0: off)")
     if not hasattr(os, "sched_setscheduler") or not task_dir.is_dir():
         raise RealtimeError("real-time priorities need Linux (SCHED_FIFO); set realtime_priority to 0")
+    return _each_thread(
+        task_dir,
+        lambda tid: os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority)),
+        f"SCHED_FIFO priority {priority}",
+        HOW_TO_ALLOW,
+    )
+
+
+def _each_thread(task_dir: Path, apply: Callable[[int], None], what: str, how_to_allow: str) -> int:
+    """``apply`` to every thread id of ``task_dir``; the number changed. RealtimeError when one is refused."""
     changed = 0
     for entry in sorted(task_dir.iterdir()):
         try:
-            os.sched_setscheduler(int(entry.name), os.SCHED_FIFO, os.sched_param(priority))
+            apply(int(entry.name))
         except ProcessLookupError:
             continue  # the thread ended meanwhile
         except PermissionError as exc:
-            raise RealtimeError(f"SCHED_FIFO priority {priority} refused ({exc.strerror}): {HOW_TO_ALLOW}") from exc
+            raise RealtimeError(f"{what} refused ({exc.strerror}): {how_to_allow}") from exc
         changed += 1
     return changed
 
@@ -66,15 +77,10 @@ def set_niceness(niceness: int, task_dir: Path = Path("/proc/self/task")) -> int
         raise RealtimeError(f"niceness {niceness} is outside 0 to {MAX_NICENESS} (0: unchanged)")
     if not hasattr(os, "setpriority") or not task_dir.is_dir():
         raise RealtimeError("per-thread nice values need Linux; set niceness to 0")
-    changed = 0
-    for entry in sorted(task_dir.iterdir()):
-        try:  # on Linux PRIO_PROCESS with a thread's id sets that thread alone
-            os.setpriority(os.PRIO_PROCESS, int(entry.name), niceness)
-        except ProcessLookupError:
-            continue
-        except PermissionError as exc:
-            raise RealtimeError(
-                f"nice value {niceness} refused ({exc.strerror}): lowering it needs CAP_SYS_NICE"
-            ) from exc
-        changed += 1
-    return changed
+    # On Linux PRIO_PROCESS with a thread's id sets that thread alone.
+    return _each_thread(
+        task_dir,
+        lambda tid: os.setpriority(os.PRIO_PROCESS, tid, niceness),
+        f"nice value {niceness}",
+        "lowering it needs CAP_SYS_NICE",
+    )

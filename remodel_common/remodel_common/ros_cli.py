@@ -185,13 +185,20 @@ def apply_realtime_priority(node: Node, priority: int) -> bool:
 
     A refusal does not stop the node: it runs as it would with 0, and says so.
     """
+    return _apply_to_threads(
+        node, lambda: set_realtime_priority(priority), f"realtime_priority {priority}", "using the ordinary scheduler",
+        f"at SCHED_FIFO priority {priority}",
+    )  # fmt: skip
+
+
+def _apply_to_threads(node: Node, apply: Callable[[], int], what: str, fallback: str, done: str) -> bool:
     try:
-        changed = set_realtime_priority(priority)
+        changed = apply()
     except RealtimeError as exc:
-        node.get_logger().warning(f"realtime_priority {priority} not applied, using the ordinary scheduler: {exc}")
+        node.get_logger().warning(f"{what} not applied, {fallback}: {exc}")
         return False
     if changed:
-        node.get_logger().info(f"{changed} threads at SCHED_FIFO priority {priority}")
+        node.get_logger().info(f"{changed} threads {done}")
     return True
 
 
@@ -208,14 +215,9 @@ def niceness_param() -> Any:
 
 def apply_niceness(node: Node, niceness: int) -> bool:
     """The ``niceness`` parameter, or a warning when the system refuses it (the node runs on unchanged)."""
-    try:
-        changed = set_niceness(niceness)
-    except RealtimeError as exc:
-        node.get_logger().warning(f"niceness {niceness} not applied: {exc}")
-        return False
-    if changed:
-        node.get_logger().info(f"{changed} threads at nice value {niceness}")
-    return True
+    return _apply_to_threads(
+        node, lambda: set_niceness(niceness), f"niceness {niceness}", "running unchanged", f"at nice value {niceness}"
+    )
 
 
 def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:

@@ -373,7 +373,14 @@ def start_distributed(device: str) -> Distributed:
 def train(args: argparse.Namespace) -> dict[str, object]:
     job = start_distributed(args.device)
     try:
-        return _train(args, job)
+        result = _train(args, job)
+        if job.world_size > 1:
+            import torch.distributed as dist
+
+            # Every process waits for the leader's file before the group goes: a rank that tore gloo down
+            # while another still used it was aborted ("terminate called without an active exception").
+            dist.barrier()
+        return result
     finally:
         if job.world_size > 1:
             import torch.distributed as dist

@@ -152,11 +152,18 @@ class SpherePlanner:
             return q_to, True
         return q_from + delta * (self.options.range_rad / distance), False
 
-    def _connect_lazy(self, q_start: FloatArray, q_goal: FloatArray, deadline: float) -> FloatArray:
+    def _connect(self, q_start: FloatArray, q_goal: FloatArray, deadline: float) -> FloatArray:
         trees = (_Tree(q_start), _Tree(q_goal))
         self.cut_edges = 0
         # Nodes whose edge to their parent has been walked and found free, per tree.
         walked: tuple[set[int], set[int]] = (set(), set())
+        lazy = self.options.lazy_edges
+
+        def edge_ok(q_from: FloatArray, q_to: FloatArray) -> bool:
+            if lazy:
+                return self.spheres.segment_probably_free(q_from, q_to, self._floor_m)
+            return self._free(q_from, q_to)
+
         growing = 0
         low, high = self.panda.lower_limits, self.panda.upper_limits
         self.iterations = 0
@@ -166,14 +173,19 @@ class SpherePlanner:
             sample = self.rng.uniform(low, high)
             near = tree.nearest(sample)
             q_new, _ = self._steer(tree.nodes[near], sample)
-            if self.spheres.segment_probably_free(tree.nodes[near], q_new, self._floor_m):
+            if edge_ok(tree.nodes[near], q_new):
                 new = tree.add(q_new, near)
+                if not lazy:
+                    walked[growing].add(new)
+                # Pull the other tree towards the new node, one range at a time, until blocked or joined.
                 reach = other.nearest(q_new)
                 while True:
                     q_next, arrived = self._steer(other.nodes[reach], q_new)
-                    if not self.spheres.segment_probably_free(other.nodes[reach], q_next, self._floor_m):
+                    if not edge_ok(other.nodes[reach], q_next):
                         break
                     reach = other.add(q_next, reach)
+                    if not lazy:
+                        walked[1 - growing].add(reach)
                     if arrived:
                         ends = (new, reach) if growing == 0 else (reach, new)
                         path = self._walk_joined(trees, walked, ends)
@@ -208,38 +220,6 @@ class SpherePlanner:
                 walked[side].add(child)
         from_start, from_goal = trees[0].branch(ends[0]), trees[1].branch(ends[1])
         return np.array(from_start[::-1] + from_goal[1:])
-
-    def _connect(self, q_start: FloatArray, q_goal: FloatArray, deadline: float) -> FloatArray:
-        if self.options.lazy_edges:
-            return self._connect_lazy(q_start, q_goal, deadline)
-        trees = (_Tree(q_start), _Tree(q_goal))
-        growing = 0
-        low, high = self.panda.lower_limits, self.panda.upper_limits
-        self.iterations = 0
-        while time.perf_counter() < deadline:
-            self.iterations += 1
-            tree, other = trees[growing], trees[1 - growing]
-            sample = self.rng.uniform(low, high)
-            near = tree.nearest(sample)
-            q_new, _ = self._steer(tree.nodes[near], sample)
-            if self._free(tree.nodes[near], q_new):
-                new = tree.add(q_new, near)
-                # Pull the other tree towards the new node, one range at a time, until blocked or joined.
-                reach = other.nearest(q_new)
-                while True:
-                    q_next, arrived = self._steer(other.nodes[reach], q_new)
-                    if not self._free(other.nodes[reach], q_next):
-                        break
-                    reach = other.add(q_next, reach)
-                    if arrived:
-                        ends = (tree.branch(new), other.branch(reach))
-                        from_start, from_goal = ends if growing == 0 else ends[::-1]
-                        return np.array(from_start[::-1] + from_goal[1:])
-            growing = 1 - growing
-        raise PlanningTimeoutError(
-            f"RRT-Connect over the sphere model found no path in {self.iterations} extensions "
-            "(the goal may be enclosed by obstacles; try a longer timeout)"
-        )
 
     def _shortcut(self, path: FloatArray) -> FloatArray:
         """Greedy: from each kept waypoint, jump to the farthest one a free segment reaches; then the corners
