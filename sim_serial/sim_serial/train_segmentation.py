@@ -222,6 +222,80 @@ def real_pool(
     return pool, record
 
 
+# The cut-out reaches this far past the mask: masks seldom reach a cable's rim, and a wider cut-out (the
+# ignored band, or 2 px) left a rim of the old background around every pasted cable, like a sleeve.
+PASTE_HALO_PX = 1
+RECOLOUR_FRACTION = 0.5  # of the pasted cables: another hue, saturation and lightness (white and pale wires)
+
+
+def paste_backgrounds(
+    count: int,
+    rng: np.random.Generator,
+    full_resolution: bool = False,
+    photos: list[np.ndarray] | None = None,
+    progress: bool = True,
+) -> list[np.ndarray]:
+    """``count`` frames with no cable (the randomised backgrounds, hard negatives and camera, over ``photos``
+    where given) at the network's input size, for :func:`paste_cables` to put real cables on."""
+    specs = randomised_specs(bool(photos))
+    frames: list[np.ndarray] = []
+    bar = ProgressBar("rendering backgrounds to paste on", count) if progress else None
+    for k in range(count):
+        image = render_empty_scene(replace(specs[k % len(specs)], distractors=(1, 6)), rng, photos or ())
+        frames.append(_at_input_size(image, np.zeros(image.shape[:2], bool), full_resolution)[0])
+        if bar is not None:
+            bar.update(k + 1)
+    return frames
+
+
+def _recolour(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``image`` (uint8 RGB) with its hue turned, saturation and lightness changed: a cable of another colour
+    with the same shading (a channel permutation alone never makes a white or a pale grey wire)."""
+    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV).astype(np.float32)
+    hsv[..., 0] = (hsv[..., 0] + rng.uniform(0, 180)) % 180  # OpenCV's 8-bit hue runs 0..180
+    hsv[..., 1] = np.clip(hsv[..., 1] * rng.uniform(0.15, 1.3), 0, 255)
+    value = hsv[..., 2] / 255.0
+    hsv[..., 2] = np.clip(255.0 * value ** rng.uniform(0.4, 2.0), 0, 255)
+    return cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2RGB)
+
+
+def paste_cables(
+    image: np.ndarray, soft_mask: np.ndarray, background: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """The cables of a real crop (``image`` uint8 RGB, ``soft_mask`` its target: cable fractions, IGNORED in
+    a band) cut out and laid over ``background`` (uint8 RGB, the same size); the target stays as it is.
+
+    The cut-out takes the mask and :data:`PASTE_HALO_PX` more, feathered so that no hard seam is left for the
+    network to learn; :data:`RECOLOUR_FRACTION` of the cables are recoloured.
+    Real cables keep their real look (sheen, ends, blur, the camera's noise) in front of scenes they never
+    lay in, which the two shared sets alone cannot show (issue 15).
+    """
+    if image.shape != background.shape or image.shape[:2] != soft_mask.shape:
+        raise InvalidValueError(
+            f"paste_cables: image {image.shape}, mask {soft_mask.shape} and background {background.shape} differ"
+        )
+    size = 2 * PASTE_HALO_PX + 1
+    # The cable, not its ignored band, and the halo around it.
+    region = cv2.dilate((soft_mask > 0.25).astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)))
+    alpha = cv2.GaussianBlur(region.astype(np.float32), (0, 0), 0.7)[..., None]
+    cable = _recolour(image, rng) if rng.random() < RECOLOUR_FRACTION else image
+    out = alpha * cable.astype(np.float32) + (1.0 - alpha) * background.astype(np.float32)
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+
+
+def _background_crop(frames: list[np.ndarray], size: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """A random crop of one of ``frames`` at about its own scale, resized to ``size`` (width, height)."""
+    frame = frames[int(rng.integers(len(frames)))]
+    height, width = frame.shape[:2]
+    scale = rng.uniform(0.8, 1.25)
+    cw, ch = min(int(size[0] / scale), width), min(int(size[1] / scale), height)
+    x0, y0 = int(rng.integers(0, width - cw + 1)), int(rng.integers(0, height - ch + 1))
+    crop = frame[y0 : y0 + ch, x0 : x0 + cw]
+    if rng.random() < 0.5:
+        crop = crop[:, ::-1]
+    return np.asarray(cv2.resize(np.ascontiguousarray(crop), size, interpolation=cv2.INTER_AREA))
+
+
 AUGMENTATIONS = ("classic", "strong")
 
 
@@ -244,16 +318,26 @@ def _strong_photometric(img: np.ndarray, msk: np.ndarray, rng: np.random.Generat
 
 
 def augment_batch(
-    pool: Pool, count: int, rng: np.random.Generator, crop: tuple[int, int] = CROP, augment: str = "classic"
+    pool: Pool,
+    count: int,
+    rng: np.random.Generator,
+    crop: tuple[int, int] = CROP,
+    augment: str = "classic",
+    paste_onto: list[np.ndarray] | None = None,
+    paste_fraction: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``count`` random ``crop``-sized (width, height) crops with flips, scale and colour jitter, normalised.
 
     Crops keep about the network's own scale (0.8 to 1.25): cables must look as
     wide in training as at inference, or the predicted width is off. ``augment``
     "strong" adds quarter turns, rotations and camera changes (:func:`_strong_photometric`).
+    ``paste_fraction`` of the crops have their cables put on a crop of one of ``paste_onto``
+    (:func:`paste_cables`) before the rest.
     """
     if augment not in AUGMENTATIONS:
         raise InvalidValueError(f"augment must be one of {AUGMENTATIONS}, got {augment!r}")
+    if not 0.0 <= paste_fraction <= 1.0 or (paste_fraction > 0 and not paste_onto):
+        raise InvalidValueError(f"paste_fraction must be in 0..1 with frames to paste onto, got {paste_fraction}")
     xs, ys = [], []
     for _ in range(count):
         image, mask, mirror_ok = pool[int(rng.integers(len(pool)))]
@@ -276,6 +360,8 @@ def augment_batch(
         interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
         img = cv2.resize(image[y0 : y0 + ch, x0 : x0 + cw], out_size, interpolation=interpolation)
         msk = cv2.resize(mask[y0 : y0 + ch, x0 : x0 + cw], out_size, interpolation=interpolation)
+        if paste_onto and rng.random() < paste_fraction:
+            img = paste_cables(img, msk, _background_crop(paste_onto, out_size, rng), rng)
         if turn:
             img, msk = img.transpose(1, 0, 2), msk.T
         if rng.random() < 0.5 and mirror_ok:
@@ -430,6 +516,12 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         data_record.update(real_data=str(args.real_data), never_mirrored=list(args.no_mirror), **names)
         if args.ignore_band_px:
             data_record.update(ignore_band_px=args.ignore_band_px, ignore_band_sets=list(args.ignore_band_sets))
+    paste_onto: list[np.ndarray] | None = None
+    if args.paste_real > 0:
+        if real is None:
+            raise InvalidValueError("--paste-real needs --real-data: it pastes the real photographs' cables")
+        paste_onto = paste_backgrounds(args.paste_backgrounds, rng, net.full_resolution, photos, job.leader)
+        data_record.update(paste_real=args.paste_real, paste_backgrounds=args.paste_backgrounds)
     # channels-last runs the convolutions about 1.5 times faster on the CPU (oneDNN).
     net = net.to(device=job.device, memory_format=torch.channels_last)  # type: ignore[call-overload]
     model: torch.nn.Module = net
@@ -450,7 +542,7 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         if real is not None:
             half = max(min(round(args.batch * args.real_fraction), args.batch - 1), 1)
             xs, ys = augment_batch(synthetic, args.batch - half, rng, crop, args.augment)
-            xr, yr = augment_batch(real, half, rng, crop, args.augment)
+            xr, yr = augment_batch(real, half, rng, crop, args.augment, paste_onto, args.paste_real)
             x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
         else:
             x, y = augment_batch(synthetic, args.batch, rng, crop, args.augment)
@@ -539,6 +631,12 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error(f"--init-weights {args.init_weights}: no such file")
     if not 0 <= args.ignore_band_px <= 20:
         parser.error(f"--ignore-band-px must be between 0 and 20 pixels, got {args.ignore_band_px}")
+    if not 0.0 <= args.paste_real <= 1.0:
+        parser.error(f"--paste-real must be a share between 0 and 1, got {args.paste_real}")
+    if args.paste_real > 0 and not args.real_data:
+        parser.error("--paste-real needs --real-data: it pastes the real photographs' cables onto other scenes")
+    if args.paste_backgrounds < 1:
+        parser.error(f"--paste-backgrounds must be at least 1, got {args.paste_backgrounds}")
 
 
 def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe: Recipe) -> dict[str, object]:
@@ -681,6 +779,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=list(NO_MIRROR_DEFAULT),
         choices=REAL_SETS,
         help=f"real datasets whose masks are narrower than the cables (default: {' '.join(NO_MIRROR_DEFAULT)})",
+    )
+    parser.add_argument(
+        "--paste-real",
+        type=float,
+        default=0.0,
+        help="share of the real crops whose cables are cut out and pasted onto a cable-free background (the "
+        "randomised ones, over --photo-backgrounds where given), half of them recoloured; default 0, none",
+    )
+    parser.add_argument(
+        "--paste-backgrounds",
+        type=int,
+        default=200,
+        help="cable-free frames rendered for --paste-real to paste onto (default 200)",
     )
     parser.add_argument(
         "--loss",

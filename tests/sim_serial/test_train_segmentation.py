@@ -103,6 +103,56 @@ def test_strong_crops_turn_a_quarter_half_the_time_but_never_a_set_with_one_side
     assert all(classic[k, 0].sum(1).max() >= classic[k, 0].sum(0).max() for k in range(32))  # classic never turns
 
 
+def test_pasted_cables_keep_their_pixels_and_target_and_the_rest_is_the_new_background():
+    import numpy as np
+    from sim_serial.train_segmentation import IGNORED, paste_cables
+
+    image = np.full((48, 64, 3), 200, np.uint8)  # a pale table
+    image[20:26, :] = (10, 20, 200)  # a blue cable
+    mask = np.zeros((48, 64), np.float32)
+    mask[20:26, :] = 1.0
+    mask[18:20, :] = mask[26:28, :] = IGNORED  # a band the loss leaves out: not cut out with the cable
+    background = np.zeros((48, 64, 3), np.uint8)
+    background[..., 1] = 90  # a green panel
+    # Whichever recolouring is drawn: the cable's core comes from the crop, far pixels from the background.
+    recoloured = 0
+    for seed in range(8):
+        out = paste_cables(image, mask, background, np.random.default_rng(seed))
+        assert out.shape == image.shape and out.dtype == np.uint8
+        assert (out[:14] == background[:14]).all() and (out[32:] == background[32:]).all()
+        core = out[22:24].reshape(-1, 3)
+        assert (core == core[0]).all()  # one colour along the cable: the crop's, recoloured or not
+        recoloured += int(not (core[0] == (10, 20, 200)).all())
+        assert not (out[18] == image[18]).all()  # the pale band beside the cable was not carried along
+    assert 1 <= recoloured <= 7  # about half of them
+    with pytest.raises(ValueError, match="differ"):
+        paste_cables(image, mask, background[:10], np.random.default_rng(0))
+
+
+def test_real_crops_are_pasted_onto_cable_free_frames_at_the_share_asked():
+    import numpy as np
+    from sim_serial.train_segmentation import augment_batch, paste_backgrounds
+
+    image = np.full((120, 160, 3), 255, np.uint8)
+    mask = np.zeros((120, 160), np.float32)
+    rendered = paste_backgrounds(3, np.random.default_rng(0), full_resolution=True, progress=False)
+    assert len(rendered) == 3 and all(frame.shape == (480, 640, 3) for frame in rendered)
+    # A checkerboard to paste onto, so that every crop of it shows that it was pasted.
+    frames = [
+        np.kron((np.indices((30, 40)).sum(0) % 2) * 200, np.ones((4, 4)))[..., None].repeat(3, 2).astype(np.uint8)
+    ]
+    pool = [(image, mask, True)]
+
+    def changed(share: float) -> int:
+        x, _ = augment_batch(pool, 40, np.random.default_rng(2), (64, 48), "classic", frames, share)
+        # A white crop stays one flat colour under the colour jitter; a pasted one shows the frame's texture.
+        return sum(int(x[k].std(dim=(1, 2)).max() > 0.05) for k in range(40))
+
+    assert changed(0.0) == 0 and changed(1.0) == 40 and 8 <= changed(0.5) <= 32
+    with pytest.raises(ValueError, match="paste_fraction"):
+        augment_batch(pool, 1, np.random.default_rng(0), (64, 48), paste_fraction=0.5)
+
+
 def _tiny_recipe(tmp_path, stages=2):
     tiny = [a for a in TINY if a not in ("--threads", "1")]
     recipe = {
