@@ -17,6 +17,7 @@ import json
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -100,7 +101,9 @@ class CableNet(nn.Module):
             skips.append(x)
         for block, skip in zip(self.up, reversed(skips[:-1]), strict=True):
             x = functional.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
-            x = block(torch.cat((x, skip), dim=1))
+            layers = cast(nn.Sequential, block)
+            first = layers[0]  # a JoinedConv at inference (join_skip_convolutions): no concatenation
+            x = layers[1:](first(x, skip)) if isinstance(first, JoinedConv) else layers(torch.cat((x, skip), dim=1))
         logits: torch.Tensor = self.head(x)
         return functional.pixel_shuffle(logits, 2) if self.full_resolution else logits
 
@@ -124,6 +127,42 @@ def to_full_resolution(net: CableNet) -> CableNet:
     state["head.bias"] = state["head.bias"].repeat(4)
     wide.load_state_dict(state)
     return wide
+
+
+class JoinedConv(nn.Module):
+    """``conv(cat(upsampled, skip))`` computed as ``conv_a(upsampled) + conv_b(skip)``: the same sums, with
+    the convolution's input channels split in two, and without the concatenation's copy of both tensors
+    (machine B, two cores, float32, a 640x480 frame: 44.6 -> 33.2 ms one day, a median 6.5 % less over 150
+    paired calls another; outputs equal to 1e-5)."""
+
+    def __init__(self, conv: nn.Conv2d, upsampled_channels: int) -> None:
+        super().__init__()
+        weight = conv.weight.detach()
+        kernel, padding, out_channels = conv.kernel_size[0], int(conv.padding[0]), conv.out_channels
+        skip_channels = conv.in_channels - upsampled_channels
+        self.from_upsampled = nn.Conv2d(upsampled_channels, out_channels, kernel, padding=padding)
+        self.from_skip = nn.Conv2d(skip_channels, out_channels, kernel, padding=padding, bias=False)
+        with torch.no_grad():
+            self.from_upsampled.weight.copy_(weight[:, :upsampled_channels])
+            self.from_skip.weight.copy_(weight[:, upsampled_channels:])
+            if conv.bias is not None:
+                self.from_upsampled.bias.copy_(conv.bias.detach())  # type: ignore[union-attr]
+            else:
+                self.from_upsampled.bias.zero_()  # type: ignore[union-attr]
+
+    def forward(self, upsampled: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.from_upsampled(upsampled)
+        return out.add_(self.from_skip(skip))
+
+
+def join_skip_convolutions(net: CableNet) -> CableNet:
+    """Replace the first convolution of each decoder block by a :class:`JoinedConv` (inference only, in place:
+    the network computes the same function and can no longer be saved as CableNet weights)."""
+    for block, k in zip(net.up, reversed(range(len(net.widths) - 1)), strict=True):
+        layers = cast(nn.Sequential, block)
+        if isinstance(layers[0], nn.Conv2d):
+            layers[0] = JoinedConv(layers[0], net.widths[k + 1])
+    return net
 
 
 def fold_batch_norm(net: CableNet) -> CableNet:
@@ -254,7 +293,8 @@ class CableSegmenter:
     ) -> None:
         path = Path(weights)
         self.dtype = network_dtype(precision)
-        net = fold_batch_norm(load_cable_net(path)).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        net = join_skip_convolutions(fold_batch_norm(load_cable_net(path)))
+        net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.net = net.to(self.dtype)
         self.threshold = threshold
         self.min_blob_px = min_blob_px

@@ -103,6 +103,23 @@ def test_folding_batch_norm_keeps_the_function():
     assert torch.allclose(before, after, atol=1e-4)
 
 
+@pytest.mark.parametrize("full_resolution", [False, True])
+def test_joining_the_skip_convolutions_keeps_the_function(full_resolution):
+    torch = pytest.importorskip("torch")
+    from remodel_vision.segmentation import CableNet, JoinedConv, fold_batch_norm, join_skip_convolutions
+
+    torch.manual_seed(1)
+    net = fold_batch_norm(CableNet((4, 8, 12), full_resolution))
+    x = torch.randn(2, 3, 48, 64)
+    with torch.inference_mode():
+        before = net(x)
+        joined = join_skip_convolutions(net)
+        after = joined(x.to(memory_format=torch.channels_last))
+    assert sum(isinstance(m, JoinedConv) for m in joined.modules()) == 2  # one per decoder block
+    assert torch.allclose(before, after, atol=1e-5)
+    assert join_skip_convolutions(joined) is joined  # a second call finds nothing left to join
+
+
 def test_a_converted_full_resolution_network_starts_as_the_half_size_one():
     torch = pytest.importorskip("torch")
     from remodel_vision.segmentation import CableNet, to_full_resolution
