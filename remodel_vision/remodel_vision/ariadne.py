@@ -15,7 +15,7 @@ Cables are returned left to right by their leftmost point. No rclpy here.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import cv2
@@ -180,7 +180,24 @@ class DetectedCable:
     spline: CableSpline
     regions: list[int]
     centroids_px: FloatArray  # (N, 2) in walk order, left end first
-    mask: npt.NDArray[np.bool_]  # the pixels of its superpixels (the cable's instance mask)
+    region_labels: npt.NDArray[np.int32] = field(repr=False)  # the graph's superpixels, at its work scale
+    found_in: npt.NDArray[np.bool_] = field(repr=False)  # the mask the cable was found in, image pixels
+
+    @cached_property
+    def mask(self) -> npt.NDArray[np.bool_]:
+        """The pixels of its superpixels (the cable's instance mask), at the image's size.
+
+        Made when first asked for: the grasp needs only the splines, and
+        making every cable's mask took about a fifth of the graph walk's time.
+        """
+        in_path = np.zeros(int(self.region_labels.max()) + 1, dtype=bool)
+        in_path[self.regions] = True
+        instance = np.asarray(in_path[self.region_labels], dtype=bool)
+        if instance.shape != self.found_in.shape:
+            full_size = (self.found_in.shape[1], self.found_in.shape[0])
+            instance = cv2.resize(instance.astype(np.uint8), full_size, interpolation=cv2.INTER_NEAREST) > 0
+            instance &= self.found_in
+        return instance
 
 
 def detect_cables(
@@ -242,14 +259,7 @@ def detect_cables(
             except NoCableError:
                 continue
             ordered = pts if pts[0, 0] <= pts[-1, 0] else pts[::-1]
-            in_path = np.zeros(graph.region_count + 1, dtype=bool)
-            in_path[path] = True
-            instance = in_path[graph.labels]
-            if work_scale != 1.0:
-                full_size = (full_mask.shape[1], full_mask.shape[0])
-                instance = cv2.resize(instance.astype(np.uint8), full_size, interpolation=cv2.INTER_NEAREST) > 0
-                instance &= full_mask
-            cables.append(DetectedCable(spline, path, ordered, instance))
+            cables.append(DetectedCable(spline, path, ordered, graph.labels, full_mask))
     if not cables:
         raise NoCableError("no elongated region in the mask is long enough to be a cable")
     cables.sort(key=lambda c: float(c.spline.points(0.0)[0, 0]))

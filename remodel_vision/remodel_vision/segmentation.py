@@ -34,6 +34,7 @@ DEFAULT_WEIGHTS = DATA_DIR / "cable_seg.pt"
 NETWORK_SIZE = (320, 240)  # (width, height) a half-size network sees
 MAX_INPUT_PIXELS = 640 * 480  # larger images are scaled down to this many pixels for a full-resolution network
 MIN_INPUT_SIDE = 64  # smaller images are scaled up to this side first: the encoder halves them four times
+SPECKLE_CLEARED_IN_PLACE = 64  # more small pieces than this: one look-up over the whole mask is quicker
 
 
 def as_rgb8(image: npt.NDArray[np.generic]) -> npt.NDArray[np.uint8]:
@@ -324,10 +325,23 @@ def drop_small_blobs(mask: npt.NDArray[np.bool_], min_blob_px: int) -> npt.NDArr
     """``mask`` without its 8-connected pieces of fewer than ``min_blob_px`` pixels (0 keeps all)."""
     if min_blob_px <= 0:
         return mask
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    keep = stats[:, cv2.CC_STAT_AREA] >= min_blob_px
-    keep[0] = False  # the background
-    return np.asarray(keep[labels], dtype=bool)
+    mask = np.ascontiguousarray(mask, dtype=bool)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] < min_blob_px) + 1
+    if len(small) == 0:
+        return mask
+    if len(small) > SPECKLE_CLEARED_IN_PLACE:
+        keep = stats[:, cv2.CC_STAT_AREA] >= min_blob_px
+        keep[0] = False  # the background
+        return np.asarray(keep[labels], dtype=bool)
+    # A few specks (the usual frame has 0 to 5): clear each inside its own box rather than
+    # looking every pixel up (2.2 -> 1.5 ms a 640x480 mask on machine B).
+    kept = mask.copy()
+    for label in small.tolist():
+        x, y, w, h = stats[label, :4].tolist()
+        box = kept[y : y + h, x : x + w]
+        box[labels[y : y + h, x : x + w] == label] = False
+    return kept
 
 
 def colour_threshold_mask(image_rgb: npt.NDArray[np.uint8], saturation_min: int = 110) -> npt.NDArray[np.bool_]:

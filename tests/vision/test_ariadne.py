@@ -53,6 +53,21 @@ def test_two_crossing_cables_are_walked_straight_through():
         assert err < 4.0, "the walk turned onto the other cable at the crossing"
 
 
+@pytest.mark.parametrize("work_scale", [0.5, 1.0])
+def test_each_cable_s_mask_is_its_own_line_at_the_image_s_size(work_scale):
+    top, bottom = ((40, 120), (600, 140)), ((80, 360), (600, 330))  # left ends apart: cables come left to right
+    mask = line_mask(top, bottom)
+    cables = detect_cables(mask, work_scale=work_scale)
+    assert len(cables) == 2
+    for cable, line in zip(cables, (top, bottom), strict=True):
+        own = line_mask(line)
+        assert cable.mask.shape == mask.shape
+        assert not (cable.mask & ~mask).any()  # nothing outside the mask it was found in
+        assert (cable.mask & own).sum() > 0.9 * own.sum()
+        assert not (cable.mask & ~own).any()  # nothing of the other cable
+    assert cables[0].mask is cables[0].mask  # made once
+
+
 def test_grasp_point_on_rendered_scenes():
     rng = np.random.default_rng(11)
     errors = []

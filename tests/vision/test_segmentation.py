@@ -223,6 +223,29 @@ def test_speckle_is_dropped_and_cables_are_kept():
     assert not drop_small_blobs(np.zeros_like(mask), 10).any()
 
 
+@pytest.mark.parametrize("specks", [3, 200])  # cleared box by box, and by one look-up over the mask
+def test_speckle_inside_a_cable_s_box_goes_and_the_cable_stays(specks):
+    import cv2
+    from remodel_vision.segmentation import SPECKLE_CLEARED_IN_PLACE, drop_small_blobs
+
+    mask = np.zeros((240, 320), np.uint8)
+    cv2.line(mask, (10, 10), (310, 230), 1, 5)  # a diagonal cable: its box is the whole image
+    rng = np.random.default_rng(specks)
+    placed = 0
+    while placed < specks:
+        u, v = int(rng.integers(2, 318)), int(rng.integers(2, 238))
+        if not mask[v - 2 : v + 3, u - 2 : u + 3].any():  # a lone 1 px speck, apart from all else
+            mask[v, u] = 1
+            placed += 1
+    cable = np.zeros_like(mask)
+    cv2.line(cable, (10, 10), (310, 230), 1, 5)
+    assert (specks > SPECKLE_CLEARED_IN_PLACE) == (specks == 200)
+    given = mask > 0
+    kept = drop_small_blobs(given, 20)
+    assert np.array_equal(kept, cable > 0)
+    assert given.sum() == cable.sum() + specks  # the input is left as it was
+
+
 def test_the_segmenter_mask_has_no_piece_below_its_minimum(segmenter):
     scene = render_scene(SceneSpec(cables=2, background="drip"), np.random.default_rng(11))
     raw = segmenter.probability(scene.image) > segmenter.threshold
