@@ -166,8 +166,14 @@ def main() -> None:
         help="folder to write each scored image beside its overlay: agreed cable green, predicted only red, "
         "annotated only blue (to see where the masks and the network part)",
     )
+    parser.add_argument(
+        "--keep-freed-memory",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="have malloc keep the buffers a frame frees for the next one, as the node does (default on)",
+    )
     args = parser.parse_args()
-    segmenter = CableSegmenter(args.weights, precision=args.precision)
+    segmenter = CableSegmenter(args.weights, precision=args.precision, keep_freed_memory=args.keep_freed_memory)
     results: dict[str, float] = {}
     frame_ms: list[tuple[float, float, float]] = []
     timing_images: list[np.ndarray] = []
@@ -247,6 +253,7 @@ def main() -> None:
     for _ in range(args.timing_passes - 1):
         frame_ms.extend(timed_chain(segmenter, image)[2] for image in timing_images)
     results["network_dtype"] = str(segmenter.dtype).removeprefix("torch.")
+    results["keeps_freed_memory"] = segmenter.keeps_freed_memory
     if frame_ms:  # no timing where no scored image is 640x480 (cables_segmentation_real alone)
         times = np.array(frame_ms)
         total = times.sum(axis=1)

@@ -62,6 +62,11 @@ class DetectorConfig:
         "about half the time, else float32",
         choices=PRECISIONS,
     )
+    keep_freed_memory: bool = param(
+        True,
+        "Keep the buffers a frame frees for the next one (glibc's malloc thresholds, for the whole process): "
+        "some thousands of page faults a frame fewer, 7 to 16 ms a 640x480 frame on a 2-core machine",
+    )
     min_blob_px: int = param(
         MIN_BLOB_PX,
         "Mask pieces of fewer pixels are dropped as speckle (image pixels; 0 keeps all)",
@@ -106,8 +111,12 @@ class DloDetectorNode(Node):
             self.config.threshold,
             min_blob_px=self.config.min_blob_px,
             precision=self.config.precision,
+            keep_freed_memory=self.config.keep_freed_memory,
         )
-        self.get_logger().info(f"segmentation network in {str(self.segmenter.dtype).removeprefix('torch.')}")
+        kept = "kept for the next frame" if self.segmenter.keeps_freed_memory else "returned to the system"
+        self.get_logger().info(
+            f"segmentation network in {str(self.segmenter.dtype).removeprefix('torch.')}; freed buffers {kept}"
+        )
         self.camera: PinholeCamera | None = None
         self.transform_camera_to_world: np.ndarray | None = None
         self.world_frame = "world"

@@ -27,6 +27,8 @@ from torch import nn
 from torch.nn import functional
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
+from remodel_common import memory
+
 from .errors import VisionError, WeightsError
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -92,9 +94,10 @@ class CableNet(nn.Module):
             cin = width
         self.up = nn.ModuleList(_block(widths[k + 1] + widths[k], widths[k]) for k in reversed(range(len(widths) - 1)))
         self.head = nn.Conv2d(widths[0], fold, 1)
+        self.unshuffle_folded = False  # set by fold_pixel_unshuffle (inference only)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.full_resolution:
+        if self.full_resolution and not self.unshuffle_folded:
             x = functional.pixel_unshuffle(x, 2)
         skips = []
         for k, block in enumerate(self.down):
@@ -106,7 +109,8 @@ class CableNet(nn.Module):
             first = layers[0]  # a JoinedConv at inference (join_skip_convolutions): no concatenation
             x = layers[1:](first(x, skip)) if isinstance(first, JoinedConv) else layers(torch.cat((x, skip), dim=1))
         logits: torch.Tensor = self.head(x)
-        return functional.pixel_shuffle(logits, 2) if self.full_resolution else logits
+        # The shuffle is quicker from the plain layout than from channels-last (0.43 against 0.74 ms here).
+        return functional.pixel_shuffle(logits.contiguous(), 2) if self.full_resolution else logits
 
 
 def to_full_resolution(net: CableNet) -> CableNet:
@@ -154,6 +158,36 @@ class JoinedConv(nn.Module):
     def forward(self, upsampled: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
         out: torch.Tensor = self.from_upsampled(upsampled)
         return out.add_(self.from_skip(skip))
+
+
+def fold_pixel_unshuffle(net: CableNet) -> CableNet:
+    """A full-resolution network's pixel unshuffle and first 3x3 convolution as one 6x6 convolution of
+    stride 2 on the image itself (inference only, in place; a half-size network is left as it is).
+
+    Unshuffled channel 4c + 2dy + dx at (i, j) is pixel (2i + dy, 2j + dx) of colour c, so the 3x3
+    kernel's tap (ki, kj) on it is the 6x6 kernel's tap (2ki + dy, 2kj + dx), and one half-size pixel of
+    zero padding is two of the image's: the same sums without the unshuffled copy of the image
+    (2.6 -> 1.5 ms a 640x480 frame on machine B).
+    """
+    if not net.full_resolution or net.unshuffle_folded:
+        return net
+    block = cast(nn.Sequential, net.down[0])
+    conv = cast(nn.Conv2d, block[0])
+    if conv.kernel_size != (3, 3) or conv.padding != (1, 1) or conv.stride != (1, 1):
+        raise WeightsError(f"fold_pixel_unshuffle expects a 3x3 first convolution with padding 1, got {conv}")
+    colours = conv.in_channels // 4
+    strided = nn.Conv2d(colours, conv.out_channels, 6, stride=2, padding=2, bias=conv.bias is not None)
+    with torch.no_grad():
+        weight = conv.weight.detach()
+        for c in range(colours):
+            for dy in range(2):
+                for dx in range(2):
+                    strided.weight[:, c, dy::2, dx::2] = weight[:, 4 * c + 2 * dy + dx]
+        if conv.bias is not None:
+            strided.bias.copy_(conv.bias.detach())  # type: ignore[union-attr]
+    block[0] = strided
+    net.unshuffle_folded = True
+    return net
 
 
 def join_skip_convolutions(net: CableNet) -> CableNet:
@@ -282,6 +316,12 @@ class CableSegmenter:
     ``precision`` ``auto`` runs it in bfloat16 where the CPU has bfloat16 units
     (about half the float32 time here, the same IoU on both real validation sets
     to 0.0003), in float32 elsewhere; ``self.dtype`` says which.
+
+    ``keep_freed_memory`` (default on) has this process's malloc keep the
+    buffers a frame frees for the next one
+    (:func:`remodel_common.memory.keep_freed_memory`; process-wide): without
+    it each frame faults in a few thousand fresh pages. ``self.keeps_freed_memory``
+    says whether it took effect (not on a C library other than glibc).
     """
 
     def __init__(
@@ -291,10 +331,12 @@ class CableSegmenter:
         threads: int = 2,
         min_blob_px: int = MIN_BLOB_PX,
         precision: str = "auto",
+        keep_freed_memory: bool = True,
     ) -> None:
         path = Path(weights)
+        self.keeps_freed_memory = memory.keep_freed_memory() if keep_freed_memory else False
         self.dtype = network_dtype(precision)
-        net = join_skip_convolutions(fold_batch_norm(load_cable_net(path)))
+        net = fold_pixel_unshuffle(join_skip_convolutions(fold_batch_norm(load_cable_net(path))))
         net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.net = net.to(self.dtype)
         self.threshold = threshold

@@ -120,6 +120,27 @@ def test_joining_the_skip_convolutions_keeps_the_function(full_resolution):
     assert join_skip_convolutions(joined) is joined  # a second call finds nothing left to join
 
 
+@pytest.mark.parametrize("shape", [(48, 64), (34, 46)])  # even sides; 34 and 46 are not multiples of 4
+def test_folding_the_pixel_unshuffle_keeps_the_function(shape):
+    torch = pytest.importorskip("torch")
+    from remodel_vision.segmentation import CableNet, fold_batch_norm, fold_pixel_unshuffle
+
+    torch.manual_seed(2)
+    net = fold_batch_norm(CableNet((4, 8, 12), full_resolution=True))
+    x = torch.randn(1, 3, *shape)
+    with torch.inference_mode():
+        before = net(x)
+        folded = fold_pixel_unshuffle(net)
+        after = folded(x.to(memory_format=torch.channels_last))
+    first = folded.down[0][0]
+    assert folded.unshuffle_folded and first.stride == (2, 2) and first.kernel_size == (6, 6)
+    assert after.shape == before.shape == (1, 1, *shape)
+    assert torch.allclose(before, after, atol=1e-5)
+    assert fold_pixel_unshuffle(folded).down[0][0] is first  # a second call finds nothing to fold
+    half = CableNet((4, 8), full_resolution=False)
+    assert fold_pixel_unshuffle(half) is half and not half.unshuffle_folded
+
+
 def test_a_converted_full_resolution_network_starts_as_the_half_size_one():
     torch = pytest.importorskip("torch")
     from remodel_vision.segmentation import CableNet, to_full_resolution
@@ -244,6 +265,46 @@ def test_speckle_inside_a_cable_s_box_goes_and_the_cable_stays(specks):
     kept = drop_small_blobs(given, 20)
     assert np.array_equal(kept, cable > 0)
     assert given.sum() == cable.sum() + specks  # the input is left as it was
+
+
+FRAMES_FAULTS = """
+import mmap, resource
+import numpy as np
+from remodel_vision.segmentation import CableSegmenter
+segmenter = CableSegmenter()
+image = (np.random.default_rng(0).random((480, 640, 3)) * 255).astype(np.uint8)
+for _ in range(3):  # the heap grows to the frame's peak, and the convolutions are set up
+    segmenter.mask(image)
+faults = []
+for _ in range(10):  # the median frame: a one-off set-up inside a later frame does not count
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    segmenter.mask(image)
+    faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+# The count's control: 8 MB of fresh pages, each written once.
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+fresh = mmap.mmap(-1, 8 << 20)
+for offset in range(0, 8 << 20, mmap.PAGESIZE):
+    fresh[offset] = 1
+control = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+print(segmenter.keeps_freed_memory, float(np.median(faults)), control)
+"""
+
+
+def test_a_segmenter_keeps_the_memory_its_frames_free():
+    import subprocess
+    import sys
+
+    from remodel_common import memory
+
+    if memory._glibc() is None:
+        pytest.skip("the C library is not glibc: keep_freed_memory does nothing")
+    out = subprocess.run([sys.executable, "-c", FRAMES_FAULTS], capture_output=True, text=True, check=True)
+    kept, frame_faults, control_faults = out.stdout.split()
+    assert kept == "True"
+    assert int(control_faults) > 1000  # the count sees fresh pages (8 MB: 2,048 of 4 kB)
+    # Without it about 4,000 a 640x480 frame here (glibc's own thresholds settle elsewhere now and then).
+    assert float(frame_faults) < 100
+    assert not CableSegmenter(keep_freed_memory=False).keeps_freed_memory
 
 
 def test_the_segmenter_mask_has_no_piece_below_its_minimum(segmenter):
