@@ -82,6 +82,24 @@ def test_bad_input_and_missing_weights_are_clear_errors(segmenter, tmp_path):
         CableSegmenter(tmp_path / "junk.pt")
 
 
+def test_the_network_input_is_each_colour_normalised_in_channels_last_memory():
+    torch = pytest.importorskip("torch")
+    from remodel_vision.errors import VisionError
+    from remodel_vision.segmentation import MEAN, STD, to_network_input
+
+    rng = np.random.default_rng(3)
+    images = [rng.integers(0, 256, (40, 60, 3), dtype=np.uint8) for _ in range(2)]
+    batch = to_network_input(images, (60, 40))
+    assert batch.shape == (2, 3, 40, 60) and batch.dtype == torch.float32
+    assert batch.is_contiguous(memory_format=torch.channels_last)
+    expected = (np.stack(images).astype(np.float64) / 255.0 - MEAN) / STD
+    assert np.allclose(batch.permute(0, 2, 3, 1).numpy(), expected, atol=1e-6)
+    resized = to_network_input(images[:1], (30, 20), torch.bfloat16)
+    assert resized.shape == (1, 3, 20, 30) and resized.dtype == torch.bfloat16
+    with pytest.raises(VisionError, match="uint8"):
+        to_network_input([images[0].astype(np.float32)], (60, 40))
+
+
 def test_folding_batch_norm_keeps_the_function():
     torch = pytest.importorskip("torch")
     from remodel_vision.segmentation import CableNet, fold_batch_norm
