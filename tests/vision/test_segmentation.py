@@ -262,6 +262,18 @@ def test_speckle_is_dropped_and_cables_are_kept():
     assert not drop_small_blobs(np.zeros_like(mask), 10).any()
 
 
+def test_speckle_is_dropped_from_a_mask_with_more_pieces_than_16_bit_labels():
+    from remodel_vision.segmentation import drop_small_blobs
+    from scipy import ndimage
+
+    mask = np.zeros((600, 600), bool)
+    mask[::2, ::2] = True  # 90,000 lone pixels: more pieces than a 16-bit label can count
+    mask[300:310, 20:580] = True  # and one cable across them
+    kept = drop_small_blobs(mask, 50)
+    labels, _ = ndimage.label(mask, structure=np.ones((3, 3)))  # 8-connected, by another library
+    assert np.array_equal(kept, labels == labels[305, 300])  # the cable, with the lone pixels touching it
+
+
 @pytest.mark.parametrize("specks", [3, 200])  # cleared box by box, and by one look-up over the mask
 def test_speckle_inside_a_cable_s_box_goes_and_the_cable_stays(specks):
     import cv2
