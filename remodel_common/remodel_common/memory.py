@@ -18,6 +18,8 @@ import ctypes
 import ctypes.util
 from functools import cache
 
+from .errors import ConfigurationError
+
 # mallopt's parameter numbers (glibc's malloc.h).
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -44,11 +46,14 @@ def keep_freed_memory(
 ) -> bool:
     """Have glibc keep freed buffers below ``mmap_threshold_bytes`` in the heap, and give the heap's free
     top back only beyond ``trim_threshold_bytes``. True where set; False where the C library is not glibc
-    or refused the values (nothing changed then, or only the first)."""
-    if mmap_threshold_bytes <= 0 or trim_threshold_bytes < mmap_threshold_bytes:
-        raise ValueError(
-            f"thresholds must be positive and trim >= mmap, got mmap {mmap_threshold_bytes}, "
-            f"trim {trim_threshold_bytes} bytes"
+    or refused the values (nothing changed then, or only the first). ConfigurationError for thresholds
+    that are not positive, or a trim threshold below the mmap one."""
+    if mmap_threshold_bytes <= 0:
+        raise ConfigurationError("mmap_threshold_bytes", f"must be positive, got {mmap_threshold_bytes}")
+    if trim_threshold_bytes < mmap_threshold_bytes:
+        raise ConfigurationError(
+            "trim_threshold_bytes",
+            f"must be at least mmap_threshold_bytes ({mmap_threshold_bytes}), got {trim_threshold_bytes}",
         )
     libc = _glibc()
     if libc is None:

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+from remodel_common.errors import ConfigurationError
 
 from remodel_common import memory
 
@@ -16,6 +17,7 @@ ROUNDS = """
 import resource, sys
 import numpy as np
 from remodel_common import memory
+from remodel_common.errors import ConfigurationError
 if sys.argv[1] == "keep":
     assert memory.keep_freed_memory()
 for k in range(41):
@@ -40,7 +42,7 @@ def test_freed_buffers_are_reused_without_page_faults():
 
 
 def test_thresholds_are_checked():
-    with pytest.raises(ValueError, match="trim >= mmap"):
+    with pytest.raises(ConfigurationError, match=r"trim_threshold_bytes.*at least"):
         memory.keep_freed_memory(64 * 1024 * 1024, 1024)
-    with pytest.raises(ValueError, match="positive"):
+    with pytest.raises(ConfigurationError, match=r"mmap_threshold_bytes.*positive"):
         memory.keep_freed_memory(0)
