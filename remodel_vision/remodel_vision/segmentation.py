@@ -137,8 +137,8 @@ def to_full_resolution(net: CableNet) -> CableNet:
 class JoinedConv(nn.Module):
     """``conv(cat(upsampled, skip))`` computed as ``conv_a(upsampled) + conv_b(skip)``: the same sums, with
     the convolution's input channels split in two, and without the concatenation's copy of both tensors
-    (machine B, two cores, float32, a 640x480 frame: 44.6 -> 33.2 ms one day, a median 6.5 % less over 150
-    paired calls another; outputs equal to 1e-5)."""
+    (machine B, two cores, float32, a 640x480 frame: a median 6.5 % less network time over 150 paired
+    calls; outputs equal to 1e-5)."""
 
     def __init__(self, conv: nn.Conv2d, upsampled_channels: int) -> None:
         super().__init__()
