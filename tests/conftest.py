@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -32,6 +33,10 @@ def ros_context() -> Iterator[Context]:
     context = Context()
     rclpy.init(context=context)
     yield context
+    # A node whose constructor raised (a test of a bad parameter) is never destroyed by the test: collect
+    # it here, while its context is alive. Collected later, inside another test's allocation after this
+    # context was shut down, its DDS participant's teardown once spun forever (Fast DDS set_listener).
+    gc.collect()
     rclpy.try_shutdown(context=context)
 
 
