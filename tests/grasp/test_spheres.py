@@ -12,7 +12,14 @@ from remodel_grasp.errors import PlanningTimeoutError
 from remodel_grasp.planning.ik import solve_ik
 from remodel_grasp.planning.panda_model import READY_CONFIGURATION, PandaModel, load_scene
 from remodel_grasp.planning.sphere_planner import SpherePlanner, SpherePlannerOptions, _Tree
-from remodel_grasp.planning.spheres import SphereModel, SphereOptions, hull_surface_samples
+from remodel_grasp.planning.spheres import (
+    SphereModel,
+    SphereOptions,
+    _forward,
+    _local_reach,
+    _plane_bound,
+    hull_surface_samples,
+)
 
 BENCH_SCENES = Path(__file__).resolve().parents[2] / "bench" / "scenes"
 
@@ -95,9 +102,11 @@ def test_a_chains_reach_bounds_the_motion_of_the_bodies_it_carries(spheres):
 
 
 def test_segments_grazing_obstacles_are_free_only_where_the_meshes_are():
-    # Near the shelf the walk steps by the meshes' distance, bounded per chain: free must mean free densely.
+    # Near the shelf the walk steps by the meshes' distance (and by their separating planes between
+    # queries), bounded per chain: free must mean free densely.
     panda = PandaModel(load_scene(BENCH_SCENES / "shelf.yaml"))
     spheres = SphereModel(panda)
+    without_planes = SphereModel(panda, SphereOptions(separating_planes=False))
     rng = np.random.default_rng(12)
     free = refused = decided_by_meshes = 0
     while free < 12:
@@ -112,7 +121,74 @@ def test_segments_grazing_obstacles_are_free_only_where_the_meshes_are():
         free += 1
         decided_by_meshes += spheres.mesh_checks > 0
         assert panda.segment_valid(q, q_to, 0.0005)
+        assert without_planes.segment_free(q, q_to)
     assert refused > 0 and decided_by_meshes >= 6
+    # The planes stood in for most of the meshes' queries.
+    assert spheres.plane_checks > 0
+    assert spheres.mesh_checks + without_planes.mesh_checks > 0
+
+
+def placed_frames(spheres: SphereModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    rotations, origins = np.empty((spheres.dof, 3, 3)), np.empty((spheres.dof, 3))
+    _forward(np.asarray(q, dtype=float), spheres.joint_rotations, spheres.joint_translations, rotations, origins)
+    return rotations, origins
+
+
+def test_a_separating_plane_bounds_the_meshes_distance_and_is_exact_along_their_normal():
+    # The bound a walk steps by between the meshes' queries: over boxes, the cylinder of the camera mount
+    # and pairs of robot bodies, never above coal's distance, equal to it along coal's own normal.
+    panda = PandaModel(load_scene(BENCH_SCENES / "cluttered.yaml"))
+    spheres = SphereModel(panda)
+    rng = np.random.default_rng(21)
+    kinds_seen = set()
+    for q in free_configurations(panda, 20, seed=22):
+        rotations, origins = placed_frames(spheres, q)
+        pairs = np.arange(len(panda.geometry.collisionPairs))
+        distances, normals = panda.pair_separations_m(q, pairs)
+        tilted = normals + rng.normal(size=normals.shape) * 0.2
+        tilted /= np.linalg.norm(tilted, axis=1, keepdims=True)
+        args = (spheres.pair_kind, spheres.pair_first, spheres.pair_second, spheres.body_joint, spheres.vertex_local,
+                spheres.body_first_vertex, spheres.obstacle_shape, spheres.obstacle_rotation,
+                spheres.obstacle_translation, spheres.obstacle_size, rotations, origins)  # fmt: skip
+        for pair in pairs:
+            exact = _plane_bound(int(pair), normals, *args)
+            assert exact <= distances[pair] + 1e-9
+            assert _plane_bound(int(pair), tilted, *args) <= distances[pair] + 1e-9
+            assert _plane_bound(int(pair), -normals, *args) == pytest.approx(exact)
+            if distances[pair] < 0.1:  # far off, coal's GJK stops early (its normal a little off, 1e-3)
+                assert exact == pytest.approx(distances[pair], abs=2e-5)
+                kinds_seen.add(int(spheres.pair_kind[pair]))
+    assert kinds_seen == {0, 1}
+    assert 1 in spheres.obstacle_shape  # the camera mount's post: a cylinder
+
+
+def test_a_joints_reach_from_its_axis_bounds_the_motion_near_a_configuration(spheres):
+    # The walks' step: while every point moves at most delta, the bodies carried by joints up to J move no
+    # more than sum |dq_j| (reach of row J from joint j's axis + 2 delta), the reach taken at the start.
+    rng = np.random.default_rng(23)
+    tighter = 0
+    for _ in range(40):
+        q = rng.uniform(spheres.panda.lower_limits, spheres.panda.upper_limits)
+        rotations, origins = placed_frames(spheres, q)
+        work = np.empty((len(spheres.body_joint), 3))
+        for b, j in enumerate(spheres.body_joint):
+            work[b] = spheres.body_centre[b] if j < 0 else origins[j] + rotations[j] @ spheres.body_centre[b]
+        local = np.empty((spheres.dof, spheres.dof))
+        _local_reach(work, rotations, origins, spheres.body_joint, spheres.body_radius, local)
+        dq = rng.normal(size=spheres.dof) * 0.05
+        delta = float(np.abs(dq) @ spheres.reach_m)
+        moved = np.linalg.norm(spheres.sphere_centres(q + dq) - spheres.sphere_centres(q), axis=1)
+        for chain in range(spheres.dof):
+            carried = (spheres.sphere_joint >= 0) & (spheres.sphere_joint <= chain)
+            assert np.max(moved[carried]) <= np.abs(dq) @ (local[chain] + 2.0 * delta)
+        # Measured from the axis, not from the joint's origin: never more, and for some joints much less.
+        from_origin = np.zeros(spheres.dof)
+        for b, j in enumerate(spheres.body_joint):
+            for k in range(j + 1):
+                from_origin[k] = max(from_origin[k], np.linalg.norm(work[b] - origins[k]) + spheres.body_radius[b])
+        assert np.all(local[-1] <= from_origin + 1e-12)
+        tighter += np.any(local[-1] < from_origin - 0.05)
+    assert tighter >= 30
 
 
 def test_a_segment_through_the_table_is_refused_and_costs_few_checks(panda, spheres):
@@ -138,6 +214,8 @@ def test_bad_sphere_options_are_refused():
         SphereOptions(padding_m=0.0).validated()
     with pytest.raises(ConfigurationError, match="spheres_per_link"):
         SphereOptions(spheres_per_link=0).validated()
+    with pytest.raises(ConfigurationError, match="plane_refresh_ratio"):
+        SphereOptions(plane_refresh_ratio=1.5).validated()
     with pytest.raises(ConfigurationError, match="range_rad"):
         SpherePlannerOptions(range_rad=-1.0).validated()
     with pytest.raises(ConfigurationError, match="corner_fractions"):

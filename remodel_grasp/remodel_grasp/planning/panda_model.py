@@ -241,6 +241,17 @@ class PandaModel:
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data, q)
         return [pin.computeDistance(self.geometry, self.geometry_data, int(k)).min_distance for k in pair_ids]
 
+    def pair_separations_m(self, q: FloatArray, pair_ids: npt.NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
+        """As :meth:`pair_distances_m`, with each pair's separating direction: distances (m) and unit
+        normals (rows, world frame) from the nearest point of the pair's first body to that of its second."""
+        self.checks += 1
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data, q)
+        distances, normals = np.empty(len(pair_ids)), np.empty((len(pair_ids), 3))
+        for i, k in enumerate(pair_ids):
+            result = pin.computeDistance(self.geometry, self.geometry_data, int(k))
+            distances[i], normals[i] = result.min_distance, result.normal
+        return distances, normals
+
     def is_valid(self, q: FloatArray) -> bool:
         return self.within_limits(q) and not self.in_collision(q)
 
