@@ -42,20 +42,28 @@ class Algorithm1Topics:
             message.finger_id = finger_id
 
     def publish(self, header: object, fit: WireFit) -> None:
-        """first_order_params first (the one whose latency matters), then the parabola and centroids."""
+        """first_order_params first (the one whose latency matters), then the parabola and centroids.
+
+        Each is filled and published only while something subscribes to it (``ros2 topic echo`` and
+        bags included): a publish nobody reads still costs its serialisation in the 500 Hz loop, and
+        these volatile topics keep nothing for a late subscriber anyway.
+        """
         direction = int(fit.main_direction)
-        first = self.first
-        first.header = header
-        first.in_contact, first.main_direction, first.m, first.n = fit.in_contact, direction, fit.m, fit.n
-        self.first_pub.publish(first)
-        second = self.second
-        second.header = header
-        second.in_contact, second.main_direction = fit.in_contact, direction
-        second.a, second.b, second.c = fit.a, fit.b, fit.c
-        self.second_pub.publish(second)
-        centroids = self.centroids
-        centroids.header = header
-        centroids.in_contact, centroids.main_direction = fit.in_contact, direction
-        centroids.x_mm = array.array("f", fit.centroid_x_mm.astype(np.float32).tobytes())
-        centroids.y_mm = array.array("f", fit.centroid_y_mm.astype(np.float32).tobytes())
-        self.centroids_pub.publish(centroids)
+        if self.first_pub.get_subscription_count():
+            first = self.first
+            first.header = header
+            first.in_contact, first.main_direction, first.m, first.n = fit.in_contact, direction, fit.m, fit.n
+            self.first_pub.publish(first)
+        if self.second_pub.get_subscription_count():
+            second = self.second
+            second.header = header
+            second.in_contact, second.main_direction = fit.in_contact, direction
+            second.a, second.b, second.c = fit.a, fit.b, fit.c
+            self.second_pub.publish(second)
+        if self.centroids_pub.get_subscription_count():
+            centroids = self.centroids
+            centroids.header = header
+            centroids.in_contact, centroids.main_direction = fit.in_contact, direction
+            centroids.x_mm = array.array("f", fit.centroid_x_mm.astype(np.float32).tobytes())
+            centroids.y_mm = array.array("f", fit.centroid_y_mm.astype(np.float32).tobytes())
+            self.centroids_pub.publish(centroids)

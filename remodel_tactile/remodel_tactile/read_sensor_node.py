@@ -355,8 +355,10 @@ class _PortWorker:
                     message = channel.message(stamp, removed, True)
                     if channel.fit is not None and channel.algorithm1 is not None:
                         channel.algorithm1.publish(message.header, channel.fit.estimate(removed))
-                    channel.pub.publish(message)
-                channel.raw_pub.publish(channel.message(stamp, volts, False))
+                    if channel.pub.get_subscription_count():
+                        channel.pub.publish(message)
+                if channel.raw_pub.get_subscription_count():  # nobody reading: not even serialised
+                    channel.raw_pub.publish(channel.message(stamp, volts, False))
                 channel.published += 1
 
 

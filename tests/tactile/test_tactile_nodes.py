@@ -564,6 +564,47 @@ def test_fused_mode_publishes_algorithm_1_from_the_reading_process(ros_context, 
         device.stop()
 
 
+def test_a_topic_nobody_reads_is_not_published_until_someone_subscribes(ros_context, executor, port_dir):
+    """The 500 Hz loop serialises no message for a topic without subscribers; one that joins gets frames."""
+    port = str(port_dir / "ttyLAZY")
+    device = VirtualTactileDevice(port, ["F012"], seed=4)
+    device.start()
+    try:
+        node = read_node(ros_context, port, fit_algorithm_1=True, offset_samples=5)
+        channel = node.channels[0]
+        assert channel.algorithm1 is not None
+        publishers = {
+            "raw": channel.raw_pub,
+            "second": channel.algorithm1.second_pub,
+            "centroids": channel.algorithm1.centroids_pub,
+        }
+        published = dict.fromkeys(publishers, 0)
+        for name, publisher in publishers.items():
+            real_publish = publisher.publish
+
+            def counting(message, name=name, real_publish=real_publish):
+                published[name] += 1
+                real_publish(message)
+
+            publisher.publish = counting  # a spy on the real publisher: it still publishes
+        first = Recorder(ros_context, {"/first_order_params_F012": FirstOrderParams})
+        for n in (node, first):
+            executor.add_node(n)
+        try:
+            assert spin_until(executor, lambda: len(first.got["/first_order_params_F012"]) >= 50, 10)
+            assert published == {"raw": 0, "second": 0, "centroids": 0}
+            raw_topic = "/" + tactile_topic(port, "F012", raw=True)
+            late = Recorder(ros_context, {raw_topic: TactileSensorData, "/centroids_F012": Centroids})
+            executor.add_node(late)
+            assert spin_until(executor, lambda: all(len(got) >= 5 for got in late.got.values()), 10)
+            assert published["raw"] >= 5 and published["centroids"] >= 5 and published["second"] == 0
+            assert late.got[raw_topic][0].finger_id == "F012" and not late.got[raw_topic][0].offset_removed
+        finally:
+            node.destroy_node()
+    finally:
+        device.stop()
+
+
 def test_wire_params_node_leaves_algorithm_1_to_the_fused_reader_when_told(ros_context, executor):
     topics = {"/wire_estimate_F012": WireEstimate, "/first_order_params_F012": FirstOrderParams}
     node, _, pub, rec = wire_params_rig(ros_context, executor, "F012", topics, publish_algorithm_1=False)
