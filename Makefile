@@ -51,7 +51,8 @@ $(STAMP_MSGS): $(STAMP_DEPS) $(MSG_SOURCES)
 
 $(STAMP_PKGS): $(STAMP_MSGS) pyproject.toml
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
-	@# Compile the wire fits, the superpixels and the sphere checks once (numba caches them beside the source).
+	@# Compile Algorithm 1, the wire fits, the superpixels and the sphere checks once (numba caches them beside the source).
+	$(PY) -c "from remodel_tactile.wire_fit import warm_up; warm_up()"
 	$(PY) -c "from remodel_tactile.refined_fit import warm_up; warm_up()"
 	$(PY) -c "from remodel_tactile.learned_fit import warm_up; warm_up()"
 	$(PY) -c "from remodel_vision.superpixels import warm_up; warm_up()"

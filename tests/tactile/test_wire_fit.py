@@ -122,3 +122,37 @@ def test_line_offset_angle_round_trip(angle):
         got = line_offset_angle(MainDirection.VERTICAL, c / s, -offset / s)
     assert got[1] == pytest.approx(angle)
     assert got[0] == pytest.approx(offset)
+
+
+def test_random_frames_follow_equations_5_to_8_and_least_squares():
+    """The compiled pass against the equations written out with numpy, on frames where some columns (rows)
+    have no centroid, in both float widths."""
+    estimator = SeedWireEstimator()
+    rng = np.random.default_rng(7)
+    x_mm, y_mm = DEFAULT_LAYOUT.column_x_mm, DEFAULT_LAYOUT.row_y_mm
+    seen = set()
+    for k in range(400):
+        dv = rng.normal(0.1, 0.4, 25) * (rng.random(25) < rng.uniform(0.2, 1.0))
+        dv = dv.astype(np.float32) if k % 2 else dv
+        fit = estimator.estimate(dv)
+        g = dv.astype(np.float64).reshape(5, 5)
+        h, v = g.sum(axis=0).min(), g.sum(axis=1).min()  # (5), (6)
+        horizontal = h > v
+        sums = g.sum(axis=0) if horizontal else g.sum(axis=1)
+        valid = sums > estimator.min_sum_v
+        if np.abs(g).max() < estimator.contact_threshold_v or valid.sum() < 2:
+            assert not fit.in_contact
+            continue
+        assert fit.in_contact and (fit.main_direction is MainDirection.HORIZONTAL) == horizontal
+        assert (fit.h, fit.v) == (pytest.approx(h), pytest.approx(v))
+        if horizontal:  # (7)
+            t, centroids = x_mm[valid], (y_mm @ g)[valid] / sums[valid]
+            assert fit.centroid_x_mm == pytest.approx(t) and fit.centroid_y_mm == pytest.approx(centroids)
+        else:  # (8)
+            t, centroids = y_mm[valid], (g @ x_mm)[valid] / sums[valid]
+            assert fit.centroid_y_mm == pytest.approx(t) and fit.centroid_x_mm == pytest.approx(centroids)
+        assert (fit.m, fit.n) == tuple(pytest.approx(p, abs=1e-9) for p in np.polyfit(t, centroids, 1))
+        expected = np.polyfit(t, centroids, 2) if t.size >= 3 else (0.0, *np.polyfit(t, centroids, 1))
+        assert (fit.a, fit.b, fit.c) == tuple(pytest.approx(p, abs=1e-9) for p in expected)
+        seen.add((horizontal, int(valid.sum())))
+    assert {n for _, n in seen} == {2, 3, 4, 5} and {d for d, _ in seen} == {True, False}
