@@ -691,13 +691,6 @@ def _first_touching(
     obstacle_rotation: FloatArray,
     obstacle_translation: FloatArray,
     obstacle_size: FloatArray,
-    pair_kind: IntArray,
-    pair_first: IntArray,
-    pair_second: IntArray,
-    pair_chain: IntArray,
-    chain_bound: FloatArray,
-    vertex_local: FloatArray,
-    body_first_vertex: IntArray,
 ) -> tuple[int, int, int]:
     """The first of the rows ``configs[start:]`` (each on its own, not the motion between them) at which some
     pairs' spheres touch: (its index, how many pairs, their ids in ``touching``; rows checked); index -1
@@ -880,7 +873,18 @@ class SphereModel:
         self.mesh_checks = 0  # ... and with the meshes, where the spheres touched something
         self.plane_checks = 0  # ... and on separating planes instead of the meshes
         self.panda = panda
-        self._model_arguments = self._arguments()
+        # The kernels' arguments: the spheres and obstacles (every kernel), then what only the walk uses.
+        self._sphere_arguments = self._arguments()
+        self._model_arguments = (
+            *self._sphere_arguments,
+            self.pair_kind,
+            self.pair_first,
+            self.pair_second,
+            self.pair_chain,
+            self.chain_reach_m,
+            self.vertex_local,
+            self.body_first_vertex,
+        )
         self.path_free(np.zeros((1, self.dof)))  # compiles the kernels, or loads them, now: not in a first plan
         self.checks = self.mesh_checks = self.plane_checks = 0
 
@@ -918,13 +922,6 @@ class SphereModel:
             self.obstacle_rotation,
             self.obstacle_translation,
             self.obstacle_size,
-            self.pair_kind,
-            self.pair_first,
-            self.pair_second,
-            self.pair_chain,
-            self.chain_reach_m,
-            self.vertex_local,
-            self.body_first_vertex,
         )
 
     def _walk_from(self, path: FloatArray, segment: int, t: float, local_reach: FloatArray, planes: _Planes) -> Any:
@@ -1031,7 +1028,7 @@ class SphereModel:
         start = 0
         while start < len(configs):
             index, count, checked = _first_touching(
-                configs, start, self.options.padding_m, self._touching, *self._model_arguments
+                configs, start, self.options.padding_m, self._touching, *self._sphere_arguments
             )
             self.checks += checked
             if index < 0:
