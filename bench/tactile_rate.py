@@ -10,15 +10,18 @@ over --seconds per configuration, after a warm-up:
   and bad frames (CRC, length), from read_sensor_node's /diagnostics;
 * latency from the frame read (header stamp set by read_sensor_node) to the
   first_order_params arriving here, p50 and p99;
+* rate of the calibrated wire_estimate_FXXX received here (uncalibrated refined fit), per finger;
 * CPU of each node process (from /proc), percent of one core.
 
 ``--fused``: read_sensor_node fits Algorithm 1 itself and publishes first_order_params
 (``fit_algorithm_1``), one DDS hop sooner; wire_params_node runs beside it for the refined
-estimate only (``publish_algorithm_1: false``). ``--rate-hz 1000``: every finger polled at
-1 kHz (JSON keys end in ``_1khz``).
+estimate only (``publish_algorithm_1: false``). ``--fused-estimate``: read_sensor_node also fits the
+calibrated estimate (``fit_wire_estimate``) and wire_params_node is not started: the 500 Hz frames
+never leave the reading process. ``--rate-hz 1000``: every finger polled at 1 kHz (JSON keys end in
+``_1khz``).
 
 Prints a summary, then one JSON line.
-    python bench/tactile_rate.py [--seconds 60] [--fingers 1 2 4] [--rate-hz 500] [--fused]
+    python bench/tactile_rate.py [--seconds 60] [--fingers 1 2 4] [--rate-hz 500] [--fused] [--fused-estimate]
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ from remodel_common.progress import ProgressBar
 from remodel_common.realtime import set_realtime_priority
 from remodel_common.ros_cli import wait_until
 
-from remodel_msgs.msg import FirstOrderParams
+from remodel_msgs.msg import FirstOrderParams, WireEstimate
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -60,6 +63,7 @@ class Probe(Node):
     def __init__(self, finger_ids: list[str], context: Context) -> None:
         super().__init__("tactile_rate_probe", context=context)
         self.latencies: dict[str, list[float]] = {f: [] for f in finger_ids}
+        self.estimates: dict[str, int] = dict.fromkeys(finger_ids, 0)
         self.counting = False
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.history: list[tuple[float, dict[str, dict[str, str]]]] = []  # (receive time, latest per finger)
@@ -68,6 +72,8 @@ class Probe(Node):
         self.lane = FastLane(self)
         for fid in finger_ids:
             self.lane.add(FirstOrderParams, f"first_order_params_{fid}", qos, lambda m, f=fid: self._on_params(f, m))
+            # As the re-grasp coordinator reads it: counted, so that a layout that skips the estimate shows.
+            self.lane.add(WireEstimate, f"wire_estimate_{fid}", qos, lambda m, f=fid: self._on_estimate(f))
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
 
     def _on_params(self, finger_id: str, msg: FirstOrderParams) -> None:
@@ -75,6 +81,10 @@ class Probe(Node):
             now = time.time_ns()
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             self.latencies[finger_id].append((now - stamp) / 1e6)
+
+    def _on_estimate(self, finger_id: str) -> None:
+        if self.counting:
+            self.estimates[finger_id] += 1
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -107,11 +117,14 @@ def run_config(
     rate_hz: float = 500.0,
     fused: bool = False,
     wire_params_niceness: int = 0,
+    fused_estimate: bool = False,
 ) -> dict[str, float]:
     ids = [f"F{k + 1:03d}" for k in range(fingers)]
     realtime = ["--realtime-priority", str(priority)]
     # Fused: read_sensor_node fits Algorithm 1 itself; wire_params_node only the refined estimate.
+    # Fused estimate: read_sensor_node fits that too, and wire_params_node is not started.
     reader_extra = ["--rate-hz", str(rate_hz), "--fit-algorithm-1", "true" if fused else "false"]
+    reader_extra += ["--fit-wire-estimate", "true" if fused_estimate else "false"]
     fitter_extra = ["--publish-algorithm-1", "false" if fused else "true", "--niceness", str(wire_params_niceness)]
     port = str(workdir / f"ttyUSB{fingers}")
     with ProcessGroup(workdir / f"logs_{fingers}f") as group:
@@ -140,7 +153,11 @@ def run_config(
             "remodel_tactile.read_sensor_node",
             ["--ports", port, "--port-patterns", "--fingers", "all", *reader_extra, *realtime],
         )
-        fitter = group.start("wire_params_node", "remodel_tactile.wire_params_node", [*fitter_extra, *realtime])
+        fitter = (
+            None
+            if fused_estimate
+            else group.start("wire_params_node", "remodel_tactile.wire_params_node", [*fitter_extra, *realtime])
+        )
         context = Context()
         rclpy.init(context=context)
         try:
@@ -164,9 +181,17 @@ def run_config(
             if not all(probe.latencies[f] for f in ids):
                 raise RuntimeError(f"{fingers} finger(s): no first_order_params within 60 s")
             spin_for(2.0)  # warm-up: offsets taken, wire pressed, DDS settled
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not all(probe.estimates.values()):
+                spin_for(0.1)
+            if not all(probe.estimates.values()):
+                raise RuntimeError(f"{fingers} finger(s): no wire_estimate of every finger within 20 s")
             for values in probe.latencies.values():
                 values.clear()
-            procs = {"tactile_device": device, "read_sensor_node": reader, "wire_params_node": fitter}
+            probe.estimates = dict.fromkeys(ids, 0)
+            procs = {"tactile_device": device, "read_sensor_node": reader}
+            if fitter is not None:
+                procs["wire_params_node"] = fitter
             cpu0 = {name: cpu_seconds(p.process.pid) for name, p in procs.items()}
             t0 = time.monotonic()
             bar = ProgressBar(f"measuring {fingers} finger(s) at {rate_hz:g} Hz", max(round(seconds), 1))
@@ -185,12 +210,15 @@ def run_config(
             rclpy.try_shutdown(context=context)
     tag = key_tag(fingers, rate_hz)
     rates = [len(probe.latencies[f]) / elapsed for f in ids]
+    estimate_rates = [probe.estimates[f] / elapsed for f in ids]
+    cpu = {name: 100 * (cpu1[name] - cpu0[name]) / elapsed for name in cpu0}
     lat = np.concatenate([np.asarray(probe.latencies[f]) for f in ids])
     published = [delta[f]["samples_published"] / diag_span for f in ids]
     return {
         f"rate_hz_min_{tag}": round(min(rates), 2),
         f"published_rate_hz_min_{tag}": round(min(published), 2),
         f"rate_hz_mean_{tag}": round(float(np.mean(rates)), 2),
+        f"estimate_rate_hz_min_{tag}": round(min(estimate_rates), 2),
         # A poll that gave no frame. (A reply that comes too late is one lost frame, and also shows as
         # a stale reply and a gap in the device's sample index: those are reported, not added.)
         f"lost_frames_{tag}": sum(d["lost_replies"] for d in delta.values()),
@@ -199,9 +227,9 @@ def run_config(
         f"bad_frames_{tag}": sum(d["bad_frames"] for d in delta.values()),
         f"latency_p50_ms_{tag}": round(float(np.percentile(lat, 50)), 3),
         f"latency_p99_ms_{tag}": round(float(np.percentile(lat, 99)), 3),
-        f"cpu_read_node_pct_{tag}": round(100 * (cpu1["read_sensor_node"] - cpu0["read_sensor_node"]) / elapsed, 1),
-        f"cpu_wire_params_pct_{tag}": round(100 * (cpu1["wire_params_node"] - cpu0["wire_params_node"]) / elapsed, 1),
-        f"cpu_device_pct_{tag}": round(100 * (cpu1["tactile_device"] - cpu0["tactile_device"]) / elapsed, 1),
+        f"cpu_read_node_pct_{tag}": round(cpu["read_sensor_node"], 1),
+        f"cpu_wire_params_pct_{tag}": round(cpu.get("wire_params_node", 0.0), 1),  # 0: not started
+        f"cpu_device_pct_{tag}": round(cpu["tactile_device"], 1),
     }
 
 
@@ -220,6 +248,11 @@ def main() -> None:
         "--fused",
         action="store_true",
         help="read_sensor_node fits Algorithm 1 itself (fit_algorithm_1), wire_params_node only the refined estimate",
+    )
+    parser.add_argument(
+        "--fused-estimate",
+        action="store_true",
+        help="read_sensor_node also fits the calibrated estimate (fit_wire_estimate); wire_params_node is not started",
     )
     parser.add_argument(
         "--wire-params-niceness",
@@ -242,12 +275,20 @@ def main() -> None:
         "rate_hz": args.rate_hz,
         "fused": args.fused,
         "wire_params_niceness": args.wire_params_niceness,
+        "fused_estimate": args.fused_estimate,
     }
     with tempfile.TemporaryDirectory(prefix="remodel_bench_") as tmp:
         for n in args.fingers:
             print(f"{n} finger(s): measuring for {args.seconds:g} s ...", flush=True)
             r = run_config(
-                n, args.seconds, Path(tmp), args.realtime_priority, args.rate_hz, args.fused, args.wire_params_niceness
+                n,
+                args.seconds,
+                Path(tmp),
+                args.realtime_priority,
+                args.rate_hz,
+                args.fused,
+                args.wire_params_niceness,
+                args.fused_estimate,
             )
             results.update(r)
             t = key_tag(n, args.rate_hz)
@@ -262,12 +303,18 @@ def main() -> None:
                 f"{r[f'device_index_gaps_{t}']}"
             )
             print(f"  read_sensor_node's own count: {r[f'published_rate_hz_min_{t}']:.1f} Hz per finger (min)")
+            print(f"  wire_estimate received: {r[f'estimate_rate_hz_min_{t}']:.1f} Hz per finger (min)")
             print(
                 f"  CPU: read_sensor_node {r[f'cpu_read_node_pct_{t}']}%, wire_params_node "
                 f"{r[f'cpu_wire_params_pct_{t}']}%, tactile_device {r[f'cpu_device_pct_{t}']}% of one core"
             )
     scheduler = f"SCHED_FIFO priority {args.realtime_priority}" if args.realtime_priority else "the ordinary scheduler"
     mode = "fused (read_sensor_node fits Algorithm 1)" if args.fused else "Algorithm 1 in wire_params_node"
+    mode += (
+        "; the calibrated estimate in read_sensor_node (no wire_params_node)"
+        if args.fused_estimate
+        else "; the calibrated estimate in wire_params_node"
+    )
     print(
         f"machine: {os.cpu_count()} cores, {platform.machine()}, CPython {platform.python_version()}; {scheduler}; "
         f"{args.rate_hz:g} Hz; {mode}"

@@ -12,7 +12,11 @@ Publishes, for every chosen finger on port /dev/ttyUSBX with ID FXXX
 * with ``fit_algorithm_1``, also Algorithm 1's ``first_order_params_FXXX``,
   ``second_order_params_FXXX`` and ``centroids_FXXX``, fitted in the polling thread
   (the "fused" mode: one DDS hop fewer to the line; wire_params_node then runs with
-  ``publish_algorithm_1: false``, for the refined estimate only).
+  ``publish_algorithm_1: false``);
+* with ``fit_wire_estimate``, also the calibrated ``wire_estimate_FXXX`` (the parameters of
+  wire_params_node's estimate: ``estimator``, ``calibration_file``, ``gripper_state_topic`` ...), fitted
+  in the polling thread after every finger's line is out, so the 500 Hz frames never leave this
+  process; wire_params_node is then not needed (or runs with ``refined: false``).
 
 Service ``~/zero_offset`` (std_srvs/Trigger) re-computes every offset.
 Each port is polled from its own thread, so the executor stays free for
@@ -64,14 +68,15 @@ from .errors import LinkError, NoFingerFoundError, TactileError
 from .layout import PadLayout
 from .link import FRAMED, FoundFinger, TactileLink, candidate_ports, link_capacity_hz, scan_ports, select_fingers
 from .offset import OffsetEstimator
-from .wire_fit import SeedWireEstimator
+from .wire_estimate_topic import WireEstimateConfig, WireEstimates, WireEstimateTopic
+from .wire_fit import SeedWireEstimator, WireFit
 
 GIL_SWITCH_INTERVAL_S = 0.0005
 
 
 @dataclass(frozen=True)
-class ReadSensorConfig:
-    """read_sensor_node's parameters, typed (``read_sensor_node --help`` lists them)."""
+class _ReadSensorOwnConfig:
+    """read_sensor_node's own parameters (see ReadSensorConfig)."""
 
     port_patterns: tuple[str, ...] = param(
         ("/dev/ttyUSB*", "/dev/ttyACM*"), "Glob patterns of the serial ports to scan for tactile fingers"
@@ -115,8 +120,16 @@ class ReadSensorConfig:
         "Also fit Algorithm 1 here and publish first_order_params, second_order_params and centroids of each "
         "finger, one DDS hop sooner (run wire_params_node with publish_algorithm_1 false beside it)",
     )
+    fit_wire_estimate: bool = param(
+        False,
+        "Also publish the calibrated wire_estimate_FXXX of each finger, fitted here (the estimator and "
+        "calibration_file parameters say how); run wire_params_node with refined false beside it, or not at all",
+    )
     contact_threshold_v: float = param(
-        0.05, "With fit_algorithm_1: no contact when every offset-removed voltage is below this, V", 0.0001, 3.3
+        0.05,
+        "With fit_algorithm_1 or fit_wire_estimate: no contact when every offset-removed voltage is below this, V",
+        0.0001,
+        3.3,
     )
     interactive: bool = param(
         True,
@@ -124,6 +137,14 @@ class ReadSensorConfig:
     )
     realtime_priority: int = realtime_priority_param()
     managed: bool = managed_param()
+
+
+# The bases in this order put this node's own parameters first (a dataclass takes its fields from the
+# bases in reverse MRO), the calibrated estimate's after them: --help and docs/parameters.md read so.
+@dataclass(frozen=True)
+class ReadSensorConfig(WireEstimateConfig, _ReadSensorOwnConfig):
+    """read_sensor_node's parameters, typed (``read_sensor_node --help`` lists them): its own, then the calibrated
+    estimate's (WireEstimateConfig: estimator, calibration_file, the gripper's topic ...)."""
 
 
 PARAMS = param_specs(ReadSensorConfig)
@@ -164,17 +185,25 @@ class _FingerChannel:
         offset_samples: int,
         frame_id: str,
         fit_threshold_v: float | None = None,
+        wire_estimates: WireEstimates | None = None,
     ) -> None:
         """``fit_threshold_v``: fit Algorithm 1 on every offset-removed frame with this contact threshold
-        and publish its topics (None: leave that to wire_params_node)."""
+        and publish its topics (None: leave that to wire_params_node). ``wire_estimates``: publish the
+        calibrated estimate too (Algorithm 1 is then fitted for its seed, and published only with a
+        ``fit_threshold_v``)."""
         self.finger = finger
         self.frame_id = frame_id
         self.fit: SeedWireEstimator | None = None
         self.algorithm1: Algorithm1Topics | None = None
+        self.wire_estimate: WireEstimateTopic | None = None
+        layout = PadLayout(finger.info.rows, finger.info.cols)
         if fit_threshold_v is not None:
-            layout = PadLayout(finger.info.rows, finger.info.cols)
-            self.fit = SeedWireEstimator(layout, contact_threshold_v=fit_threshold_v)
             self.algorithm1 = Algorithm1Topics(node, finger.finger_id)
+        if wire_estimates is not None:
+            self.wire_estimate = wire_estimates.add_finger(finger.finger_id, layout)
+            fit_threshold_v = wire_estimates.contact_threshold_v
+        if fit_threshold_v is not None:
+            self.fit = SeedWireEstimator(layout, contact_threshold_v=fit_threshold_v)
         self.raw_pub = node.create_publisher(
             TactileSensorData, tactile_topic(finger.port, finger.finger_id, True), TACTILE_QOS, event_callbacks=QUIET
         )
@@ -195,6 +224,8 @@ class _FingerChannel:
             publishers += [self.algorithm1.first_pub, self.algorithm1.second_pub, self.algorithm1.centroids_pub]
         for publisher in publishers:
             node.destroy_publisher(publisher)
+        if self.wire_estimate is not None:
+            self.wire_estimate.destroy(node)
 
     def _new_message(self, offset_removed: bool) -> TactileSensorData:
         msg = TactileSensorData()
@@ -339,11 +370,17 @@ class _PortWorker:
                 next_poll = time.monotonic()
             samples = link.poll(fingers)
             now_ns, read_s = clock.now().nanoseconds, time.monotonic()
+            # The calibrated estimates wait until every finger's line of this poll is out: they take
+            # longer than the line, whose latency is the one that counts.
+            deferred: dict[int, tuple[WireEstimateTopic, object, np.ndarray, WireFit]] = {}
             for sample in samples:
                 # A legacy frame held back one poll keeps the time it was read. (On simulated time the
                 # clock starts at 0 before /clock speaks: a stamp is never before it.)
                 stamp = Time(nanoseconds=max(0, now_ns - max(0, int((read_s - sample.read_s) * 1e9)))).to_msg()
                 channel = by_index[sample.finger.index]
+                if sample.finger.index in deferred:  # a second frame of a finger (legacy): its header is reused
+                    topic, header, removed_v, seed = deferred.pop(sample.finger.index)
+                    topic.publish(header, removed_v, seed)
                 volts = proto.counts_to_volts(sample.counts)
                 if channel.zero_requested:
                     channel.offset.reset()
@@ -353,13 +390,19 @@ class _PortWorker:
                 # mode the line before it, since that is the one whose latency counts.
                 if removed is not None:
                     message = channel.message(stamp, removed, True)
-                    if channel.fit is not None and channel.algorithm1 is not None:
-                        channel.algorithm1.publish(message.header, channel.fit.estimate(removed))
+                    if channel.fit is not None:
+                        fit = channel.fit.estimate(removed)
+                        if channel.algorithm1 is not None:
+                            channel.algorithm1.publish(message.header, fit)
+                        if channel.wire_estimate is not None:
+                            deferred[sample.finger.index] = (channel.wire_estimate, message.header, removed, fit)
                     if channel.pub.get_subscription_count():
                         channel.pub.publish(message)
                 if channel.raw_pub.get_subscription_count():  # nobody reading: not even serialised
                     channel.raw_pub.publish(channel.message(stamp, volts, False))
                 channel.published += 1
+            for topic, header, removed_v, seed in deferred.values():
+                topic.publish(header, removed_v, seed)
 
 
 class ReadSensorNode(ManagedDriver):
@@ -376,6 +419,10 @@ class ReadSensorNode(ManagedDriver):
         if len(legacy_id) != proto.FINGER_ID_SIZE or not legacy_id.isascii():
             raise ConfigurationError("legacy_finger_id", f"'{legacy_id}' is not 4 ASCII characters such as F000")
         self.workers: list[_PortWorker] = []
+        # Loaded once: a bad calibration file stops the node here, naming it.
+        self.wire_estimates = (
+            WireEstimates(self, self.config, self.config.contact_threshold_v) if self.config.fit_wire_estimate else None
+        )
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.zero_srv = self.create_service(Trigger, "~/zero_offset", self._on_zero)
         self._last_diag: tuple[float, dict[int, int]] = (time.monotonic(), {})
@@ -447,6 +494,7 @@ class ReadSensorNode(ManagedDriver):
                     self.config.offset_samples,
                     prefix + f.finger_id,
                     self.config.contact_threshold_v if self.config.fit_algorithm_1 else None,
+                    self.wire_estimates,
                 )
                 for f in chosen
                 if f.port == port

@@ -317,7 +317,7 @@ def test_wire_estimate_has_its_uncertainty_and_the_diameter_only_while_the_gripp
 
                 def state_arrived() -> bool:
                     gripper_pub.publish(state)
-                    latest = node.gripper.latest
+                    latest = node.wire_estimates.gripper.latest
                     return (
                         latest is not None
                         and latest.position_reached == state.position_reached
@@ -562,6 +562,80 @@ def test_fused_mode_publishes_algorithm_1_from_the_reading_process(ros_context, 
             node.destroy_node()
     finally:
         device.stop()
+
+
+@pytest.mark.parametrize("mode, finger_id", [("framed", "F013"), ("legacy", "F000")])
+def test_fit_wire_estimate_publishes_the_calibrated_estimate_from_the_reading_process(
+    ros_context, executor, port_dir, tmp_path, mode, finger_id
+):
+    """read_sensor_node with fit_wire_estimate publishes wire_estimate_FXXX itself: the estimate of the
+    calibration's learned response on exactly the frames it read, and no Algorithm 1 topic unless asked.
+    Legacy: the step onto the wire is held back one poll, so that poll gives two frames of the finger,
+    each estimated under its own stamp."""
+    from remodel_tactile.calibrated_estimate import CalibratedWireEstimator
+    from remodel_tactile.refined_fit import RefinedCalibration, save_calibration_file
+
+    from tests.tactile.test_calibrated_estimate import learned_response
+
+    calibration = RefinedCalibration(learned=learned_response())
+    save_calibration_file(tmp_path / "cal.json", {finger_id: calibration})
+    port = str(port_dir / "ttyESTIMATE")
+    device = VirtualTactileDevice(port, [finger_id], seed=5, mode=mode)
+    device.start()
+    try:
+        node = read_node(
+            ros_context, port, fit_wire_estimate=True, calibration_file=str(tmp_path / "cal.json"), offset_samples=5
+        )
+        topic = "/" + tactile_topic(port, finger_id, raw=False)
+        estimate_topic = f"/wire_estimate_{finger_id}"
+        rec = Recorder(ros_context, {estimate_topic: WireEstimate, topic: TactileSensorData})
+        for n in (node, rec):
+            executor.add_node(n)
+        try:
+            assert node.channels[0].wire_estimate is not None and node.channels[0].algorithm1 is None
+            assert spin_until(executor, lambda: len(rec.got[topic]) >= 5, 10)
+            device.set_contact(Contact(True, 1.5, 0.1, 0.0, 2.5, 2.0))
+            assert spin_until(executor, lambda: sum(m.in_contact for m in rec.got[estimate_topic]) >= 5, 10)
+            assert node.count_publishers(f"/first_order_params_{finger_id}") == 0
+            stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in rec.got[estimate_topic]]
+            assert len(set(stamps)) == len(stamps)
+            estimates = dict(zip(stamps, rec.got[estimate_topic], strict=True))
+            if mode == "legacy":
+                assert node.workers[0].link.stats.legacy_held_back >= 1
+            # Every frame read between the first estimate and the last has its own (none lost to a second
+            # frame of the same finger in one poll).
+            frame_stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in rec.got[topic]]
+            inside = [t for t in frame_stamps if stamps[0] <= t <= stamps[-1]]
+            missing = [k for k, t in enumerate(inside) if t not in estimates]
+            assert len(inside) >= 5 and not missing, (len(inside), missing)
+            expected_estimator = CalibratedWireEstimator(calibration, "learned")
+            seed_estimator = SeedWireEstimator()
+            checked = 0
+            for frame in rec.got[topic]:
+                got = estimates.get((frame.header.stamp.sec, frame.header.stamp.nanosec))
+                if got is None or not got.in_contact:
+                    continue
+                volts = np.asarray(frame.voltages, dtype=np.float32)
+                expected = expected_estimator.estimate(volts, seed_estimator.estimate(volts))
+                # The message's floats are 32-bit.
+                assert got.offset_mm == pytest.approx(expected.offset_mm, rel=1e-6, abs=1e-6)
+                assert got.angle_rad == pytest.approx(expected.angle_rad, rel=1e-6, abs=1e-6)
+                assert got.offset_std_mm == pytest.approx(expected.offset_std_mm, rel=1e-6, abs=1e-6)
+                assert got.finger_id == finger_id and got.header.frame_id == f"finger_{finger_id}"
+                assert got.diameter_source == WireEstimate.DIAMETER_UNKNOWN  # no gripper state was published
+                checked += 1
+            assert checked >= 3
+        finally:
+            node.destroy_node()
+    finally:
+        device.stop()
+
+
+def test_read_sensor_node_refuses_an_unreadable_calibration_file_naming_it(ros_context, port_dir, tmp_path):
+    bad = tmp_path / "cal.json"
+    bad.write_text("{not json")
+    with pytest.raises(ConfigurationError, match="calibration_file"):
+        read_node(ros_context, str(port_dir / "ttyUSB0"), fit_wire_estimate=True, calibration_file=str(bad))
 
 
 def test_a_topic_nobody_reads_is_not_published_until_someone_subscribes(ros_context, executor, port_dir):
