@@ -11,7 +11,8 @@ over --seconds per configuration, after a warm-up:
 * latency from the frame read (header stamp set by read_sensor_node) to the
   first_order_params arriving here, p50 and p99;
 * rate of the calibrated wire_estimate_FXXX received here (uncalibrated refined fit), per finger;
-* CPU of each node process (from /proc), percent of one core.
+* CPU of each node process (from /proc), percent of one core, and the chain's (read_sensor_node and
+  wire_params_node) per finger.
 
 ``--fused``: read_sensor_node fits Algorithm 1 itself and publishes first_order_params
 (``fit_algorithm_1``), one DDS hop sooner; wire_params_node runs beside it for the refined
@@ -230,6 +231,10 @@ def run_config(
         f"cpu_read_node_pct_{tag}": round(cpu["read_sensor_node"], 1),
         f"cpu_wire_params_pct_{tag}": round(cpu.get("wire_params_node", 0.0), 1),  # 0: not started
         f"cpu_device_pct_{tag}": round(cpu["tactile_device"], 1),
+        # The chain is read_sensor_node and wire_params_node (tactile_device stands in for the fingers).
+        f"cpu_chain_pct_per_finger_{tag}": round(
+            (cpu["read_sensor_node"] + cpu.get("wire_params_node", 0.0)) / fingers, 1
+        ),
     }
 
 
@@ -306,7 +311,8 @@ def main() -> None:
             print(f"  wire_estimate received: {r[f'estimate_rate_hz_min_{t}']:.1f} Hz per finger (min)")
             print(
                 f"  CPU: read_sensor_node {r[f'cpu_read_node_pct_{t}']}%, wire_params_node "
-                f"{r[f'cpu_wire_params_pct_{t}']}%, tactile_device {r[f'cpu_device_pct_{t}']}% of one core"
+                f"{r[f'cpu_wire_params_pct_{t}']}%, tactile_device {r[f'cpu_device_pct_{t}']}% of one core; "
+                f"the chain {r[f'cpu_chain_pct_per_finger_{t}']}% per finger"
             )
     scheduler = f"SCHED_FIFO priority {args.realtime_priority}" if args.realtime_priority else "the ordinary scheduler"
     mode = "fused (read_sensor_node fits Algorithm 1)" if args.fused else "Algorithm 1 in wire_params_node"

@@ -28,6 +28,7 @@ ARGUMENTS = {
     "camera_image": ("/camera/image_raw", "the camera driver's image topic"),
     "camera_info": ("/camera/camera_info", "the camera driver's camera_info topic"),
     "controller_action": ("/panda_arm_controller/follow_joint_trajectory", "the arm controller's action"),
+    "tactile_layout": ("split", "split: wire_params_node fits (the deliverable); fused: read_sensor_node fits all"),
 }
 
 

@@ -43,6 +43,8 @@ from .launcher import ProcessGroup
 
 ParamValue = bool | int | float | str | list[str] | list[float]
 
+TACTILE_LAYOUTS = ("split", "fused")
+
 
 def _setting(default: Any, help_text: str, choices: tuple[str, ...] = ()) -> Any:
     return field(default=default, metadata={"help": help_text, "choices": choices})
@@ -61,7 +63,15 @@ class CellConfig:
     pg70_port: str = _setting("/tmp/remodel_sim/ttyUSB1", "pty of the virtual PG70 (sim_world, pg70_node)")
     finger_id: str = _setting("F001", "the sensing finger's ID (sim_world, grasp_coordinator_node)")
     seed: int = _setting(0, "seed of the world, its noise and the first-grasp offsets (sim_world, coordinator)")
-    calibration_file: str = _setting("", "refined estimator's calibration JSON (wire_params_node); empty: none")
+    calibration_file: str = _setting(
+        "", "the finger's calibration JSON (wire_params_node; read_sensor_node when fused); empty: none"
+    )
+    tactile_layout: str = _setting(
+        "split",
+        "where the tactile fits run: split (wire_params_node, as in the deliverable) or fused (read_sensor_node "
+        "fits Algorithm 1 and the calibrated estimate itself; no wire_params_node, one DDS hop less)",
+        TACTILE_LAYOUTS,
+    )
     finger_model: str = _setting(
         "profile", "physics of the sensing finger (sim_world; docs/tactile_finger_models.md)", FINGER_MODELS
     )
@@ -139,8 +149,27 @@ def yaml_value(value: ParamValue) -> str:
     return "[" + ", ".join(yaml_value(v) for v in items) + "]"
 
 
+def tactile_nodes(layout: str, calibration_file: str, reader: Mapping[str, ParamValue]) -> list[CellNode]:
+    """read_sensor_node with the ``reader`` parameters, and wire_params_node beside it (``split``), or
+    read_sensor_node fitting both Algorithm 1 and the calibrated estimate itself (``fused``)."""
+    if layout not in TACTILE_LAYOUTS:
+        raise BringupError(f"tactile_layout '{layout}' is not one of {', '.join(TACTILE_LAYOUTS)}")
+    if layout == "fused":
+        fits: dict[str, ParamValue] = {"fit_algorithm_1": True, "fit_wire_estimate": True}
+        fits["calibration_file"] = calibration_file
+        return [CellNode("read_sensor_node", "remodel_tactile", "read_sensor_node",
+                         "remodel_tactile.read_sensor_node", {**reader, **fits})]  # fmt: skip
+    return [
+        CellNode("read_sensor_node", "remodel_tactile", "read_sensor_node", "remodel_tactile.read_sensor_node",
+                 dict(reader)),
+        CellNode("wire_params_node", "remodel_tactile", "wire_params_node", "remodel_tactile.wire_params_node",
+                 {"calibration_file": calibration_file}),
+    ]  # fmt: skip
+
+
 def cell_nodes(config: CellConfig) -> list[CellNode]:
-    """The nine nodes of the simulated cell, in the order they are started; the recorder first when recording."""
+    """The nine nodes of the simulated cell (eight with the fused tactile layout), in the order they are started;
+    the recorder first when recording."""
     coordinator: dict[str, ParamValue] = {
         "finger_id": config.finger_id,
         "seed": config.seed,
@@ -173,14 +202,11 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
             "repeatable_noise": config.repeatable_noise,
             "stamp_with_sim_time": config.use_sim_time,
         }),
-        CellNode("read_sensor_node", "remodel_tactile", "read_sensor_node", "remodel_tactile.read_sensor_node", {
+        *tactile_nodes(config.tactile_layout, config.calibration_file, {
             "ports": [config.tactile_port],
             "port_patterns": [""],  # none: only the port above (the suite reads [""] as an empty list)
             "fingers": ["all"],
             "managed": config.managed_drivers,
-        }),
-        CellNode("wire_params_node", "remodel_tactile", "wire_params_node", "remodel_tactile.wire_params_node", {
-            "calibration_file": config.calibration_file,
         }),
         CellNode("pg70_node", "remodel_grasp", "pg70_node", "remodel_grasp.pg70.pg70_node", {
             "port": config.pg70_port,
@@ -229,17 +255,15 @@ def real_cell_nodes(
     camera_image: str = "/camera/image_raw",
     camera_info: str = "/camera/camera_info",
     controller_action: str = "/panda_arm_controller/follow_joint_trajectory",
+    tactile_layout: str = "split",
 ) -> list[RealCellNode]:
     """The suite's nodes on real hardware: the fingers and the PG70 on their ports (managed, brought up in
     order), the estimators, vision on the camera driver's topics, the coordinator, and the bridge to the
     Panda's joint trajectory controller (franka_ros2, started beside it with the camera driver)."""
+    reader: dict[str, ParamValue] = {"ports": [tactile_port], "port_patterns": [""], "fingers": [finger_id],
+                                     "managed": True}  # fmt: skip
     return [
-        RealCellNode(CellNode("read_sensor_node", "remodel_tactile", "read_sensor_node",
-                              "remodel_tactile.read_sensor_node",
-                              {"ports": [tactile_port], "port_patterns": [""], "fingers": [finger_id],
-                               "managed": True})),
-        RealCellNode(CellNode("wire_params_node", "remodel_tactile", "wire_params_node",
-                              "remodel_tactile.wire_params_node", {"calibration_file": calibration_file})),
+        *(RealCellNode(node) for node in tactile_nodes(tactile_layout, calibration_file, reader)),
         RealCellNode(CellNode("pg70_node", "remodel_grasp", "pg70_node", "remodel_grasp.pg70.pg70_node",
                               {"port": pg70_port, "managed": True})),
         RealCellNode(CellNode("dlo_detector_node", "remodel_vision", "dlo_detector_node",

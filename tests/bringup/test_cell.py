@@ -36,10 +36,20 @@ from tests.conftest import REPO
 CONFIG = CellConfig(coordinator={"search_offsets_mm": [6.0], "detection_timeout_s": 4.0})
 
 
-ALL_NODES = cell_nodes(CONFIG) + [r.node for r in real_cell_nodes()]
+FUSED = CellConfig(tactile_layout="fused", calibration_file="/tmp/cal.json")
+ALL_NODES = (
+    cell_nodes(CONFIG)
+    + [r.node for r in real_cell_nodes()]
+    + [n for n in cell_nodes(FUSED) if n.name == "read_sensor_node"]
+    + [r.node for r in real_cell_nodes(tactile_layout="fused") if r.node.name == "read_sensor_node"]
+)
 
 
-@pytest.mark.parametrize("node", ALL_NODES, ids=lambda n: n.name)
+def _node_id(node) -> str:  # type: ignore[no-untyped-def]
+    return node.name + ("_fused" if node.parameters.get("fit_wire_estimate") else "")
+
+
+@pytest.mark.parametrize("node", ALL_NODES, ids=_node_id)
 def test_every_parameter_the_cell_sets_is_one_its_node_declares_with_that_type(node):
     specs = {spec.name: spec for spec in importlib.import_module(node.module).PARAMS}
     for name, value in node.parameters.items():
@@ -53,7 +63,7 @@ def test_every_parameter_the_cell_sets_is_one_its_node_declares_with_that_type(n
             assert value in specs[name].choices
 
 
-@pytest.mark.parametrize("node", ALL_NODES, ids=lambda n: n.name)
+@pytest.mark.parametrize("node", ALL_NODES, ids=_node_id)
 def test_every_node_is_an_executable_of_its_package_and_the_module_the_launcher_runs(node):
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
     assert scripts[node.executable] == f"{node.module}:main"
@@ -67,6 +77,21 @@ def test_the_experiments_settings_reach_the_nodes_under_their_own_names():
     assert nodes["sim_world"]["cable_diameter_m"] == 0.001
     coordinator = {n.name: n.parameters for n in cell_nodes(CONFIG)}["grasp_coordinator_node"]
     assert coordinator["search_offsets_mm"] == [6.0]
+
+
+def test_the_fused_tactile_layout_fits_in_read_sensor_node_and_starts_no_wire_params_node():
+    for nodes in (cell_nodes(FUSED), [r.node for r in real_cell_nodes(calibration_file="/tmp/cal.json",
+                                                                       tactile_layout="fused")]):  # fmt: skip
+        by_name = {n.name: n.parameters for n in nodes}
+        assert "wire_params_node" not in by_name
+        reader = by_name["read_sensor_node"]
+        assert reader["fit_algorithm_1"] is True and reader["fit_wire_estimate"] is True
+        assert reader["calibration_file"] == "/tmp/cal.json" and reader["managed"] is True
+    split = {n.name: n.parameters for n in cell_nodes(CellConfig(calibration_file="/tmp/cal.json"))}
+    assert split["wire_params_node"] == {"calibration_file": "/tmp/cal.json"}
+    assert "fit_wire_estimate" not in split["read_sensor_node"]
+    with pytest.raises(BringupError, match="tactile_layout 'both' is not one of split, fused"):
+        real_cell_nodes(tactile_layout="both")
 
 
 def test_the_launchers_overrides_are_read_by_rcl_as_the_values_and_types_meant():
