@@ -397,7 +397,7 @@ def print_table(figures: dict[str, float]) -> None:
     if math.isfinite(figures.get("diameter_mean_mm", math.nan)):
         print(
             f"wire diameter from the gripper's opening while holding: {figures['diameter_mean_mm']:.2f} +- "
-            f"{figures['diameter_std_mm']:.2f} mm (uncalibrated: wire_params_node's gripper_diameter_offset_mm is 0)"
+            f"{figures['diameter_std_mm']:.2f} mm (uncalibrated: gripper_diameter_offset_mm is 0)"
         )
 
 

@@ -53,8 +53,10 @@ class CalibratedWireEstimator:
         if estimator not in ESTIMATORS:
             raise InvalidValueError(f"estimator '{estimator}' is not one of {', '.join(ESTIMATORS)}")
         self.calibrated = calibration is not None
+        # Uncalibrated: unit gains for this pad's cells (the defaults are a 5 x 5 pad's).
+        refined_calibration = calibration or RefinedCalibration(gains=(1.0,) * layout.cell_count)
         self.refined = RefinedWireEstimator(
-            calibration, layout=layout, contact_threshold_v=contact_threshold_v, max_iterations=max_iterations
+            refined_calibration, layout=layout, contact_threshold_v=contact_threshold_v, max_iterations=max_iterations
         )
         self.learned: LearnedWireEstimator | None = None
         if estimator == "learned" and calibration is not None and calibration.learned is not None:

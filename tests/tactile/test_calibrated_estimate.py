@@ -72,3 +72,15 @@ def test_an_unknown_estimator_or_a_calibration_for_another_pad_is_refused():
         CalibratedWireEstimator(None, "fancy")
     with pytest.raises(ConfigurationError, match="25 gains, pad has 16 cells"):
         CalibratedWireEstimator(RefinedCalibration(), "refined", layout=PadLayout(4, 4))
+
+
+def test_uncalibrated_it_fits_a_pad_of_any_size():
+    layout = PadLayout(4, 6)
+    estimator = CalibratedWireEstimator(None, "learned", layout=layout)
+    assert estimator.kind == "refined" and not estimator.calibrated
+    grid = np.zeros((4, 6))
+    grid[1], grid[2] = 0.5, 0.5  # a wire along the rows, between rows 1 and 2
+    frame = grid.reshape(-1)
+    got = estimator.estimate(frame, SeedWireEstimator(layout).estimate(frame))
+    assert got.in_contact and abs(got.angle_rad) < 0.05
+    assert got.offset_mm == pytest.approx(float(np.mean(layout.row_y_mm[1:3])), abs=0.3)
