@@ -75,6 +75,21 @@ def frame_message(finger_id: str, volts: np.ndarray) -> TactileSensorData:
     )  # fmt: skip
 
 
+def stamp_of(msg) -> tuple[int, int]:  # type: ignore[no-untyped-def]
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+def in_contact_pairs(frames: list, outputs: list) -> list[tuple[np.ndarray, object]]:
+    """(the frame's voltages, the output published for it) for each output in contact, matched by stamp."""
+    by_stamp = {stamp_of(m): m for m in outputs}
+    pairs = []
+    for frame in frames:
+        output = by_stamp.get(stamp_of(frame))
+        if output is not None and output.in_contact:
+            pairs.append((np.asarray(frame.voltages, dtype=np.float32), output))
+    return pairs
+
+
 def test_topic_names_follow_the_deliverable():
     assert tactile_topic("/dev/ttyUSB0", "F001", raw=True) == "TactileData_dev_ttyUSB0_F001_raw"
     assert tactile_topic("/dev/ttyUSB0", "F001", raw=False) == "TactileData_dev_ttyUSB0_F001"
@@ -546,18 +561,13 @@ def test_fused_mode_publishes_algorithm_1_from_the_reading_process(ros_context, 
             device.set_contact(Contact(True, 1.5, 0.1, 0.0, 2.5, 2.0))
             # Frames with the wire on them, and the line fitted from exactly those frames.
             assert spin_until(executor, lambda: sum(m.in_contact for m in rec.got["/first_order_params_F011"]) >= 5, 10)
-            lines = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in rec.got["/first_order_params_F011"]}
             estimator = SeedWireEstimator()
-            checked = 0
-            for frame in rec.got[topic]:
-                line = lines.get((frame.header.stamp.sec, frame.header.stamp.nanosec))
-                if line is None or not line.in_contact:
-                    continue
-                expected = estimator.estimate(np.asarray(frame.voltages, dtype=np.float32))
+            pairs = in_contact_pairs(rec.got[topic], rec.got["/first_order_params_F011"])
+            for volts, line in pairs:
+                expected = estimator.estimate(volts)
                 assert line.m == pytest.approx(expected.m, abs=1e-5) and line.n == pytest.approx(expected.n, abs=1e-4)
                 assert line.finger_id == "F011" and line.header.frame_id == "finger_F011"
-                checked += 1
-            assert checked >= 3
+            assert len(pairs) >= 3
         finally:
             node.destroy_node()
     finally:
@@ -597,25 +607,20 @@ def test_fit_wire_estimate_publishes_the_calibrated_estimate_from_the_reading_pr
             device.set_contact(Contact(True, 1.5, 0.1, 0.0, 2.5, 2.0))
             assert spin_until(executor, lambda: sum(m.in_contact for m in rec.got[estimate_topic]) >= 5, 10)
             assert node.count_publishers(f"/first_order_params_{finger_id}") == 0
-            stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in rec.got[estimate_topic]]
+            stamps = [stamp_of(m) for m in rec.got[estimate_topic]]
             assert len(set(stamps)) == len(stamps)
-            estimates = dict(zip(stamps, rec.got[estimate_topic], strict=True))
             if mode == "legacy":
                 assert node.workers[0].link.stats.legacy_held_back >= 1
             # Every frame read between the first estimate and the last has its own (none lost to a second
             # frame of the same finger in one poll).
-            frame_stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in rec.got[topic]]
-            inside = [t for t in frame_stamps if stamps[0] <= t <= stamps[-1]]
-            missing = [k for k, t in enumerate(inside) if t not in estimates]
+            inside = [stamp_of(m) for m in rec.got[topic] if stamps[0] <= stamp_of(m) <= stamps[-1]]
+            estimated = set(stamps)
+            missing = [k for k, t in enumerate(inside) if t not in estimated]
             assert len(inside) >= 5 and not missing, (len(inside), missing)
             expected_estimator = CalibratedWireEstimator(calibration, "learned")
             seed_estimator = SeedWireEstimator()
-            checked = 0
-            for frame in rec.got[topic]:
-                got = estimates.get((frame.header.stamp.sec, frame.header.stamp.nanosec))
-                if got is None or not got.in_contact:
-                    continue
-                volts = np.asarray(frame.voltages, dtype=np.float32)
+            pairs = in_contact_pairs(rec.got[topic], rec.got[estimate_topic])
+            for volts, got in pairs:
                 expected = expected_estimator.estimate(volts, seed_estimator.estimate(volts))
                 # The message's floats are 32-bit.
                 assert got.offset_mm == pytest.approx(expected.offset_mm, rel=1e-6, abs=1e-6)
@@ -623,8 +628,7 @@ def test_fit_wire_estimate_publishes_the_calibrated_estimate_from_the_reading_pr
                 assert got.offset_std_mm == pytest.approx(expected.offset_std_mm, rel=1e-6, abs=1e-6)
                 assert got.finger_id == finger_id and got.header.frame_id == f"finger_{finger_id}"
                 assert got.diameter_source == WireEstimate.DIAMETER_UNKNOWN  # no gripper state was published
-                checked += 1
-            assert checked >= 3
+            assert len(pairs) >= 3
         finally:
             node.destroy_node()
     finally:
