@@ -1,11 +1,12 @@
 """plotter: the tactile map with the wire fit and centroids (deliverable, Section 3.4).
 
 Finds the fingers that read_sensor_node is publishing; asks which one when
-there are several (or takes ``--finger``). If wire_params_node is running for
-that finger it offers map / map + line / map + parabola (or takes ``--mode``),
-else it shows the map alone. Live in a window, or headless with ``--output``:
-a .png is one frame, a .gif an animation of ``--frames`` frames. With the
-simulator, ``--truth`` draws the true wire over the estimate.
+there are several (or takes ``--finger``). If Algorithm 1's fit of that finger is
+published (by wire_params_node, or by read_sensor_node with ``fit_algorithm_1``) it
+offers map / map + line / map + parabola (or takes ``--mode``), else it shows the map
+alone. Live in a window, or headless with ``--output``: a .png is one frame, a .gif an
+animation of ``--frames`` frames. With the simulator, ``--truth`` draws the true wire over
+the estimate.
 
 Examples::
 
@@ -138,10 +139,13 @@ def choose_finger(found: dict[str, str], wanted: str, interactive: bool) -> tupl
 
 
 def choose_mode(wanted: str, wire_params: bool, interactive: bool) -> str:
-    """The deliverable's three options when wire_params_node runs; the map alone otherwise."""
+    """The deliverable's three options when Algorithm 1's fit is published; the map alone otherwise."""
     if not wire_params:
         if wanted not in ("", MAP):
-            print(f"wire_params_node is not running for this finger: showing the map, not '{wanted}'")
+            print(
+                f"nothing publishes Algorithm 1's fit of this finger (wire_params_node, or read_sensor_node with "
+                f"fit_algorithm_1): showing the map, not '{wanted}'"
+            )
         return MAP
     if wanted:
         return wanted
