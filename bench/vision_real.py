@@ -172,9 +172,18 @@ def main() -> None:
         default=True,
         help="have malloc keep the buffers a frame frees for the next one, as the node does (default on)",
     )
+    parser.add_argument(
+        "--compile-network",
+        action="store_true",
+        help="compile the network for 640x480 frames first (dlo_detector_node's compile_network); other sizes "
+        "run it uncompiled",
+    )
     args = parser.parse_args()
     segmenter = CableSegmenter(args.weights, precision=args.precision, keep_freed_memory=args.keep_freed_memory)
     results: dict[str, float] = {}
+    if args.compile_network:
+        print(f"compiled the network for 640x480 frames in {segmenter.compile_for(640, 480):.1f} s")
+    results["compiled_network"] = args.compile_network
     frame_ms: list[tuple[float, float, float]] = []
     timing_images: list[np.ndarray] = []
     loaders = {"cables_dataset": cables_dataset, "cables_segmentation_real": segmentation_real}

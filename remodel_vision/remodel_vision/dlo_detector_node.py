@@ -67,6 +67,12 @@ class DetectorConfig:
         "Keep the buffers a frame frees for the next one (glibc's malloc thresholds, for the whole process): "
         "some thousands of page faults a frame fewer, 7 to 16 ms a 640x480 frame on a 2-core machine",
     )
+    compile_network: bool = param(
+        False,
+        "Compile the network for this CPU (TorchInductor, weights frozen in) on the first image of each size: "
+        "about 4 ms less a 640x480 frame on a 2-core machine, 10 to 30 s on that first image; needs a C++ "
+        "compiler, else it says so and runs uncompiled",
+    )
     min_blob_px: int = param(
         MIN_BLOB_PX,
         "Mask pieces of fewer pixels are dropped as speckle (image pixels; 0 keeps all)",
@@ -117,6 +123,7 @@ class DloDetectorNode(Node):
         self.get_logger().info(
             f"segmentation network in {str(self.segmenter.dtype).removeprefix('torch.')}; freed buffers {kept}"
         )
+        self._compile_failed: set[tuple[int, int]] = set()
         self.camera: PinholeCamera | None = None
         self.transform_camera_to_world: np.ndarray | None = None
         self.world_frame = "world"
@@ -170,6 +177,22 @@ class DloDetectorNode(Node):
             cables = []
         self.right_cables = (stamp, cables)
 
+    def _compile_for(self, width: int, height: int) -> None:
+        """With compile_network, compile for this image size once (the executor waits meanwhile)."""
+        if not self.config.compile_network or self.segmenter.compiled_for(width, height):
+            return
+        if (width, height) in self._compile_failed:
+            return
+        log = self.get_logger()
+        log.info(f"compiling the segmentation network for {width}x{height} images (once; 10 to 30 s)")
+        try:
+            seconds = self.segmenter.compile_for(width, height)
+        except VisionError as exc:
+            self._compile_failed.add((width, height))
+            log.warning(f"{exc}; running it uncompiled")
+            return
+        log.info(f"compiled for {width}x{height} in {seconds:.1f} s")
+
     def _on_camera_info(self, msg: CameraInfo) -> None:
         k = msg.k
         if k[0] <= 0 or k[4] <= 0:
@@ -191,6 +214,7 @@ class DloDetectorNode(Node):
             self.detection_pub.publish(detection)
             self.get_logger().warning(detection.message, throttle_duration_sec=5.0)
             return
+        self._compile_for(image.shape[1], image.shape[0])
         mask = self.segmenter.mask(image)
         mask_msg = array_to_image((mask * 255).astype(np.uint8), "mono8", msg.header.frame_id)
         mask_msg.header = msg.header

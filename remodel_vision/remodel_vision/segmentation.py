@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import pickle
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import cast
@@ -328,6 +330,10 @@ class CableSegmenter:
     (:func:`remodel_common.memory.keep_freed_memory`; process-wide): without
     it each frame faults in a few thousand fresh pages. ``self.keeps_freed_memory``
     says whether it took effect (not on a C library other than glibc).
+
+    :meth:`compile_for` compiles the network for one frame size with TorchInductor, the weights frozen
+    in as constants (machine B, float32: 31 -> 27 ms a 640x480 frame's network; 10 to 30 s to compile,
+    a C++ compiler needed); frames of that size then use it, others the network as loaded.
     """
 
     def __init__(
@@ -348,6 +354,7 @@ class CableSegmenter:
         self.threshold = threshold
         self.min_blob_px = min_blob_px
         torch.set_num_threads(threads)
+        self._compiled: dict[tuple[int, ...], Callable[[torch.Tensor], torch.Tensor]] = {}
         record = path.with_suffix(".json")
         self.record = TrainingRecord(json.loads(record.read_text()) if record.is_file() else {})
 
@@ -358,11 +365,49 @@ class CableSegmenter:
         image_rgb = as_rgb8(image_rgb)
         height, width = image_rgb.shape[:2]
         size = input_size(width, height, self.net.full_resolution)
-        logits = self.net(to_network_input([image_rgb], size, self.dtype))[0, 0].float()
+        batch = to_network_input([image_rgb], size, self.dtype)
+        logits = self._compiled.get(tuple(batch.shape), self.net)(batch)[0, 0].float()
         prob = torch.sigmoid(logits).contiguous().numpy()
         if prob.shape == (height, width):
             return prob
         return np.asarray(cv2.resize(prob, (width, height), interpolation=cv2.INTER_LINEAR), dtype=np.float32)
+
+    def _input_shape(self, width: int, height: int) -> tuple[int, ...]:
+        return (1, 3, *reversed(input_size(width, height, self.net.full_resolution)))
+
+    def compiled_for(self, width: int, height: int) -> bool:
+        """Whether frames of this size (pixels) run the compiled network."""
+        return self._input_shape(width, height) in self._compiled
+
+    @torch.inference_mode()
+    def compile_for(self, width: int, height: int) -> float:
+        """Compile the network for frames of ``width`` x ``height`` pixels now; the seconds it took.
+
+        Raises VisionError, saying what to do, where TorchInductor cannot (no C++ compiler, an
+        unsupported CPU or dtype); the network as loaded stays in use then.
+        """
+        shape = self._input_shape(width, height)
+        if shape in self._compiled:
+            return 0.0
+        start = time.perf_counter()
+        # Freezing folds the weights in as constants (prepacked for the CPU's convolution library):
+        # most of the gain. It is process-wide, and only this network is compiled in a process.
+        import torch._inductor.config as inductor_config
+
+        inductor_config.freezing = True
+        compiled = torch.compile(self.net, dynamic=False)  # one shape: no guards on the size
+        # Made as the frames are (the same strides and dtype), so that the frames pass its guards.
+        example = to_network_input([np.zeros((shape[2], shape[3], 3), np.uint8)], (shape[3], shape[2]), self.dtype)
+        try:
+            compiled(example)
+        except Exception as exc:  # the compiler's failures have no common base; any leaves the eager network
+            raise VisionError(
+                f"compiling the segmentation network for {width}x{height} failed ({type(exc).__name__}: "
+                f"{str(exc).splitlines()[0] if str(exc) else ''}); install a C++ compiler (g++), or leave "
+                "compiling off"
+            ) from exc
+        self._compiled[shape] = compiled
+        return time.perf_counter() - start
 
     def mask(self, image_rgb: npt.NDArray[np.generic]) -> npt.NDArray[np.bool_]:
         """Pixels above the threshold, without pieces smaller than ``min_blob_px`` pixels (speckle)."""

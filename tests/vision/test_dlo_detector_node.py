@@ -157,3 +157,24 @@ def test_a_parameter_set_at_run_time_changes_what_the_detector_does(rig, executo
     refused = set_parameters_through_service(executor, camera, "dlo_detector_node", weights="/elsewhere.pt")
     assert not refused[0].successful and "read-only" in refused[0].reason
     assert detector.config.weights == ""
+
+
+def test_compile_network_compiles_for_the_images_size_on_the_first_image(ros_context, executor):
+    from rclpy.parameter import Parameter
+
+    detector = DloDetectorNode(context=ros_context, parameter_overrides=[Parameter("compile_network", value=True)])
+    camera = Camera(ros_context)
+    for node in (detector, camera):
+        executor.add_node(node)
+    try:
+        assert spin_until(executor, lambda: camera.image_pub.get_subscription_count() > 0, 10)
+        scene = render_scene(
+            SceneSpec(cables=2, background="plain", diameter_m=(0.006, 0.008)), np.random.default_rng(7)
+        )
+        height, width = scene.image.shape[:2]
+        assert not detector.segmenter.compiled_for(width, height)
+        detection = send(executor, camera, array_to_image(scene.image, "rgb8", "camera_optical"))
+        assert detection.cable_found, detection.message
+        assert detector.segmenter.compiled_for(width, height)
+    finally:
+        detector.destroy_node()

@@ -443,3 +443,40 @@ def test_train_segmentation_writes_loadable_weights_and_a_record(tmp_path):
         main(["--output", str(output), "--real-fraction", "1.5"])
     with pytest.raises(SystemExit):
         main(["--output", str(output), "--init-weights", str(tmp_path / "absent.pt")])
+
+
+def test_the_network_compiled_for_a_size_gives_the_same_probabilities_and_serves_that_size_only():
+    segmenter = CableSegmenter(precision="float32")
+    scene = render_scene(SceneSpec(cables=2, background="drip"), np.random.default_rng(31))
+    height, width = scene.image.shape[:2]
+    eager = segmenter.probability(scene.image)
+    assert not segmenter.compiled_for(width, height)
+    assert segmenter.compile_for(width, height) > 0.0
+    assert segmenter.compiled_for(width, height) and not segmenter.compiled_for(width // 2, height // 2)
+    assert segmenter.compile_for(width, height) == 0.0  # once a size
+    shape = segmenter._input_shape(width, height)
+    compiled, calls = segmenter._compiled[shape], []
+
+    def spy(batch):  # the compiled network itself still runs
+        calls.append(tuple(batch.shape))
+        return compiled(batch)
+
+    segmenter._compiled[shape] = spy
+    np.testing.assert_allclose(segmenter.probability(scene.image), eager, atol=1e-4)
+    small = np.ascontiguousarray(scene.image[::2, ::2])
+    segmenter.probability(small)  # another size: the network as loaded
+    assert calls == [shape]
+
+
+def test_a_compiler_that_cannot_run_is_a_clear_error_and_the_network_still_answers(monkeypatch, tmp_path):
+    import torch
+
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path / "cache"))  # nothing compiled before is reused
+    segmenter = CableSegmenter(precision="float32")
+    image = render_scene(SceneSpec(cables=1, background="plain"), np.random.default_rng(32)).image[:240, :320]
+    no_compiler = torch._inductor.config.patch({"cpp.cxx": (str(tmp_path / "no-such-g++"),)})
+    failed = pytest.raises(VisionError, match=r"compiling the segmentation network for 320x240 failed .*g\+\+")
+    with no_compiler, failed:
+        segmenter.compile_for(320, 240)
+    assert not segmenter.compiled_for(320, 240)
+    assert segmenter.probability(np.ascontiguousarray(image)).shape == (240, 320)
