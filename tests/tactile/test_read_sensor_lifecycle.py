@@ -20,7 +20,7 @@ from remodel_msgs.msg import TactileSensorData
 from tests.conftest import spin_until
 
 
-def managed_node(ros_context, port: str, managed: bool = True) -> ReadSensorNode:
+def managed_node(ros_context, port: str, managed: bool = True, **params) -> ReadSensorNode:
     return ReadSensorNode(
         context=ros_context,
         parameter_overrides=[
@@ -29,6 +29,7 @@ def managed_node(ros_context, port: str, managed: bool = True) -> ReadSensorNode
             Parameter("interactive", value=False),
             Parameter("managed", value=managed),
             Parameter("startup_scans", value=1),
+            *(Parameter(k, value=v) for k, v in params.items()),
         ],
     )
 
@@ -52,11 +53,14 @@ class Manager:
         self.node.destroy_node()
 
 
-def test_each_transition_does_what_it_says(ros_context, executor, port_dir):
+@pytest.mark.parametrize("fused", [False, True], ids=["reading", "fitting too"])
+def test_each_transition_does_what_it_says(ros_context, executor, port_dir, fused):
+    """Fitting too (fit_algorithm_1, fit_wire_estimate): the fits' topics come and go with the frames'."""
     port = str(port_dir / "ttyUSB0")
     topic = "/" + tactile_topic(port, "F001", False)
+    topics = [topic, "/first_order_params_F001", "/wire_estimate_F001"] if fused else [topic]
     with VirtualTactileDevice(port, ["F001"]):
-        node = managed_node(ros_context, port)
+        node = managed_node(ros_context, port, fit_algorithm_1=fused, fit_wire_estimate=fused)
         got: list[TactileSensorData] = []
         listener = Node("listener", context=ros_context)
         listener.create_subscription(TactileSensorData, topic, got.append, 1000)
@@ -73,7 +77,8 @@ def test_each_transition_does_what_it_says(ros_context, executor, port_dir):
         manager = Manager(ros_context)
 
         def publishes_topic() -> bool:
-            return topic in dict(listener.get_publisher_names_and_types_by_node("read_sensor_node", "/"))
+            published = dict(listener.get_publisher_names_and_types_by_node("read_sensor_node", "/"))
+            return all(t in published for t in topics)
 
         try:
             assert manager.state() == "unconfigured"
@@ -95,7 +100,13 @@ def test_each_transition_does_what_it_says(ros_context, executor, port_dir):
             manager.set("deactivate")
             manager.set("cleanup")
             assert manager.state() == "unconfigured" and node.workers == []
-            assert spin_until(manager.executor, lambda: not publishes_topic(), 5)
+            assert spin_until(
+                manager.executor,
+                lambda: (
+                    not set(topics) & set(dict(listener.get_publisher_names_and_types_by_node("read_sensor_node", "/")))
+                ),
+                5,
+            )
             with pytest.raises(LifecycleError, match="cannot activate from unconfigured; it can: configure"):
                 manager.set("activate")  # not from unconfigured
         finally:
