@@ -173,8 +173,15 @@ def test_compile_network_compiles_for_the_images_size_on_the_first_image(ros_con
         )
         height, width = scene.image.shape[:2]
         assert not detector.segmenter.compiled_for(width, height)
-        detection = send(executor, camera, array_to_image(scene.image, "rgb8", "camera_optical"))
-        assert detection.cable_found, detection.message
+        image = array_to_image(scene.image, "rgb8", "camera_optical")
+
+        def answered() -> bool:
+            camera.image_pub.publish(image)
+            return bool(camera.detections)
+
+        # The first image waits for the compiler: 10 to 30 s here, longer on a cold cache or a slow machine.
+        assert spin_until(executor, answered, 180)
+        assert camera.detections[-1].cable_found, camera.detections[-1].message
         assert detector.segmenter.compiled_for(width, height)
     finally:
         detector.destroy_node()
