@@ -332,7 +332,7 @@ class CableSegmenter:
     says whether it took effect (not on a C library other than glibc).
 
     :meth:`compile_for` compiles the network for one frame size with TorchInductor, the weights frozen
-    in as constants (machine B, float32: 31 -> 27 ms a 640x480 frame's network; 10 to 30 s to compile,
+    in as constants (machine B, float32: 33 -> 29 ms a 640x480 frame's network; 10 to 30 s to compile,
     a C++ compiler needed); frames of that size then use it, others the network as loaded.
     """
 
@@ -395,7 +395,7 @@ class CableSegmenter:
         import torch._inductor.config as inductor_config
 
         inductor_config.freezing = True
-        compiled = torch.compile(self.net, dynamic=False)  # one shape: no guards on the size
+        compiled = torch.compile(self.net, dynamic=False)  # static shapes: code for this size alone
         # Made as the frames are (the same strides and dtype), so that the frames pass its guards.
         example = to_network_input([np.zeros((shape[2], shape[3], 3), np.uint8)], (shape[3], shape[2]), self.dtype)
         try:
