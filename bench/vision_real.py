@@ -9,8 +9,8 @@ predicted cable) and the mean distance in pixels from the predicted
 centrelines to the annotated splines, how well the dataset's splines and
 masks agree with each other, and, where network and mask disagree, how many
 of each side's pixels have the cable's colour; the time per frame at 640x480, split
-into network, superpixel graph and splines (median over --timing-passes
-passes of the 640x480 frames). Prints a summary, then one JSON line.
+into network, superpixel graph and spline (the first cable's spline and grasp frame: what dlo_detector_node
+fits; median over --timing-passes passes of the 640x480 frames). Prints a summary, then one JSON line.
 
     python bench/vision_real.py --data ../shared/datasets [--split val test] [--weights W] [--overlays out/overlays]
 """
@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 from remodel_common.progress import ProgressBar
 from remodel_vision.ariadne import DetectedCable, detect_cables
+from remodel_vision.cable_model import grasp_frame_in_image
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import NoCableError
 from remodel_vision.segmentation import DEFAULT_WEIGHTS, PRECISIONS, CableSegmenter, dice, iou
@@ -118,7 +119,8 @@ def write_overlay(path: Path, image: np.ndarray, predicted: np.ndarray, truth: n
 def timed_chain(
     segmenter: CableSegmenter, image: np.ndarray
 ) -> tuple[np.ndarray, list[DetectedCable], tuple[float, float, float]]:
-    """Mask, cables, and the milliseconds of network, graph and splines for one frame."""
+    """Mask, cables, and the milliseconds of network, graph and spline for one frame: what dlo_detector_node
+    does with it (the grasp frame and 50 samples on the first cable's spline, the only one it fits)."""
     t0 = time.perf_counter()
     predicted = segmenter.mask(image)
     t1 = time.perf_counter()
@@ -127,8 +129,9 @@ def timed_chain(
     except NoCableError:
         cables = []
     t2 = time.perf_counter()
-    for cable in cables:
-        cable.spline.sample(100)
+    if cables:
+        grasp_frame_in_image(cables[0].spline)
+        cables[0].spline.sample(50)
     t3 = time.perf_counter()
     return predicted, cables, ((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3)
 

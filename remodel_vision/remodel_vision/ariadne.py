@@ -9,7 +9,8 @@
    regions of an earlier walk may be crossed again, its endpoints not;
 5. each walk's region centroids, in order, give a spline (s = 0 on the left).
 
-Cables are returned left to right by their leftmost point. No rclpy here.
+Cables are returned left to right by the left end of their centreline; each one's spline is fitted
+when first asked for. No rclpy here.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from .cable_model import CableSpline, fit_cable_spline
+from .cable_model import CableSpline, fit_cable_spline, splinable_centreline
 from .errors import NoCableError
 from .superpixels import masked_slic, region_adjacency
 
@@ -177,11 +178,20 @@ def typical_width_px(mask: npt.NDArray[np.bool_]) -> float:
 
 @dataclass(frozen=True)
 class DetectedCable:
-    spline: CableSpline
     regions: list[int]
-    centroids_px: FloatArray  # (N, 2) in walk order, left end first
+    centroids_px: FloatArray  # (N, 2) in walk order, left end first, prolonged to the mask's ends
     region_labels: npt.NDArray[np.int32] = field(repr=False)  # the graph's superpixels, at its work scale
     found_in: npt.NDArray[np.bool_] = field(repr=False)  # the mask the cable was found in, image pixels
+    smoothing_px: float = 2.0  # the spline's RMS distance from the centreline points
+
+    @cached_property
+    def spline(self) -> CableSpline:
+        """The smoothing B-spline through the centreline, by normalised arc length (s = 0 at the left).
+
+        Fitted when first asked for: the grasp needs one cable's, and fitting every cable's took half
+        of the graph walk's time (0.4 ms a cable, eight cables on a typical real mask).
+        """
+        return fit_cable_spline(self.centroids_px, smoothing_px=self.smoothing_px)
 
     @cached_property
     def mask(self) -> npt.NDArray[np.bool_]:
@@ -255,12 +265,12 @@ def detect_cables(
             taken.update(path)
             pts = extend_to_mask_ends((pts + 0.5) / work_scale - 0.5, full_mask)  # pixel centres, full size
             try:
-                spline = fit_cable_spline(pts, smoothing_px=2.0)
+                splinable_centreline(pts)  # its spline is fitted when asked for; a cable must have one
             except NoCableError:
                 continue
             ordered = pts if pts[0, 0] <= pts[-1, 0] else pts[::-1]
-            cables.append(DetectedCable(spline, path, ordered, graph.labels, full_mask))
+            cables.append(DetectedCable(path, ordered, graph.labels, full_mask))
     if not cables:
         raise NoCableError("no elongated region in the mask is long enough to be a cable")
-    cables.sort(key=lambda c: float(c.spline.points(0.0)[0, 0]))
+    cables.sort(key=lambda c: float(c.centroids_px[0, 0]))  # the centreline's left end
     return cables

@@ -53,13 +53,11 @@ class CableSpline:
         return s, self.points(s)
 
 
-def fit_cable_spline(points_px: npt.ArrayLike, smoothing_px: float = 1.0, degree: int = 3) -> CableSpline:
-    """Fit a spline through ordered centreline points (u, v), pixels, with s = 0 at the left end.
-
-    ``smoothing_px``: the RMS distance from the points that the spline may
-    keep (scipy's s = N * smoothing^2). Raises NoCableError for fewer than
-    ``degree + 1`` distinct points or a zero-length cable.
-    """
+def splinable_centreline(points_px: npt.ArrayLike, degree: int = 3) -> tuple[FloatArray, FloatArray]:
+    """The centreline points (u, v) a spline of ``degree`` is fitted through: repeated points dropped,
+    left end first; and their cumulative chord length, pixels. Raises NoCableError where no spline can
+    be fitted (fewer than ``degree + 1`` distinct points, zero length), so that a caller can tell
+    before it fits."""
     pts = np.asarray(points_px, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise InvalidValueError(f"points must be (N, 2), got {pts.shape}")
@@ -71,9 +69,20 @@ def fit_cable_spline(points_px: npt.ArrayLike, smoothing_px: float = 1.0, degree
     if pts[0, 0] > pts[-1, 0]:  # s = 0 on the left side of the image
         pts = pts[::-1]
     chord = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
-    length = float(chord[-1])
-    if length <= 0:
+    if chord[-1] <= 0:
         raise NoCableError("the centreline has zero length")
+    return pts, chord
+
+
+def fit_cable_spline(points_px: npt.ArrayLike, smoothing_px: float = 1.0, degree: int = 3) -> CableSpline:
+    """Fit a spline through ordered centreline points (u, v), pixels, with s = 0 at the left end.
+
+    ``smoothing_px``: the RMS distance from the points that the spline may
+    keep (scipy's s = N * smoothing^2). Raises NoCableError for fewer than
+    ``degree + 1`` distinct points or a zero-length cable.
+    """
+    pts, chord = splinable_centreline(points_px, degree)
+    length = float(chord[-1])
     tck, _ = interpolate.splprep(pts.T, u=chord / length, k=degree, s=len(pts) * smoothing_px**2)
     fine = np.linspace(0, 1, ARC_LENGTH_SAMPLES)
     u, v = interpolate.splev(fine, tck)

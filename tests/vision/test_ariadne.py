@@ -43,6 +43,20 @@ def test_one_straight_cable():
     assert frame.origin_px == pytest.approx([50 + 0.45 * 540, 280 - 0.45 * 80], abs=4)
 
 
+def test_cables_come_left_to_right_and_each_spline_is_fitted_when_asked_for():
+    right, left = ((300, 60), (600, 90)), ((40, 400), (560, 380))  # listed right first
+    cables = detect_cables(line_mask(right, left))
+    assert len(cables) == 2
+    assert [c.centroids_px[0, 0] for c in cables] == sorted(c.centroids_px[0, 0] for c in cables)
+    assert "spline" not in vars(cables[0]) and "spline" not in vars(cables[1])  # nothing fitted yet
+    first = cables[0].spline
+    assert cables[0].spline is first  # fitted once
+    assert "spline" not in vars(cables[1])
+    assert first.points(0.0)[0] == pytest.approx(left[0], abs=6)
+    assert cables[1].spline.points(0.0)[0] == pytest.approx(right[0], abs=6)
+    assert cables[0].spline.points(0.0)[0, 0] < cables[1].spline.points(0.0)[0, 0]
+
+
 def test_two_crossing_cables_are_walked_straight_through():
     a, b = ((40, 100), (600, 380)), ((40, 380), (600, 100))
     cables = detect_cables(line_mask(a, b))
