@@ -53,6 +53,7 @@ from remodel_vision.segmentation import (
 from torch.nn import functional
 
 from .backgrounds import default_cache_dir, fetch_backgrounds, load_backgrounds
+from .domain_generalisation import FeatureStyleMixing, random_convolution
 from .errors import BackgroundsError, InvalidValueError
 from .segmentation_recipes import MACHINE_FLAGS, Recipe, finished_stage, load_recipe, stage_argv, stage_file
 from .synthetic import PHOTO, SceneSpec, render_empty_scene, render_scene
@@ -65,6 +66,9 @@ Pool = list[tuple[np.ndarray, np.ndarray, bool]]
 # network's mask is leftward on 26 of its 30 training images, and none on 15 synthetic renders):
 # mirrored crops would teach the opposite offset too and cancel it, so that set is never mirrored.
 NO_MIRROR_DEFAULT = ("cables_dataset",)
+# The encoder blocks whose outputs --style-mixing mixes: the first two, where features are still mostly
+# colour and texture (MixStyle's authors mix after the early stages, not the last).
+STYLE_MIXING_BLOCKS = (0, 1)
 BORDER_CROP_FRACTION = 0.2  # share of crops put against the image's left or right edge, and (apart) top or bottom
 
 
@@ -536,6 +540,16 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=args.lr, total_steps=args.iterations)
     losses: list[float] = []
+    # The domain-generalisation draws have their own generator, so that the crops are the same with and
+    # without them (a paired comparison).
+    dg_rng = np.random.default_rng([args.seed, job.rank, 15])
+    mixing = FeatureStyleMixing([net.down[k] for k in STYLE_MIXING_BLOCKS], args.style_mixing, dg_rng)
+    if args.style_mixing or args.random_convolution:
+        data_record.update(
+            style_mixing=args.style_mixing,
+            style_mixing_blocks=list(STYLE_MIXING_BLOCKS),
+            random_convolution=args.random_convolution,
+        )
     bar = ProgressBar("training", args.iterations) if job.leader else None
     net.train()
     for step in range(args.iterations):
@@ -546,6 +560,8 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
             x, y = torch.cat((xs, xr)), torch.cat((ys, yr))
         else:
             x, y = augment_batch(synthetic, args.batch, rng, crop, args.augment)
+        x = random_convolution(x, args.random_convolution, dg_rng)
+        mixing.new_batch()
         x, y = x.to(job.device), y.to(job.device)
         # bfloat16 autocast: the convolutions in bfloat16 (AMX), the weights and the loss in float32.
         with torch.autocast(device_type, dtype=torch.bfloat16, enabled=dtype == torch.bfloat16):
@@ -558,6 +574,7 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         losses.append(loss.item())
         if bar is not None and ((step + 1) % 10 == 0 or step + 1 == args.iterations):
             bar.update(step + 1, f"loss {np.mean(losses[-50:]):.3f}")
+    mixing.remove()
     # What every process ended with (DDP keeps them equal; the record shows it), then rank 0 writes.
     checksum = float(sum(p.detach().double().abs().sum().item() for p in net.parameters()))
     checksums = [checksum]
@@ -637,6 +654,9 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error("--paste-real needs --real-data: it pastes the real photographs' cables onto other scenes")
     if args.paste_backgrounds < 1:
         parser.error(f"--paste-backgrounds must be at least 1, got {args.paste_backgrounds}")
+    for flag in ("style_mixing", "random_convolution"):
+        if not 0.0 <= getattr(args, flag) <= 1.0:
+            parser.error(f"--{flag.replace('_', '-')} must be a share between 0 and 1, got {getattr(args, flag)}")
 
 
 def run_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, recipe: Recipe) -> dict[str, object]:
@@ -792,6 +812,20 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=200,
         help="cable-free frames rendered for --paste-real to paste onto (default 200)",
+    )
+    parser.add_argument(
+        "--style-mixing",
+        type=float,
+        default=0.0,
+        help="share of the batches whose first encoder blocks mix the images' feature styles (MixStyle, "
+        "sim_serial/domain_generalisation.py); default 0, none",
+    )
+    parser.add_argument(
+        "--random-convolution",
+        type=float,
+        default=0.0,
+        help="share of the crops filtered by a random convolution (colour and texture changed, shapes kept) "
+        "before the network; default 0, none",
     )
     parser.add_argument(
         "--loss",
