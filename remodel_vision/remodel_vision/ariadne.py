@@ -9,8 +9,8 @@
    regions of an earlier walk may be crossed again, its endpoints not;
 5. each walk's region centroids, in order, give a spline (s = 0 on the left).
 
-Cables are returned left to right by the left end of their centreline; each one's spline is fitted
-when first asked for. No rclpy here.
+Cables are returned left to right by the left end of their centreline (those that leave the image on
+its left side first, top to bottom); each one's spline is fitted when first asked for. No rclpy here.
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ from .errors import NoCableError
 from .superpixels import masked_slic, region_adjacency
 
 FloatArray = npt.NDArray[np.float64]
+# A cable whose centreline ends this close to the image's left side leaves the image there.
+LEFT_EDGE_PX = 2.0
 
 
 @dataclass(frozen=True)
@@ -152,14 +154,16 @@ def extend_to_mask_ends(points_px: FloatArray, mask: npt.NDArray[np.bool_], step
     for end, inner in ((0, min(3, len(points_px) - 1)), (-1, max(-4, -len(points_px)))):
         tip = points_px[end]
         direction = _normalise(tip - points_px[inner])
-        extra = []
-        probe = tip.copy()
+        # Plain floats: a step is two additions and a look-up, where numpy's per-call overhead dominated.
+        step_u, step_v = float(step_px * direction[0]), float(step_px * direction[1])
+        probe_u, probe_v = float(tip[0]), float(tip[1])
+        extra: list[tuple[float, float]] = []
         for _ in range(int(4 * width)):
-            probe = probe + step_px * direction
-            u, v = int(np.rint(probe[0])), int(np.rint(probe[1]))
+            probe_u, probe_v = probe_u + step_u, probe_v + step_v
+            u, v = round(probe_u), round(probe_v)
             if not (0 <= u < width and 0 <= v < height) or not mask[v, u]:
                 break
-            extra.append(probe.copy())
+            extra.append((probe_u, probe_v))
         if extra:
             block = np.array([*extra[:: max(int(4 / step_px), 1)], extra[-1]])
             out = [block[::-1], *out] if end == 0 else [*out, block]
@@ -272,5 +276,12 @@ def detect_cables(
             cables.append(DetectedCable(path, ordered, graph.labels, full_mask))
     if not cables:
         raise NoCableError("no elongated region in the mask is long enough to be a cable")
-    cables.sort(key=lambda c: float(c.centroids_px[0, 0]))  # the centreline's left end
+    cables.sort(key=_left_to_right)
     return cables
+
+
+def _left_to_right(cable: DetectedCable) -> tuple[float, float]:
+    """Order by the centreline's left end; ends on the image's left edge (several cables leave it there,
+    a pixel or so apart) first, top to bottom."""
+    u, v = (float(c) for c in cable.centroids_px[0])
+    return (-1.0, v) if u < LEFT_EDGE_PX else (u, v)

@@ -80,7 +80,14 @@ class DetectorConfig:
         1_000_000,
         writable=True,
     )
-    cable_index: int = param(0, "Which cable to grasp, counted left to right by their left ends", 0, 100, writable=True)
+    cable_index: int = param(
+        0,
+        "Which cable to grasp, counted left to right by their left ends (those leaving the image on its left side "
+        "first, top to bottom)",
+        0,
+        100,
+        writable=True,
+    )
     camera_distance_m: float = param(
         0.6, "Known distance from the camera to the cable plane, m", 0.05, 10.0, writable=True
     )

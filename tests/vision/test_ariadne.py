@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from remodel_vision.ariadne import detect_cables, region_graph, typical_width_px
+from remodel_vision.ariadne import DetectedCable, _left_to_right, detect_cables, region_graph, typical_width_px
 from remodel_vision.cable_model import grasp_frame_in_image
 from remodel_vision.errors import NoCableError
 from sim_serial.synthetic import SceneSpec, render_scene
@@ -55,6 +55,26 @@ def test_cables_come_left_to_right_and_each_spline_is_fitted_when_asked_for():
     assert first.points(0.0)[0] == pytest.approx(left[0], abs=6)
     assert cables[1].spline.points(0.0)[0] == pytest.approx(right[0], abs=6)
     assert cables[0].spline.points(0.0)[0, 0] < cables[1].spline.points(0.0)[0, 0]
+
+
+def test_cables_leaving_the_image_on_the_left_come_first_top_to_bottom():
+    middle, low, high, inner = (
+        ((0, 240), (600, 250)),
+        ((0, 420), (600, 400)),
+        ((0, 60), (600, 80)),
+        ((150, 150), (600, 160)),
+    )
+    cables = detect_cables(line_mask(inner, middle, low, high))
+    assert len(cables) == 4
+    left_ends = [tuple(c.centroids_px[0]) for c in cables]
+    assert [round(v / 10) for _, v in left_ends[:3]] == [6, 24, 42]  # top to bottom along the left side
+    assert all(u < 2.0 for u, _ in left_ends[:3]) and left_ends[3][0] > 100
+    # The rule itself, on ends a pixel apart at the edge (where the walk's sub-pixel ends would decide).
+    ends = [(0.9, 300.0), (0.1, 100.0), (1.5, 200.0), (50.0, 10.0), (20.0, 400.0)]
+    labels, found = np.zeros((4, 4), np.int32), np.zeros((4, 4), bool)
+    unordered = [DetectedCable([1], np.array([end, (end[0] + 100, end[1])]), labels, found) for end in ends]
+    ordered = sorted(unordered, key=_left_to_right)
+    assert [tuple(c.centroids_px[0]) for c in ordered] == [ends[1], ends[2], ends[0], ends[4], ends[3]]
 
 
 def test_two_crossing_cables_are_walked_straight_through():

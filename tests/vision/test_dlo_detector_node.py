@@ -130,9 +130,12 @@ def test_a_parameter_set_at_run_time_changes_what_the_detector_does(rig, executo
         dv = np.abs(np.array(detection.samples_v_px) - before.samples_v_px)
         return float(max(du.max(), dv.max()))
 
-    # Coarse superpixels: a graph walk over a few big regions draws another spline; back at 10 px, the same.
+    # Coarse superpixels: a graph walk over a few big regions draws another spline of the same cable (both
+    # cables leave the image on the left, so they keep their order: top to bottom); back at 10 px, the same.
     set_parameters_through_service(executor, camera, "dlo_detector_node", region_size_px=80.0)
-    assert spline_moved_px(detect()[0]) > 5.0
+    coarse = detect()[0]
+    assert coarse.cable_index == 0 and spline_moved_px(coarse) > 2.0
+    assert abs(coarse.grasp_v_px - before.grasp_v_px) < 20  # the same cable (the other is 100 px away)
     set_parameters_through_service(executor, camera, "dlo_detector_node", region_size_px=10.0)
     assert spline_moved_px(detect()[0]) < 0.5
     assert all(
