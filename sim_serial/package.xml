@@ -21,6 +21,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <!-- MuJoCo has no rosdep key: pip install mujoco==3.3.2 (requirements.txt) -->
+  <!-- onnx, for training the lcnet architecture only: pip install onnx==1.24.0 (requirements.txt) -->
   <exec_depend>rosgraph_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

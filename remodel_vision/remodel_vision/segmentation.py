@@ -32,6 +32,7 @@ from torch.nn.utils.fusion import fuse_conv_bn_eval
 from remodel_common import memory
 
 from .errors import VisionError, WeightsError
+from .lcnet import LCNetCable, fold_for_inference
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_WEIGHTS = DATA_DIR / "cable_seg.pt"
@@ -299,17 +300,37 @@ class TrainingRecord:
     data: dict[str, object]
 
 
-def load_cable_net(path: Path) -> CableNet:
-    """The CableNet saved at ``path`` by train_segmentation, in float32 (training mode). Raises WeightsError."""
+# What a weights file's "architecture" names (CableNet's files before LCNetCable have none).
+ARCHITECTURES = ("cablenet", "lcnet")
+SegmentationNet = CableNet | LCNetCable
+
+
+def load_cable_net(path: Path) -> SegmentationNet:
+    """The network saved at ``path`` by train_segmentation (a CableNet or an LCNetCable, as the file's
+    ``architecture`` says), in float32 (training mode). Raises WeightsError."""
     if not path.is_file():
         raise WeightsError(f"no segmentation weights at {path}: train them with train_segmentation")
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-        net = CableNet(tuple(checkpoint["widths"]), bool(checkpoint.get("full_resolution", False)))
+        architecture = checkpoint.get("architecture", "cablenet")
+        net: SegmentationNet
+        if architecture == "lcnet":
+            net = LCNetCable(tuple(checkpoint["widths"]))
+        elif architecture == "cablenet":
+            net = CableNet(tuple(checkpoint["widths"]), bool(checkpoint.get("full_resolution", False)))
+        else:
+            raise WeightsError(f"{path}: unknown architecture '{architecture}' (this version knows {ARCHITECTURES})")
         net.load_state_dict({k: v.float() for k, v in checkpoint["state_dict"].items()})
     except (RuntimeError, KeyError, ValueError, EOFError, pickle.UnpicklingError) as exc:
-        raise WeightsError(f"{path} does not hold CableNet weights: {exc}") from exc
+        raise WeightsError(f"{path} does not hold segmentation weights: {exc}") from exc
     return net
+
+
+def prepared_for_inference(net: SegmentationNet) -> SegmentationNet:
+    """``net`` with its batch norms and other foldable layers folded in (in place, eval mode)."""
+    if isinstance(net, LCNetCable):
+        return fold_for_inference(net)
+    return fold_pixel_unshuffle(join_skip_convolutions(fold_batch_norm(net)))
 
 
 # Mask pieces below this many pixels are speckle. Chosen on cables_dataset's training split: the
@@ -348,7 +369,7 @@ class CableSegmenter:
         path = Path(weights)
         self.keeps_freed_memory = memory.keep_freed_memory() if keep_freed_memory else False
         self.dtype = network_dtype(precision)
-        net = fold_pixel_unshuffle(join_skip_convolutions(fold_batch_norm(load_cable_net(path))))
+        net = prepared_for_inference(load_cable_net(path))
         net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.net = net.to(self.dtype)
         self.threshold = threshold

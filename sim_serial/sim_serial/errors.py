@@ -38,3 +38,7 @@ class TrajectoryRejectedError(SimSerialError):
 
 class BackgroundsError(SimSerialError):
     """Photographic backgrounds could not be fetched or read; the message says what to do."""
+
+
+class PretrainedWeightsError(SimSerialError):
+    """The pretrained backbone's weights could not be fetched or read; the message says what to do."""

@@ -39,12 +39,15 @@ import torch
 from remodel_common.progress import ProgressBar
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import DatasetError, WeightsError
+from remodel_vision.lcnet import DECODER_WIDTHS, LCNetCable
 from remodel_vision.segmentation import (
+    ARCHITECTURES,
     DEFAULT_WEIGHTS,
     MEAN,
     PRECISIONS,
     STD,
     CableNet,
+    SegmentationNet,
     input_size,
     load_cable_net,
     network_dtype,
@@ -55,10 +58,17 @@ from torch.nn import functional
 from .backgrounds import default_cache_dir, fetch_backgrounds, load_backgrounds
 from .domain_generalisation import FeatureStyleMixing, random_convolution
 from .errors import BackgroundsError, InvalidValueError
+from .pretrained_backbone import SOURCE as PRETRAINED_SOURCE
+from .pretrained_backbone import fetch_detector_onnx, load_backbone_weights
 from .segmentation_recipes import MACHINE_FLAGS, Recipe, finished_stage, load_recipe, stage_argv, stage_file
 from .synthetic import PHOTO, SceneSpec, render_empty_scene, render_scene
 
 WIDTHS = (16, 24, 48, 64, 96)
+# The pretrained backbone's learning rate as a share of the decoder's (lcnet): 1e-4 at the default --lr,
+# a usual fine-tuning rate. Chosen on the unseen set's val split when leaving cables_segmentation_real out
+# (docs/BENCHMARKS.md, session 23): 0.033 gave 0.602 (as taken and turned); a first run at 0.33, with a
+# decoder that concatenated its inputs, 0.535.
+BACKBONE_LR_SCALE = 0.033
 CROP = (160, 120)  # (width, height) in network positions: twice that in pixels for a full-resolution network
 # (image (H, W, 3) uint8, soft mask (H, W) float32, may be mirrored left-right) at the network's input size
 Pool = list[tuple[np.ndarray, np.ndarray, bool]]
@@ -484,18 +494,25 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     rng = np.random.default_rng(args.seed)
     start = time.monotonic()
     data_record: dict[str, object] = {"synthetic_scenes": args.synthetic, "synthetic_seed": args.seed}
+    net: SegmentationNet
     if args.init_weights:  # fine-tune: start from trained weights (their widths win over --widths)
         net = load_cable_net(Path(args.init_weights))
         args.widths = list(net.widths)
-        if args.full_resolution and not net.full_resolution:
+        if isinstance(net, CableNet) and args.full_resolution and not net.full_resolution:
             net = to_full_resolution(net)
             data_record["initial_weights_converted_to_full_resolution"] = True
         data_record["initial_weights"] = str(args.init_weights)
         earlier = Path(args.init_weights).with_suffix(".json")
         if earlier.is_file():  # how the starting weights were trained, so the chain stays on record
             data_record["initial_weights_record"] = json.loads(earlier.read_text())
+    elif args.architecture == "lcnet":
+        net = LCNetCable(tuple(args.widths))
+        if not args.no_pretrained:
+            load_backbone_weights(net.backbone, fetch_detector_onnx())
+            data_record["pretrained_backbone"] = PRETRAINED_SOURCE
     else:
         net = CableNet(tuple(args.widths), args.full_resolution)
+    architecture = "lcnet" if isinstance(net, LCNetCable) else "cablenet"
     crop = (CROP[0] * 2, CROP[1] * 2) if net.full_resolution else CROP
     photos: list[np.ndarray] = []
     if args.photo_backgrounds:
@@ -537,13 +554,24 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         rng = np.random.default_rng([args.seed, job.rank])
     device_type = "cuda" if job.device.startswith("cuda") else "cpu"
     dtype = network_dtype(args.precision)
-    optimiser = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
-    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=args.lr, total_steps=args.iterations)
+    rates = [args.lr]
+    parameter_groups: list[list[torch.nn.Parameter]] = [list(net.parameters())]
+    if isinstance(net, LCNetCable):  # the backbone's features move more slowly than the new decoder
+        backbone = {id(p) for p in net.backbone.parameters()}
+        rates = [args.lr * args.backbone_lr_scale, args.lr]
+        parameter_groups = [list(net.backbone.parameters()), [p for p in net.parameters() if id(p) not in backbone]]
+    optimiser = torch.optim.AdamW(
+        [{"params": group, "lr": rate} for group, rate in zip(parameter_groups, rates, strict=True)],
+        lr=args.lr,
+        weight_decay=1e-4,
+    )
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=rates, total_steps=args.iterations)
     losses: list[float] = []
     # The domain-generalisation draws have their own generator, so that the crops are the same with and
     # without them (a paired comparison).
     dg_rng = np.random.default_rng([args.seed, job.rank, 15])
-    mixing = FeatureStyleMixing([net.down[k] for k in STYLE_MIXING_BLOCKS], args.style_mixing, dg_rng)
+    mixed = net.style_mixing_modules() if isinstance(net, LCNetCable) else [net.down[k] for k in STYLE_MIXING_BLOCKS]
+    mixing = FeatureStyleMixing(mixed, args.style_mixing, dg_rng)
     if args.style_mixing or args.random_convolution:
         data_record.update(
             style_mixing=args.style_mixing,
@@ -590,9 +618,12 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
-    torch.save({"widths": list(args.widths), "full_resolution": net.full_resolution, "state_dict": state}, output)
+    checkpoint = {"architecture": architecture, "widths": list(args.widths), "full_resolution": net.full_resolution}
+    torch.save({**checkpoint, "state_dict": state}, output)
+    name = "LCNetCable" if architecture == "lcnet" else "CableNet"
     record = {
-        "network": f"CableNet{tuple(args.widths)}" + (", full resolution" if net.full_resolution else ""),
+        "network": f"{name}{tuple(args.widths)}" + (", full resolution" if net.full_resolution else ""),
+        "architecture": architecture,
         "parameters": sum(p.numel() for p in net.parameters()),
         "input_size": "the image's own, up to 640x480 pixels" if net.full_resolution else [320, 240],
         "crop": list(crop),
@@ -642,8 +673,14 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error("--iterations, --synthetic must be positive and --batch at least 2")
     if not 0.0 < args.real_fraction < 1.0:
         parser.error("--real-fraction must be between 0 and 1 (exclusive)")
+    if args.widths is None:
+        args.widths = list(DECODER_WIDTHS if args.architecture == "lcnet" else WIDTHS)
     if len(args.widths) < 2 or min(args.widths) < 1:
         parser.error("--widths needs at least two positive channel counts")
+    if args.architecture == "lcnet" and len(args.widths) != len(DECODER_WIDTHS):
+        parser.error(f"--architecture lcnet needs {len(DECODER_WIDTHS)} --widths (strides 2 to 32)")
+    if not 0.0 < args.backbone_lr_scale <= 10.0:
+        parser.error(f"--backbone-lr-scale must be above 0 and at most 10, got {args.backbone_lr_scale}")
     if args.init_weights and not Path(args.init_weights).is_file():
         parser.error(f"--init-weights {args.init_weights}: no such file")
     if not 0 <= args.ignore_band_px <= 20:
@@ -765,10 +802,34 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--lr", type=float, default=3e-3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "--widths", type=int, nargs="+", default=list(WIDTHS), help=f"channels per scale (default {WIDTHS})"
+        "--widths",
+        type=int,
+        nargs="+",
+        default=None,
+        help=f"channels per scale (default {WIDTHS} for cablenet, {DECODER_WIDTHS} for lcnet's decoder)",
     )
     parser.add_argument(
         "--init-weights", default="", help="start from these weights (fine-tuning, e.g. on a lab's own images)"
+    )
+    parser.add_argument(
+        "--architecture",
+        choices=ARCHITECTURES,
+        default="cablenet",
+        help="cablenet (the U-Net trained from scratch, --widths per scale) or lcnet (remodel_vision/lcnet.py: "
+        "PP-OCRv4's text-detection encoder, fetched once from PyPI, and a decoder of --widths at strides 2 to 32; "
+        "always full resolution); default cablenet. With --init-weights, the file's architecture wins",
+    )
+    parser.add_argument(
+        "--no-pretrained",
+        action="store_true",
+        help="with --architecture lcnet: start the backbone from random weights instead (a control)",
+    )
+    parser.add_argument(
+        "--backbone-lr-scale",
+        type=float,
+        default=BACKBONE_LR_SCALE,
+        help="with --architecture lcnet: the backbone's learning rate as a share of --lr (default "
+        f"{BACKBONE_LR_SCALE}: the pretrained features move less than the new decoder)",
     )
     parser.add_argument(
         "--real-fraction", type=float, default=0.5, help="share of each batch from the real photographs (default 0.5)"
