@@ -13,8 +13,11 @@ import pytest
 
 PARENT = textwrap.dedent(
     """
-    import sys, time
+    import signal, sys, time
     from remodel_bringup.launcher import ProcessGroup
+
+    # As from a terminal: a shell's background job starts with SIGINT ignored, and Python keeps it so.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
     with ProcessGroup(sys.argv[1]) as group:
         child = group.start("sleeper", "timeit", ["-n", "1", "import time; time.sleep(60)"])
