@@ -100,9 +100,15 @@ def _onnx() -> Any:
     return onnx
 
 
-def read_detector_layers(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray | None]], list[tuple[float, float]]]:
+StemNorm = tuple[list[np.ndarray], float]  # (weight, bias, running mean, running variance), epsilon
+
+
+def read_detector_layers(
+    path: Path,
+) -> tuple[list[tuple[np.ndarray, np.ndarray | None]], list[tuple[float, float]], StemNorm]:
     """The ONNX graph's convolutions in order, (weight, bias) with the scalar affine after each folded in,
-    and the second affines (scale, shift) after the activations, in order. PretrainedWeightsError where
+    the second affines (scale, shift) after the activations, in order, and the stem's batch norm (the only one
+    the exported graph kept). PretrainedWeightsError where
     the graph is not the one this was written for."""
     onnx = _onnx()
     from onnx import numpy_helper
@@ -160,15 +166,17 @@ def read_detector_layers(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray 
                     raise PretrainedWeightsError(f"{path}: no affine after the activation of {node.name}")
                 second_affines.append(second)
         convolutions.append((weight, bias))
-    return convolutions, second_affines
+    norm = next((n for n in model.graph.node if n.op_type == "BatchNormalization"), None)
+    if norm is None:
+        raise PretrainedWeightsError(f"{path}: no batch norm after the stem")
+    epsilon = next((float(onnx.helper.get_attribute_value(a)) for a in norm.attribute if a.name == "epsilon"), 1e-5)
+    stem_norm = ([values[name].astype(np.float32) for name in norm.input[1:5]], epsilon)
+    return convolutions, second_affines, stem_norm
 
 
 def load_backbone_weights(backbone: LCNetBackbone, path: Path) -> None:
     """Copy the detector's encoder (the first convolutions of its graph) into ``backbone``."""
-    convolutions, second_affines = read_detector_layers(path)
-    onnx = _onnx()
-    from onnx import numpy_helper
-
+    convolutions, second_affines, (norm_arrays, epsilon) = read_detector_layers(path)
     targets: list[torch.nn.Conv2d] = [cast(torch.nn.Conv2d, backbone.stem[0])]
     affines: list[ScalarAffine] = []
     for module in backbone.blocks:
@@ -190,20 +198,9 @@ def load_backbone_weights(backbone: LCNetBackbone, path: Path) -> None:
         for affine, (scale, shift) in zip(affines, second_affines, strict=False):
             affine.scale.fill_(scale)
             affine.shift.fill_(shift)
-        # The stem's batch norm (the only one the exported graph kept).
-        model = onnx.load(str(path))
-        norm = next((n for n in model.graph.node if n.op_type == "BatchNormalization"), None)
-        if norm is None:
-            raise PretrainedWeightsError(f"{path}: no batch norm after the stem")
-        arrays = {t.name: numpy_helper.to_array(t) for t in model.graph.initializer}
-        for n in model.graph.node:
-            if n.op_type == "Constant" and n.output[0] in norm.input:
-                arrays[n.output[0]] = numpy_helper.to_array(n.attribute[0].t)
         stem_norm = cast(torch.nn.BatchNorm2d, backbone.stem[1])
-        for attribute, name in zip(("weight", "bias", "running_mean", "running_var"), norm.input[1:5], strict=True):
-            getattr(stem_norm, attribute).copy_(torch.from_numpy(arrays[name].astype(np.float32)))
-        stem_norm.eps = next(
-            (float(onnx.helper.get_attribute_value(a)) for a in norm.attribute if a.name == "epsilon"), 1e-5
-        )
+        for attribute, array in zip(("weight", "bias", "running_mean", "running_var"), norm_arrays, strict=True):
+            getattr(stem_norm, attribute).copy_(torch.from_numpy(array))
+        stem_norm.eps = epsilon
         stem = cast(torch.nn.Conv2d, backbone.stem[0])
         stem.weight.copy_(stem.weight.flip(1))  # BGR -> RGB
