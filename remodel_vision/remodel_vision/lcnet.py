@@ -182,18 +182,30 @@ class UpLevel(nn.Module):
 class LCNetCable(nn.Module):
     """The LCNet backbone and this project's decoder: one cable logit per pixel at the input's size.
 
-    ``widths``: the decoder's channels at strides 2, 4, 8, 16 and 32. Shares CableNet's interface where
-    the rest of the suite looks (``widths``, ``full_resolution``: always full resolution).
+    ``widths``: the decoder's channels at strides 2, 4, 8, 16 and 32. ``pixel_skip``: the input's 2x2
+    pixel blocks (pixel unshuffle, 12 channels at stride 2) go through a 3x3 convolution of their own into
+    the decoder's last level, then one more 3x3 convolution before the head: the head sees the pixels
+    themselves, not only the backbone's stride-2 features (which the stem's stride has already mixed).
+    Shares CableNet's interface where the rest of the suite looks (``widths``, ``full_resolution``: always
+    full resolution).
     """
 
     full_resolution = True
     architecture = "lcnet"
 
-    def __init__(self, widths: tuple[int, ...] = DECODER_WIDTHS) -> None:
+    def __init__(self, widths: tuple[int, ...] = DECODER_WIDTHS, pixel_skip: bool = False) -> None:
         super().__init__()
         if len(widths) != len(TAPS) or min(widths) < 1:
             raise WeightsError(f"LCNetCable needs {len(TAPS)} positive decoder widths, got {widths}")
         self.widths = tuple(widths)
+        self.pixel_skip = pixel_skip
+        self.from_pixels: nn.Sequential | None = None
+        self.fine: nn.Sequential | None = None
+        if pixel_skip:
+            self.from_pixels = nn.Sequential(
+                nn.Conv2d(12, widths[0], 3, padding=1, bias=False), nn.BatchNorm2d(widths[0])
+            )
+            self.fine = _conv_bn_relu(widths[0], widths[0], 3)
         self.backbone = LCNetBackbone()
         self.top = _conv_bn_relu(TAP_CHANNELS[-1], widths[-1], 1)
         self.up = nn.ModuleList(
@@ -214,6 +226,8 @@ class LCNetCable(nn.Module):
         y = self.top(taps[-1])
         for level, skip in zip(self.up, reversed(taps[:-1]), strict=True):
             y = level(y, skip)
+        if self.from_pixels is not None and self.fine is not None:
+            y = self.fine(functional.relu(y + self.from_pixels(functional.pixel_unshuffle(x, 2))))
         logits = functional.pixel_shuffle(self.head(y).contiguous(), 2)
         return logits[..., :height, :width] if pad_h or pad_w else logits
 
@@ -239,4 +253,7 @@ def fold_for_inference(net: LCNetCable) -> LCNetCable:
         level.fold_norm()
         level.refine = _fused(level.refine)
     net.top = _fused(net.top)
+    if net.from_pixels is not None and net.fine is not None:
+        net.from_pixels = _fused(net.from_pixels)
+        net.fine = _fused(net.fine)
     return net

@@ -315,7 +315,7 @@ def load_cable_net(path: Path) -> SegmentationNet:
         architecture = checkpoint.get("architecture", "cablenet")
         net: SegmentationNet
         if architecture == "lcnet":
-            net = LCNetCable(tuple(checkpoint["widths"]))
+            net = LCNetCable(tuple(checkpoint["widths"]), bool(checkpoint.get("pixel_skip", False)))
         elif architecture == "cablenet":
             net = CableNet(tuple(checkpoint["widths"]), bool(checkpoint.get("full_resolution", False)))
         else:

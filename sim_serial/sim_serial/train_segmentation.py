@@ -506,7 +506,7 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         if earlier.is_file():  # how the starting weights were trained, so the chain stays on record
             data_record["initial_weights_record"] = json.loads(earlier.read_text())
     elif args.architecture == "lcnet":
-        net = LCNetCable(tuple(args.widths))
+        net = LCNetCable(tuple(args.widths), pixel_skip=args.pixel_skip)
         if not args.no_pretrained:
             load_backbone_weights(net.backbone, fetch_detector_onnx())
             data_record["pretrained_backbone"] = PRETRAINED_SOURCE
@@ -619,10 +619,14 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     output.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
     checkpoint = {"architecture": architecture, "widths": list(args.widths), "full_resolution": net.full_resolution}
+    if isinstance(net, LCNetCable):
+        checkpoint["pixel_skip"] = net.pixel_skip
     torch.save({**checkpoint, "state_dict": state}, output)
     name = "LCNetCable" if architecture == "lcnet" else "CableNet"
     record = {
-        "network": f"{name}{tuple(args.widths)}" + (", full resolution" if net.full_resolution else ""),
+        "network": f"{name}{tuple(args.widths)}"
+        + (", full resolution" if net.full_resolution else "")
+        + (", pixel skip" if isinstance(net, LCNetCable) and net.pixel_skip else ""),
         "architecture": architecture,
         "parameters": sum(p.numel() for p in net.parameters()),
         "input_size": "the image's own, up to 640x480 pixels" if net.full_resolution else [320, 240],
@@ -823,6 +827,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-pretrained",
         action="store_true",
         help="with --architecture lcnet: start the backbone from random weights instead (a control)",
+    )
+    parser.add_argument(
+        "--pixel-skip",
+        action="store_true",
+        help="with --architecture lcnet: the input's pixels (2x2 blocks, a 3x3 convolution of their own) join the "
+        "decoder's last level, so the head sees more than the backbone's stride-2 features",
     )
     parser.add_argument(
         "--backbone-lr-scale",

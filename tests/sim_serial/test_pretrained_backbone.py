@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from typing import cast
 
 import numpy as np
 import pytest
@@ -135,7 +136,12 @@ def test_train_segmentation_trains_an_lcnet_from_random_weights_and_refuses_bad_
     done = subprocess.run([*base, *tiny, "--output", "l.pt"], cwd=tmp_path, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     net = load_cable_net(tmp_path / "l.pt")
-    assert isinstance(net, LCNetCable) and net.widths == (16, 32, 48, 64, 96)
+    assert isinstance(net, LCNetCable) and net.widths == (16, 32, 48, 64, 96) and not net.pixel_skip
+    done = subprocess.run(
+        [*base, *tiny, "--pixel-skip", "--output", "p.pt"], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert cast(LCNetCable, load_cable_net(tmp_path / "p.pt")).pixel_skip
     import json
 
     record = json.loads((tmp_path / "l.json").read_text())
