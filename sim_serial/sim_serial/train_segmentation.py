@@ -974,5 +974,19 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def cli() -> int:
+    """The console script: :func:`main`, and under torchrun an exit without the interpreter's
+    finalisation once the weights and record are written and the process group is gone. In two of the
+    last four fresh-clone CI runs a rank that had finished was aborted after training ("terminate called
+    without an active exception", gloo; PyTorch knows such races between its worker threads and the
+    interpreter's teardown), and torchrun then failed the whole job. One process returns as usual."""
+    code = main()
+    if os.environ.get("WORLD_SIZE", "1") == "1":
+        return code
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli())

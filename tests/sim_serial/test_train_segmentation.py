@@ -13,7 +13,8 @@ pytest.importorskip("torch")
 
 
 def _run(args: list[str], tmp_path, timeout_s: float = 180.0) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    # faulthandler: a process that aborts (SIGABRT in C++) prints its Python stack into stderr below.
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONFAULTHANDLER": "1"}
     return subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout_s)
 
 
