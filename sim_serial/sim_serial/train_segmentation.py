@@ -685,6 +685,8 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error(f"--architecture lcnet needs {len(DECODER_WIDTHS)} --widths (strides 2 to 32)")
     if not 0.0 < args.backbone_lr_scale <= 10.0:
         parser.error(f"--backbone-lr-scale must be above 0 and at most 10, got {args.backbone_lr_scale}")
+    if args.pixel_skip and (args.architecture != "lcnet" or args.init_weights):
+        parser.error("--pixel-skip builds a new LCNetCable: give --architecture lcnet and no --init-weights")
     if args.init_weights and not Path(args.init_weights).is_file():
         parser.error(f"--init-weights {args.init_weights}: no such file")
     if not 0 <= args.ignore_band_px <= 20:

@@ -142,6 +142,9 @@ def test_train_segmentation_trains_an_lcnet_from_random_weights_and_refuses_bad_
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert cast(LCNetCable, load_cable_net(tmp_path / "p.pt")).pixel_skip
+    cablenet = [sys.executable, "-m", "sim_serial.train_segmentation", "--pixel-skip", *tiny, "--output", "c.pt"]
+    done = subprocess.run(cablenet, cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert done.returncode == 2 and "--architecture lcnet" in done.stderr and not (tmp_path / "c.pt").exists()
     import json
 
     record = json.loads((tmp_path / "l.json").read_text())
