@@ -198,7 +198,6 @@ class LCNetCable(nn.Module):
         if len(widths) != len(TAPS) or min(widths) < 1:
             raise WeightsError(f"LCNetCable needs {len(TAPS)} positive decoder widths, got {widths}")
         self.widths = tuple(widths)
-        self.pixel_skip = pixel_skip
         self.from_pixels: nn.Sequential | None = None
         self.fine: nn.Sequential | None = None
         if pixel_skip:
@@ -212,6 +211,11 @@ class LCNetCable(nn.Module):
             UpLevel(widths[k + 1], TAP_CHANNELS[k], widths[k]) for k in reversed(range(len(widths) - 1))
         )
         self.head = nn.Conv2d(widths[0], 4, 1)
+
+    @property
+    def pixel_skip(self) -> bool:
+        """Whether the network has the path from the pixels (what its weights file records)."""
+        return self.from_pixels is not None
 
     def style_mixing_modules(self) -> list[nn.Module]:
         """The early blocks (strides 2 and 4) whose outputs ``--style-mixing`` mixes in training."""
