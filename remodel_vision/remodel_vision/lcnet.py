@@ -148,25 +148,41 @@ def _conv_bn_relu(in_channels: int, out_channels: int, kernel: int) -> nn.Sequen
 class UpLevel(nn.Module):
     """One decoder level: ``relu(bn(upsample(project(coarse)) + from_skip(skip)))``, then a 3x3 convolution
     (batch norm, ReLU). Projecting before upsampling is the same sum (bilinear weights add up to one), on
-    a quarter of the positions, and nothing is concatenated."""
+    a quarter of the positions, and nothing is concatenated.
 
-    def __init__(self, coarse_channels: int, skip_channels: int, width: int) -> None:
+    ``joined``: CableNet's decoder level instead, on the backbone's feature: the skip through a 1x1
+    projection (batch norm, ReLU) to ``width`` channels, then a 3x3 convolution of the upsampled coarser
+    level joined to it (computed as the sum of one 3x3 convolution of each: the same function as one on
+    their concatenation, without its copy), batch norm, ReLU, and a second 3x3 convolution."""
+
+    def __init__(self, coarse_channels: int, skip_channels: int, width: int, joined: bool = False) -> None:
         super().__init__()
-        self.project = nn.Conv2d(coarse_channels, width, 1, bias=False)
-        self.from_skip = nn.Conv2d(skip_channels, width, 1, bias=False)
+        kernel = 3 if joined else 1
+        self.skip_projection = _conv_bn_relu(skip_channels, width, 1) if joined else None
+        self.project = nn.Conv2d(coarse_channels, width, kernel, padding=kernel // 2, bias=False)
+        self.from_skip = nn.Conv2d(width if joined else skip_channels, width, kernel, padding=kernel // 2, bias=False)
         self.norm: nn.BatchNorm2d | None = nn.BatchNorm2d(width)
         self.refine = _conv_bn_relu(width, width, 3)
 
+    @property
+    def joined(self) -> bool:
+        return self.skip_projection is not None
+
     def forward(self, coarse: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
-        up = functional.interpolate(self.project(coarse), size=skip.shape[-2:], mode="bilinear", align_corners=False)
-        joined = self.from_skip(skip).add_(up)
+        size = skip.shape[-2:]
+        if self.skip_projection is not None:  # a 3x3 convolution does not commute with the upsampling
+            up = self.project(functional.interpolate(coarse, size=size, mode="bilinear", align_corners=False))
+            joined = self.from_skip(self.skip_projection(skip)).add_(up)
+        else:
+            up = functional.interpolate(self.project(coarse), size=size, mode="bilinear", align_corners=False)
+            joined = self.from_skip(skip).add_(up)
         if self.norm is not None:
             joined = self.norm(joined)
         out: torch.Tensor = self.refine(functional.relu(joined))
         return out
 
     def fold_norm(self) -> None:
-        """Fold the batch norm into both projections (inference, eval statistics; exact)."""
+        """Fold the batch norm into both convolutions before it (inference, eval statistics; exact)."""
         if self.norm is None:
             return
         norm = self.norm
@@ -179,10 +195,15 @@ class UpLevel(nn.Module):
         self.norm = None
 
 
+DECODERS = ("light", "joined")
+
+
 class LCNetCable(nn.Module):
     """The LCNet backbone and this project's decoder: one cable logit per pixel at the input's size.
 
-    ``widths``: the decoder's channels at strides 2, 4, 8, 16 and 32. ``pixel_skip``: the input's 2x2
+    ``widths``: the decoder's channels at strides 2, 4, 8, 16 and 32. ``decoder``: ``"light"`` (1x1
+    projections and one 3x3 convolution a level) or ``"joined"`` (CableNet's two 3x3 convolutions a level on
+    the joined channels; see :class:`UpLevel`). ``pixel_skip``: the input's 2x2
     pixel blocks (pixel unshuffle, 12 channels at stride 2) go through a 3x3 convolution of their own into
     the decoder's last level, then one more 3x3 convolution before the head: the head sees the pixels
     themselves, not only the backbone's stride-2 features (which the stem's stride has already mixed).
@@ -193,10 +214,14 @@ class LCNetCable(nn.Module):
     full_resolution = True
     architecture = "lcnet"
 
-    def __init__(self, widths: tuple[int, ...] = DECODER_WIDTHS, pixel_skip: bool = False) -> None:
+    def __init__(
+        self, widths: tuple[int, ...] = DECODER_WIDTHS, pixel_skip: bool = False, decoder: str = "light"
+    ) -> None:
         super().__init__()
         if len(widths) != len(TAPS) or min(widths) < 1:
             raise WeightsError(f"LCNetCable needs {len(TAPS)} positive decoder widths, got {widths}")
+        if decoder not in DECODERS:
+            raise WeightsError(f"LCNetCable's decoder is one of {DECODERS}, got '{decoder}'")
         self.widths = tuple(widths)
         self.from_pixels: nn.Sequential | None = None
         self.fine: nn.Sequential | None = None
@@ -208,7 +233,8 @@ class LCNetCable(nn.Module):
         self.backbone = LCNetBackbone()
         self.top = _conv_bn_relu(TAP_CHANNELS[-1], widths[-1], 1)
         self.up = nn.ModuleList(
-            UpLevel(widths[k + 1], TAP_CHANNELS[k], widths[k]) for k in reversed(range(len(widths) - 1))
+            UpLevel(widths[k + 1], TAP_CHANNELS[k], widths[k], joined=decoder == "joined")
+            for k in reversed(range(len(widths) - 1))
         )
         self.head = nn.Conv2d(widths[0], 4, 1)
 
@@ -216,6 +242,11 @@ class LCNetCable(nn.Module):
     def pixel_skip(self) -> bool:
         """Whether the network has the path from the pixels (what its weights file records)."""
         return self.from_pixels is not None
+
+    @property
+    def decoder(self) -> str:
+        """``"joined"`` or ``"light"``: the decoder's kind (what its weights file records)."""
+        return "joined" if cast(UpLevel, self.up[0]).joined else "light"
 
     def style_mixing_modules(self) -> list[nn.Module]:
         """The early blocks (strides 2 and 4) whose outputs ``--style-mixing`` mixes in training."""
@@ -256,6 +287,8 @@ def fold_for_inference(net: LCNetCable) -> LCNetCable:
         level = cast(UpLevel, module)
         level.fold_norm()
         level.refine = _fused(level.refine)
+        if level.skip_projection is not None:
+            level.skip_projection = _fused(level.skip_projection)
     net.top = _fused(net.top)
     if net.from_pixels is not None and net.fine is not None:
         net.from_pixels = _fused(net.from_pixels)

@@ -315,7 +315,11 @@ def load_cable_net(path: Path) -> SegmentationNet:
         architecture = checkpoint.get("architecture", "cablenet")
         net: SegmentationNet
         if architecture == "lcnet":
-            net = LCNetCable(tuple(checkpoint["widths"]), bool(checkpoint.get("pixel_skip", False)))
+            net = LCNetCable(
+                tuple(checkpoint["widths"]),
+                bool(checkpoint.get("pixel_skip", False)),
+                str(checkpoint.get("decoder", "light")),  # files from before the option: the light one
+            )
         elif architecture == "cablenet":
             net = CableNet(tuple(checkpoint["widths"]), bool(checkpoint.get("full_resolution", False)))
         else:

@@ -39,7 +39,7 @@ import torch
 from remodel_common.progress import ProgressBar
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import DatasetError, WeightsError
-from remodel_vision.lcnet import DECODER_WIDTHS, LCNetCable
+from remodel_vision.lcnet import DECODER_WIDTHS, DECODERS, LCNetCable
 from remodel_vision.segmentation import (
     ARCHITECTURES,
     DEFAULT_WEIGHTS,
@@ -506,7 +506,7 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         if earlier.is_file():  # how the starting weights were trained, so the chain stays on record
             data_record["initial_weights_record"] = json.loads(earlier.read_text())
     elif args.architecture == "lcnet":
-        net = LCNetCable(tuple(args.widths), pixel_skip=args.pixel_skip)
+        net = LCNetCable(tuple(args.widths), pixel_skip=args.pixel_skip, decoder=args.decoder or "light")
         if not args.no_pretrained:
             load_backbone_weights(net.backbone, fetch_detector_onnx())
             data_record["pretrained_backbone"] = PRETRAINED_SOURCE
@@ -621,12 +621,14 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     checkpoint = {"architecture": architecture, "widths": list(args.widths), "full_resolution": net.full_resolution}
     if isinstance(net, LCNetCable):
         checkpoint["pixel_skip"] = net.pixel_skip
+        checkpoint["decoder"] = net.decoder
     torch.save({**checkpoint, "state_dict": state}, output)
     name = "LCNetCable" if architecture == "lcnet" else "CableNet"
     record = {
         "network": f"{name}{tuple(args.widths)}"
         + (", full resolution" if net.full_resolution else "")
-        + (", pixel skip" if isinstance(net, LCNetCable) and net.pixel_skip else ""),
+        + (", pixel skip" if isinstance(net, LCNetCable) and net.pixel_skip else "")
+        + (", joined decoder" if isinstance(net, LCNetCable) and net.decoder == "joined" else ""),
         "architecture": architecture,
         "parameters": sum(p.numel() for p in net.parameters()),
         "input_size": "the image's own, up to 640x480 pixels" if net.full_resolution else [320, 240],
@@ -687,6 +689,8 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error(f"--backbone-lr-scale must be above 0 and at most 10, got {args.backbone_lr_scale}")
     if args.pixel_skip and (args.architecture != "lcnet" or args.init_weights):
         parser.error("--pixel-skip builds a new LCNetCable: give --architecture lcnet and no --init-weights")
+    if args.decoder and (args.architecture != "lcnet" or args.init_weights):
+        parser.error("--decoder builds a new LCNetCable: give --architecture lcnet and no --init-weights")
     if args.init_weights and not Path(args.init_weights).is_file():
         parser.error(f"--init-weights {args.init_weights}: no such file")
     if not 0 <= args.ignore_band_px <= 20:
@@ -835,6 +839,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="with --architecture lcnet: the input's pixels (2x2 blocks, a 3x3 convolution of their own) join the "
         "decoder's last level, so the head sees more than the backbone's stride-2 features",
+    )
+    parser.add_argument(
+        "--decoder",
+        choices=DECODERS,
+        default=None,
+        help="with --architecture lcnet: light (default; 1x1 projections and one 3x3 convolution a level) or joined "
+        "(CableNet's decoder: two 3x3 convolutions a level on the upsampled level joined to the backbone's feature)",
     )
     parser.add_argument(
         "--backbone-lr-scale",

@@ -137,15 +137,24 @@ def test_train_segmentation_trains_an_lcnet_from_random_weights_and_refuses_bad_
     assert done.returncode == 0, done.stderr[-2000:]
     net = load_cable_net(tmp_path / "l.pt")
     assert isinstance(net, LCNetCable) and net.widths == (16, 32, 48, 64, 96) and not net.pixel_skip
+    assert net.decoder == "light"
     done = subprocess.run(
-        [*base, *tiny, "--pixel-skip", "--output", "p.pt"], cwd=tmp_path, env=env, capture_output=True, text=True
+        [*base, *tiny, "--pixel-skip", "--decoder", "joined", "--output", "p.pt"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    assert cast(LCNetCable, load_cable_net(tmp_path / "p.pt")).pixel_skip
-    cablenet = [sys.executable, "-m", "sim_serial.train_segmentation", "--pixel-skip", *tiny, "--output", "c.pt"]
-    done = subprocess.run(cablenet, cwd=tmp_path, env=env, capture_output=True, text=True)
-    assert done.returncode == 2 and "--architecture lcnet" in done.stderr and not (tmp_path / "c.pt").exists()
+    options = cast(LCNetCable, load_cable_net(tmp_path / "p.pt"))
+    assert options.pixel_skip and options.decoder == "joined"
+    for option in (["--pixel-skip"], ["--decoder", "joined"]):
+        cablenet = [sys.executable, "-m", "sim_serial.train_segmentation", *option, *tiny, "--output", "c.pt"]
+        done = subprocess.run(cablenet, cwd=tmp_path, env=env, capture_output=True, text=True)
+        assert done.returncode == 2 and "--architecture lcnet" in done.stderr and not (tmp_path / "c.pt").exists()
     import json
+
+    assert "joined decoder" in json.loads((tmp_path / "p.json").read_text())["network"]
 
     record = json.loads((tmp_path / "l.json").read_text())
     assert record["architecture"] == "lcnet" and "pretrained_backbone" not in record["data"]

@@ -34,12 +34,13 @@ def test_the_output_has_the_input_size_whatever_its_multiple(size):
         assert net(torch.randn(1, 3, *size)).shape == (1, 1, *size)
 
 
-@pytest.mark.parametrize("pixel_skip", [False, True])
-def test_folding_for_inference_keeps_the_function_and_drops_every_norm(pixel_skip):
+@pytest.mark.parametrize(("pixel_skip", "decoder"), [(False, "light"), (True, "light"), (False, "joined")])
+def test_folding_for_inference_keeps_the_function_and_drops_every_norm(pixel_skip, decoder):
     from remodel_vision.lcnet import LCNetCable, ScalarAffine, fold_for_inference
 
     torch.manual_seed(1)
-    net = _with_statistics(LCNetCable((8, 8, 8, 8, 8), pixel_skip=pixel_skip))
+    net = _with_statistics(LCNetCable((8, 8, 8, 8, 8), pixel_skip=pixel_skip, decoder=decoder))
+    assert net.decoder == decoder
     x = torch.randn(2, 3, 96, 128)
     with torch.inference_mode():
         before = net(x)
@@ -52,22 +53,25 @@ def test_folding_for_inference_keeps_the_function_and_drops_every_norm(pixel_ski
     assert torch.allclose(before, after, atol=1e-4), float((before - after).abs().max())
 
 
-@pytest.mark.parametrize("pixel_skip", [False, True])
-def test_a_weights_file_names_its_architecture_and_loads_as_it(tmp_path, pixel_skip):
+@pytest.mark.parametrize(("pixel_skip", "decoder"), [(False, "light"), (True, "light"), (False, "joined")])
+def test_a_weights_file_names_its_architecture_and_loads_as_it(tmp_path, pixel_skip, decoder):
     from remodel_vision.errors import WeightsError
     from remodel_vision.lcnet import LCNetCable
     from remodel_vision.segmentation import CableSegmenter, load_cable_net
 
     torch.manual_seed(2)
-    net = _with_statistics(LCNetCable((8, 8, 8, 8, 8), pixel_skip=pixel_skip))
+    net = _with_statistics(LCNetCable((8, 8, 8, 8, 8), pixel_skip=pixel_skip, decoder=decoder))
     path = tmp_path / "w.pt"
     state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
     header = {"architecture": "lcnet", "widths": [8] * 5, "full_resolution": True}
     if pixel_skip:  # files from before the option have no such key: they load as without it
         header["pixel_skip"] = True
+    if decoder != "light":  # likewise for the decoder: no key is the light one
+        header["decoder"] = decoder
     torch.save({**header, "state_dict": state}, path)
     loaded = load_cable_net(path)
     assert isinstance(loaded, LCNetCable) and loaded.widths == (8,) * 5 and loaded.pixel_skip == pixel_skip
+    assert loaded.decoder == decoder
     segmenter = CableSegmenter(path, precision="float32")
     image = np.random.default_rng(0).integers(0, 255, (90, 121, 4), dtype=np.uint8)  # RGBA, odd width
     probability = segmenter.probability(image)
@@ -97,3 +101,5 @@ def test_widths_that_do_not_fit_the_five_scales_are_refused():
 
     with pytest.raises(WeightsError, match="5 positive decoder widths"):
         LCNetCable((8, 8))
+    with pytest.raises(WeightsError, match=r"decoder is one of .*'wide'"):
+        LCNetCable(decoder="wide")
