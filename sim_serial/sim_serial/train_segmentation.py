@@ -39,7 +39,7 @@ import torch
 from remodel_common.progress import ProgressBar
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import DatasetError, WeightsError
-from remodel_vision.lcnet import DECODER_WIDTHS, DECODERS, LCNetCable
+from remodel_vision.lcnet import DECODER_WIDTHS, DECODERS, PAD_MULTIPLE, LCNetCable
 from remodel_vision.segmentation import (
     ARCHITECTURES,
     DEFAULT_WEIGHTS,
@@ -297,6 +297,20 @@ def paste_cables(
     return np.clip(out + 0.5, 0, 255).astype(np.uint8)
 
 
+def training_crop(net: SegmentationNet) -> tuple[int, int]:
+    """(width, height) in pixels of ``net``'s training crops: :data:`CROP`, doubled at full resolution.
+
+    LCNetCable's are rounded up to its padding multiple (320 x 256): the network pads other sizes on the
+    bottom and right by repeating the last row, so 240-row crops were all padded, and the networks trained
+    on them marked the unpadded bottom rows of every 640x480 frame as cable (session 25: cables_dataset
+    val 0.508 IoU as taken, 0.651 with the frame's bottom padded the same way; 80 % of the bottom 12 rows
+    taken for cable)."""
+    crop = (CROP[0] * 2, CROP[1] * 2) if net.full_resolution else CROP
+    if isinstance(net, LCNetCable):
+        crop = (-(-crop[0] // PAD_MULTIPLE) * PAD_MULTIPLE, -(-crop[1] // PAD_MULTIPLE) * PAD_MULTIPLE)
+    return crop
+
+
 def _background_crop(frames: list[np.ndarray], size: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     """A random crop of one of ``frames`` at about its own scale, resized to ``size`` (width, height)."""
     frame = frames[int(rng.integers(len(frames)))]
@@ -513,7 +527,7 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     else:
         net = CableNet(tuple(args.widths), args.full_resolution)
     architecture = "lcnet" if isinstance(net, LCNetCable) else "cablenet"
-    crop = (CROP[0] * 2, CROP[1] * 2) if net.full_resolution else CROP
+    crop = training_crop(net)
     photos: list[np.ndarray] = []
     if args.photo_backgrounds:
         folder = fetch_backgrounds(None if args.photo_backgrounds == "fetch" else Path(args.photo_backgrounds))

@@ -158,6 +158,8 @@ def test_train_segmentation_trains_an_lcnet_from_random_weights_and_refuses_bad_
 
     record = json.loads((tmp_path / "l.json").read_text())
     assert record["architecture"] == "lcnet" and "pretrained_backbone" not in record["data"]
+    # Its crops are whole multiples of what it pads to, as a 640x480 frame is: it never learns padded edges.
+    assert record["crop"] == [320, 256]
     done = subprocess.run(
         [*base, *tiny, "--widths", "8", "8", "--output", "w.pt"], cwd=tmp_path, env=env, capture_output=True, text=True
     )

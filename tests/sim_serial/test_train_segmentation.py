@@ -289,3 +289,16 @@ def test_an_ignored_band_around_narrow_masks_is_left_out_of_the_loss():
     off_band = logits.clone()
     off_band[target == 0.0] = 5.0
     assert float(loss_fn(off_band, target)) > float(base) + 0.1
+
+
+def test_lcnet_trains_on_crops_it_need_not_pad_and_cablenet_keeps_its_crop():
+    from remodel_vision.lcnet import PAD_MULTIPLE, LCNetCable
+    from remodel_vision.segmentation import CableNet
+    from sim_serial.train_segmentation import CROP, training_crop
+
+    # A 640x480 frame is a whole multiple of LCNetCable's padding: so must its training crops be, or the edge
+    # it pads in training is not the edge it sees at run time (session 25's band along the bottom).
+    crop = training_crop(LCNetCable((8, 8, 8, 8, 8)))
+    assert crop == (320, 256) and crop[0] % PAD_MULTIPLE == 0 and crop[1] % PAD_MULTIPLE == 0
+    assert training_crop(CableNet(full_resolution=True)) == (CROP[0] * 2, CROP[1] * 2)
+    assert training_crop(CableNet()) == CROP
