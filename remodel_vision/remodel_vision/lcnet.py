@@ -14,7 +14,9 @@ quarter of the positions) plus a 1x1 projection of the backbone's feature, then 
 head's four logits per stride-2 position become a 2x2 block (pixel shuffle): output at the input's size.
 
 Inputs of any even size: the network pads them on the right and bottom to a multiple of 32 and crops
-the output back. Normalised as CableNet's (ImageNet mean and deviation, RGB). No rclpy here.
+the output back. So it is trained on crops that need no padding (320 x 256, as a 640x480 frame needs
+none): trained on padded ones it took the unpadded bottom edge for a cable (session 25). Normalised as
+CableNet's (ImageNet mean and deviation, RGB). No rclpy here.
 """
 
 from __future__ import annotations
