@@ -12,7 +12,7 @@ where the re-grasp decides, and --tilted-contacts near the goal whose load varie
 along the wire (WireContact.load_tilt uniform in +-0.3, as a cable pulled to one
 side presses one end of the chord harder). Prints a summary, then one JSON line.
 
-    python bench/wire_accuracy.py [--finger profile] [--contacts 1000] [--seed 0]
+    python bench/wire_accuracy.py [--finger profile] [--contacts 1000] [--seed 0] [--contact-seed 12345]
 """
 
 from __future__ import annotations
@@ -70,6 +70,13 @@ def main() -> None:
         "--tilted-contacts", type=int, default=500, help="near the goal, the load tilted along the wire by up to 0.3"
     )
     parser.add_argument("--finger", default="profile", choices=FINGER_MODELS, help="the simulated finger's model")
+    parser.add_argument(
+        "--contact-seed",
+        type=int,
+        default=12345,
+        help="seed of the test contacts and their noise (default 12345, the reported figures); another seed "
+        "draws a fresh set, for choosing on a validation draw that the reported figures never saw",
+    )
     args = parser.parse_args()
 
     start = time.monotonic()
@@ -87,7 +94,7 @@ def main() -> None:
         if args.finger == "profile"
         else make_finger_model(args.finger, seed=args.seed * 1009)
     )
-    rng = np.random.default_rng(12345)
+    rng = np.random.default_rng(args.contact_seed)
     offset = counts_to_volts(np.mean([physics.sample_counts(NO_CONTACT, rng) for _ in range(50)], axis=0))
     near = contacts(args.near_goal_contacts, rng, max_offset_mm=1.0, max_angle_rad=0.05)
     truth = contacts(args.contacts, rng)
@@ -230,6 +237,7 @@ def main() -> None:
         json.dumps(
             {
                 "finger": args.finger,
+                "contact_seed": args.contact_seed,
                 "calibration_poses": args.calibration_poses,
                 "contacts": args.contacts,
                 "near_goal_contacts": args.near_goal_contacts,
