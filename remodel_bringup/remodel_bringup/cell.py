@@ -89,6 +89,9 @@ class CellConfig:
     cable_sag_m: float = _setting(0.02, "cable sag at mid-span, m (sim_world)")
     repeatable_noise: bool = _setting(True, "noise fixed by the seed and the scene's state, so a run repeats")
     camera_distance_m: float = _setting(0.615, "the known camera-to-cable distance, m (dlo_detector_node)")
+    segmentation_weights: str = _setting(
+        "", "segmentation weights, a .pt of train_segmentation (dlo_detector_node's weights); empty: the shipped ones"
+    )
     first_grasp_offset_mm: float = _setting(10.0, "first-grasp shift along the approach, up to, mm (coordinator)")
     first_grasp_offset_rad: float = _setting(0.65, "first-grasp turn about the closing axis, up to, rad (coordinator)")
     wire_source: str = _setting(
@@ -216,6 +219,7 @@ def cell_nodes(config: CellConfig) -> list[CellNode]:
         CellNode("sim_arm", "sim_serial", "sim_arm", "sim_serial.sim_arm_node", {}),
         CellNode("dlo_detector_node", "remodel_vision", "dlo_detector_node", "remodel_vision.dlo_detector_node", {
             "camera_distance_m": float(config.camera_distance_m),
+            **({"weights": config.segmentation_weights} if config.segmentation_weights else {}),
         }),
         CellNode("camera_pose_node", "remodel_vision", "camera_pose_node", "remodel_vision.camera_pose_node", {}),
         CellNode(

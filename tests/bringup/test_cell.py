@@ -42,6 +42,7 @@ ALL_NODES = (
     + [r.node for r in real_cell_nodes()]
     + [n for n in cell_nodes(FUSED) if n.name == "read_sensor_node"]
     + [r.node for r in real_cell_nodes(tactile_layout="fused") if r.node.name == "read_sensor_node"]
+    + [n for n in cell_nodes(CellConfig(segmentation_weights="/tmp/w.pt")) if n.name == "dlo_detector_node"]
 )
 
 
@@ -77,6 +78,10 @@ def test_the_experiments_settings_reach_the_nodes_under_their_own_names():
     assert nodes["sim_world"]["cable_diameter_m"] == 0.001
     coordinator = {n.name: n.parameters for n in cell_nodes(CONFIG)}["grasp_coordinator_node"]
     assert coordinator["search_offsets_mm"] == [6.0]
+    # Other segmentation weights reach the detector as its weights; none set leaves the node's own default.
+    assert "weights" not in nodes["dlo_detector_node"]
+    chosen = {n.name: n.parameters for n in cell_nodes(CellConfig(segmentation_weights="/tmp/w.pt"))}
+    assert chosen["dlo_detector_node"]["weights"] == "/tmp/w.pt"
 
 
 def test_the_fused_tactile_layout_fits_in_read_sensor_node_and_starts_no_wire_params_node():
