@@ -170,6 +170,72 @@ def extend_to_mask_ends(points_px: FloatArray, mask: npt.NDArray[np.bool_], step
     return np.concatenate(out)
 
 
+def _end_direction(points_px: FloatArray, end: int, reach_px: float) -> FloatArray:
+    """Unit vector out of the centreline at ``end`` (0 or -1), from the point ``reach_px`` back along it."""
+    ordered = points_px if end == -1 else points_px[::-1]
+    steps = np.hypot(*np.diff(ordered[::-1], axis=0).T)  # from the tip backwards
+    back = int(np.searchsorted(np.cumsum(steps), reach_px)) + 1
+    return _normalise(ordered[-1] - ordered[max(len(ordered) - 1 - back, 0)])
+
+
+def join_across_gaps(
+    walks: list[tuple[list[int], FloatArray]],
+    shape: tuple[int, int],
+    max_gap_px: float,
+    max_turn_rad: float = math.radians(30),
+    reach_px: float = 20.0,
+) -> list[tuple[list[int], FloatArray]]:
+    """Join pieces of one cable that a gap in the mask split: pairs of ends at most ``max_gap_px`` apart
+    whose centrelines each point at the other end, to within ``max_turn_rad``, nearest pairs first.
+
+    ``walks`` are (regions, centreline in image pixels) pairs. An end on the image's border is where a
+    cable leaves the image, never joined. A mask breaks a cable where something crosses over it, where
+    its colour is the background's, or where it is thinner than the network resolves (thin cables on
+    a busy print); each piece alone gives a grasp point far from the cable's middle.
+    """
+    height, width = shape
+    pieces = list(walks)
+    cos_turn = math.cos(max_turn_rad)
+
+    def free(tip: FloatArray) -> bool:
+        return bool(2.0 <= tip[0] <= width - 3.0 and 2.0 <= tip[1] <= height - 3.0)
+
+    while len(pieces) > 1:
+        best: tuple[float, int, int, int, int] | None = None
+        ends = [[(pts[end], _end_direction(pts, end, reach_px)) for end in (0, -1)] for _, pts in pieces]
+        for i in range(len(pieces)):
+            for j in range(i + 1, len(pieces)):
+                for a in (0, 1):
+                    tip_a, out_a = ends[i][a]
+                    if not free(tip_a):
+                        continue
+                    for b in (0, 1):
+                        tip_b, out_b = ends[j][b]
+                        gap = tip_b - tip_a
+                        distance = float(np.hypot(*gap))
+                        if distance > max_gap_px or not free(tip_b):
+                            continue
+                        along = gap / max(distance, 1e-9)
+                        turn_a, turn_b = float(out_a @ along), float(-(out_b @ along))
+                        if distance > 1.0 and (turn_a < cos_turn or turn_b < cos_turn):
+                            continue
+                        if float(out_a @ -out_b) < cos_turn:
+                            continue
+                        cost = distance * (3.0 - turn_a - turn_b)  # near and straight on: cheapest
+                        if best is None or cost < best[0]:
+                            best = (cost, i, a, j, b)
+        if best is None:
+            return pieces
+        _, i, a, j, b = best
+        regions_i, pts_i = pieces[i]
+        regions_j, pts_j = pieces[j]
+        first = pts_i if a == 1 else pts_i[::-1]  # ends at the joined end
+        second = pts_j if b == 0 else pts_j[::-1]  # starts at it
+        joined = (regions_i + regions_j, np.concatenate([first, second]))
+        pieces = [piece for k, piece in enumerate(pieces) if k not in (i, j)] + [joined]
+    return pieces
+
+
 def typical_width_px(mask: npt.NDArray[np.bool_]) -> float:
     """The mask's typical stroke width, px: twice the median distance to the background along its ridges.
 
@@ -221,6 +287,7 @@ def detect_cables(
     min_length_px: float = 40.0,
     work_scale: float = 0.5,
     regions_at_least_as_wide_as_cable: bool = True,
+    max_gap_widths: float = 8.0,
 ) -> list[DetectedCable]:
     """Every cable in ``mask``, left to right. Raises NoCableError when there is none.
 
@@ -231,13 +298,16 @@ def detect_cables(
     as large as the mask's typical width (:func:`typical_width_px`): on a
     cable wider than ``region_size_px`` the regions lie side by side across
     it and the walk zig-zags between them (a 40 px cable's centreline came out
-    15 px off with 10 px regions).
+    15 px off with 10 px regions). Pieces of one cable that a gap in the mask split are joined where
+    their ends are at most ``max_gap_widths`` typical widths apart and point at each other
+    (:func:`join_across_gaps`; 0: never).
     """
     if not mask.any():
         raise NoCableError("the mask is empty")
     full_mask = mask
+    cable_width_px = typical_width_px(mask)
     if regions_at_least_as_wide_as_cable:
-        region_size_px = max(region_size_px, typical_width_px(mask))
+        region_size_px = max(region_size_px, cable_width_px)
     if work_scale != 1.0:
         size = (max(round(mask.shape[1] * work_scale), 1), max(round(mask.shape[0] * work_scale), 1))
         mask = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0.25
@@ -246,7 +316,7 @@ def detect_cables(
         region_size_px *= work_scale
         min_length_px *= work_scale
     graph = region_graph(mask, image, region_size_px)
-    cables: list[DetectedCable] = []
+    walks: list[tuple[list[int], FloatArray]] = []
     for part in _components(graph):
         ends = _endpoints(graph, part)
         used_ends: set[int] = set()
@@ -267,13 +337,17 @@ def detect_cables(
             if len(set(path) - taken) < 0.5 * len(path):
                 continue  # mostly regions of an earlier walk: the same cable walked back
             taken.update(path)
-            pts = extend_to_mask_ends((pts + 0.5) / work_scale - 0.5, full_mask)  # pixel centres, full size
-            try:
-                splinable_centreline(pts)  # its spline is fitted when asked for; a cable must have one
-            except NoCableError:
-                continue
-            ordered = pts if pts[0, 0] <= pts[-1, 0] else pts[::-1]
-            cables.append(DetectedCable(path, ordered, graph.labels, full_mask))
+            walks.append((path, extend_to_mask_ends((pts + 0.5) / work_scale - 0.5, full_mask)))  # full size
+    if max_gap_widths > 0 and len(walks) > 1:
+        walks = join_across_gaps(walks, full_mask.shape, max_gap_widths * max(cable_width_px, 1.0))
+    cables: list[DetectedCable] = []
+    for path, pts in walks:
+        try:
+            splinable_centreline(pts)  # its spline is fitted when asked for; a cable must have one
+        except NoCableError:
+            continue
+        ordered = pts if pts[0, 0] <= pts[-1, 0] else pts[::-1]
+        cables.append(DetectedCable(path, ordered, graph.labels, full_mask))
     if not cables:
         raise NoCableError("no elongated region in the mask is long enough to be a cable")
     cables.sort(key=_left_to_right)

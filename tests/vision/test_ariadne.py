@@ -136,3 +136,20 @@ def test_a_thick_cable_is_one_cable_on_its_centreline(width_px):
         truth = scene.centrelines_px[0]
         errors.append(np.min(np.hypot(*(points[:, None] - truth[None]).transpose(2, 0, 1)), axis=1).mean())
     assert np.mean(errors) < 3.0  # 10 px regions alone: 5 to 12 px off, sometimes two cables
+
+
+def test_pieces_of_a_cable_split_by_a_gap_in_the_mask_are_joined_and_side_by_side_ones_are_not():
+    split = line_mask(((50, 240), (290, 244)), ((320, 245), (590, 250)))  # 23 px between the round caps
+    (cable,) = detect_cables(split)
+    _, pts = cable.spline.sample(50)
+    assert pts[0] == pytest.approx([50, 240], abs=6) and pts[-1] == pytest.approx([590, 250], abs=6)
+    assert grasp_frame_in_image(cable.spline).origin_px == pytest.approx([50 + 0.45 * 540, 244], abs=6)
+    assert len(cable.regions) == len(set(cable.regions))  # both pieces' regions, each once
+    assert len(detect_cables(split, max_gap_widths=0)) == 2  # not joining: the two pieces
+    assert len(detect_cables(split, max_gap_widths=2)) == 2  # a gap wider than allowed (2 widths) stays a gap
+    # Ends as near, but not pointing at each other (offset sideways): two cables.
+    offset = line_mask(((50, 240), (290, 240)), ((320, 280), (590, 280)))
+    assert len(detect_cables(offset)) == 2
+    # Two cables that leave the image through its right side a few pixels apart are not one.
+    leaving = line_mask(((50, 200), (639, 236)), ((50, 280), (639, 250)))
+    assert len(detect_cables(leaving)) == 2
