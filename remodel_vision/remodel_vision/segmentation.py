@@ -1,7 +1,9 @@
 """Cable segmentation: a small PyTorch encoder-decoder from an RGB image to a cable probability map.
 
-Sized for two CPU cores: its convolutions run at 320x240 for a 640x480
-image. A full-resolution network (the shipped one) folds each 2x2 block of
+``CableSegmenter`` runs either architecture a weights file names: ``CableNet`` (here) or
+``LCNetCable`` (:mod:`remodel_vision.lcnet`, the shipped one since session 26). CableNet is
+sized for two CPU cores: its convolutions run at 320x240 for a 640x480
+image. A full-resolution CableNet (the one shipped until session 25) folds each 2x2 block of
 pixels into channels on the way in and unfolds four logits per position on
 the way out, so it sees and draws the image's own pixels at the cost of
 half-size convolutions; an older half-size network resizes the image down

@@ -44,15 +44,16 @@ class Recipe:
 _REAL = ("--full-resolution",)
 _RANDOMISED = ("--scenes", "randomised", "--augment", "strong", "--photo-backgrounds", "fetch", "--synthetic", "800")
 
-# The stages of the weights in remodel_vision/data/cable_seg.pt, in the order they were trained (each
-# stage's record, with the one before inside it, is in cable_seg.json): about 3 h 20 min on machine A's
+# The stages of CableNet v2, the weights remodel_vision/data/cable_seg.pt held from session 16 to 25, in
+# the order they were trained (each stage's record, with the one before inside it, was in cable_seg.json;
+# git history has the file): about 3 h 20 min on machine A's
 # 2 cores (stage times 29, 11, 17, 13, 13, 14, 22 and 25 minutes). Stages 1 to 3 mirrored
 # cables_dataset's crops (`--no-mirror` with no names), as they were run; stages 1 to 4 were trained
 # before a fifth of the crops were put against an image edge, which today's code always does, so a
 # rebuild follows the recipe but is not bit for bit the shipped file.
-SHIPPED = Recipe(
-    name="shipped",
-    description="the stages of remodel_vision/data/cable_seg.pt (docs/vision.md)",
+CABLENET_V2 = Recipe(
+    name="cablenet_v2",
+    description="CableNet from scratch in eight stages, the shipped weights of sessions 16 to 25 (docs/vision.md)",
     stages=(
         Stage("half_size", ("--iterations", "6000", "--no-mirror", "--seed", "0")),
         Stage("real_heavy", ("--iterations", "2500", "--lr", "1e-3", "--real-fraction", "0.75", "--no-mirror")),
@@ -76,11 +77,30 @@ SHIPPED = Recipe(
     ),
 )
 
-RECIPES = {recipe.name: recipe for recipe in (SHIPPED,)}
+# The stages of the weights in remodel_vision/data/cable_seg.pt since session 26 (issue 15): LCNetCable,
+# its backbone started from PP-LCNetV3's pretrained weights, on the randomised domain and the real
+# photographs from the first iteration (session 23's flags, with 320x256 crops since session 25), then
+# a stage heavier on the real photographs at a third of the learning rate. Every stage's record, the one
+# before inside it, is in cable_seg.json.
+_LCNET = ("--architecture", "lcnet", *_REAL, *_RANDOMISED)
+SHIPPED = Recipe(
+    name="shipped",
+    description="the stages of remodel_vision/data/cable_seg.pt: LCNetCable, pretrained backbone (docs/vision.md)",
+    stages=(
+        Stage("pretrained_randomised", (*_LCNET, "--iterations", "4000", "--lr", "3e-3", "--real-fraction", "0.5")),
+        Stage(
+            "real_heavy",
+            (*_LCNET, "--iterations", "3000", "--lr", "1e-3", "--real-fraction", "0.65", "--seed", "1"),
+        ),
+    ),
+)
+
+RECIPES = {recipe.name: recipe for recipe in (SHIPPED, CABLENET_V2)}
 
 
 def load_recipe(name_or_path: str) -> Recipe:
-    """A recipe by name (``shipped``) or from a JSON file; a file that is not a recipe is refused with why."""
+    """A recipe by name (``shipped``, ``cablenet_v2``) or from a JSON file; a file that is not a recipe is
+    refused with why."""
     if name_or_path in RECIPES:
         return RECIPES[name_or_path]
     path = Path(name_or_path)

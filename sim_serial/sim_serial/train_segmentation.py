@@ -948,8 +948,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--recipe",
         default="",
-        help="run a whole recipe of stages instead of one: 'shipped' (rebuilds remodel_vision/data/cable_seg.pt) "
-        "or a JSON file (sim_serial/segmentation_recipes.py); only --real-data, --threads, --device, --precision, "
+        help="run a whole recipe of stages instead of one: 'shipped' (rebuilds remodel_vision/data/cable_seg.pt), "
+        "'cablenet_v2' (the CableNet weights shipped before session 26) or a JSON file "
+        "(sim_serial/segmentation_recipes.py); only --real-data, --threads, --device, --precision, "
         "--output, --init-weights and --work-dir go with it",
     )
     parser.add_argument(

@@ -193,28 +193,36 @@ def test_a_recipe_runs_its_stages_in_turn_and_reuses_finished_ones(tmp_path):
     assert json.loads((stages / "01_s1.json").read_text())["learning_rate"] == 1e-3
 
 
-def test_the_shipped_recipe_prints_eight_chained_stages_that_parse():
+@pytest.mark.parametrize(("name", "stages"), [("shipped", 2), ("cablenet_v2", 8)])
+def test_each_named_recipe_prints_its_chained_stages_that_parse(name, stages):
     import contextlib
     import io
 
-    from sim_serial.segmentation_recipes import SHIPPED
-    from sim_serial.train_segmentation import main
+    from sim_serial.segmentation_recipes import RECIPES
+    from sim_serial.train_segmentation import build_parser, main
 
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
-        assert main(["--recipe", "shipped", "--print-stages", "--real-data", "D", "--output", "o/c.pt"]) == 0
+        assert main(["--recipe", name, "--print-stages", "--real-data", "D", "--output", "o/c.pt"]) == 0
     lines = printed.getvalue().splitlines()
-    assert len(lines) == len(SHIPPED.stages) == 8
+    recipe = RECIPES[name]
+    assert len(lines) == len(recipe.stages) == stages
     for k, line in enumerate(lines):
         words = line.split()
         assert words[0] == "train_segmentation" and words[words.index("--real-data") + 1] == "D"
-        assert words[words.index("--output") + 1] == f"o/c_stages/{k + 1:02d}_{SHIPPED.stages[k].name}.pt"
+        assert words[words.index("--output") + 1] == f"o/c_stages/{k + 1:02d}_{recipe.stages[k].name}.pt"
         if k:
             assert (
                 words[words.index("--init-weights") + 1]
                 == lines[k - 1].split()[lines[k - 1].split().index("--output") + 1]
             )
-    assert "--full-resolution" not in lines[1] and "--full-resolution" in lines[2]
+        else:
+            assert "--init-weights" not in words
+        build_parser().parse_args(words[1:])  # every stage's command line is one train_segmentation takes
+    if name == "cablenet_v2":  # half size first, full resolution from the third stage
+        assert "--full-resolution" not in lines[1] and "--full-resolution" in lines[2]
+    else:  # the pretrained LCNetCable at full resolution throughout
+        assert all("--architecture lcnet" in line and "--full-resolution" in line for line in lines)
 
 
 def test_a_recipe_is_refused_with_what_is_wrong(tmp_path):
@@ -256,6 +264,7 @@ def test_the_shipped_recipe_is_what_the_shipped_weights_record_says_they_were_tr
         assert args.scenes == trained["data"].get("scenes", "classic"), stage.name
         assert args.augment == trained["data"].get("augment", "classic"), stage.name
         assert args.synthetic == trained["data"]["synthetic_scenes"], stage.name
+        assert args.architecture == trained.get("architecture", "cablenet"), stage.name
     # The network turns full-resolution at the stage that asks for it first.
     first_full = next(k for k, trained in enumerate(chain) if "full resolution" in trained["network"])
     asking = [k for k, stage in enumerate(SHIPPED.stages) if "--full-resolution" in stage.arguments]
