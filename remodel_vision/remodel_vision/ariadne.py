@@ -200,9 +200,12 @@ def join_across_gaps(
     def free(tip: FloatArray) -> bool:
         return bool(2.0 <= tip[0] <= width - 3.0 and 2.0 <= tip[1] <= height - 3.0)
 
+    def ends_of(pts: FloatArray) -> list[tuple[FloatArray, FloatArray]]:
+        return [(pts[end], _end_direction(pts, end, reach_px)) for end in (0, -1)]
+
+    ends = [ends_of(pts) for _, pts in pieces]  # a joined piece's outer ends are its pieces' ends
     while len(pieces) > 1:
         best: tuple[float, int, int, int, int] | None = None
-        ends = [[(pts[end], _end_direction(pts, end, reach_px)) for end in (0, -1)] for _, pts in pieces]
         for i in range(len(pieces)):
             for j in range(i + 1, len(pieces)):
                 for a in (0, 1):
@@ -232,7 +235,9 @@ def join_across_gaps(
         first = pts_i if a == 1 else pts_i[::-1]  # ends at the joined end
         second = pts_j if b == 0 else pts_j[::-1]  # starts at it
         joined = (regions_i + regions_j, np.concatenate([first, second]))
+        joined_ends = [ends[i][1 - a], ends[j][1 - b]]  # first's start, second's end
         pieces = [piece for k, piece in enumerate(pieces) if k not in (i, j)] + [joined]
+        ends = [e for k, e in enumerate(ends) if k not in (i, j)] + [joined_ends]
     return pieces
 
 
