@@ -172,10 +172,10 @@ def extend_to_mask_ends(points_px: FloatArray, mask: npt.NDArray[np.bool_], step
 
 def _end_direction(points_px: FloatArray, end: int, reach_px: float) -> FloatArray:
     """Unit vector out of the centreline at ``end`` (0 or -1), from the point ``reach_px`` back along it."""
-    ordered = points_px if end == -1 else points_px[::-1]
-    steps = np.hypot(*np.diff(ordered[::-1], axis=0).T)  # from the tip backwards
+    inward = points_px[::-1] if end == -1 else points_px  # from the tip into the cable
+    steps = np.hypot(*np.diff(inward, axis=0).T)
     back = int(np.searchsorted(np.cumsum(steps), reach_px)) + 1
-    return _normalise(ordered[-1] - ordered[max(len(ordered) - 1 - back, 0)])
+    return _normalise(inward[0] - inward[min(back, len(inward) - 1)])
 
 
 def join_across_gaps(
