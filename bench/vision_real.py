@@ -25,6 +25,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from mask_settings import add_mask_arguments, check_mask_settings
 from remodel_common.progress import ProgressBar
 from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.cable_model import grasp_frame_in_image
@@ -157,6 +158,7 @@ def main() -> None:
     )
     parser.add_argument("--timing-passes", type=int, default=4, help="passes over the 640x480 frames for the time")
     parser.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="network weights (default: the shipped ones)")
+    add_mask_arguments(parser)
     parser.add_argument(
         "--precision",
         default="auto",
@@ -182,8 +184,15 @@ def main() -> None:
         "run it uncompiled",
     )
     args = parser.parse_args()
-    segmenter = CableSegmenter(args.weights, precision=args.precision, keep_freed_memory=args.keep_freed_memory)
-    results: dict[str, float] = {}
+    check_mask_settings(parser, args)
+    segmenter = CableSegmenter(
+        args.weights,
+        threshold=args.threshold,
+        min_blob_px=args.min_blob_px,
+        precision=args.precision,
+        keep_freed_memory=args.keep_freed_memory,
+    )
+    results: dict[str, float] = {"threshold": args.threshold, "min_blob_px": args.min_blob_px}
     if args.compile_network:
         print(f"compiled the network for 640x480 frames in {segmenter.compile_for(640, 480):.1f} s")
     results["compiled_network"] = args.compile_network

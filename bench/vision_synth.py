@@ -30,6 +30,7 @@ import time
 
 import cv2
 import numpy as np
+from mask_settings import add_mask_arguments, check_mask_settings
 from remodel_common.progress import ProgressBar
 from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.cable_model import GraspFrameImage, grasp_frame_in_image
@@ -202,17 +203,21 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=5)
     parser.add_argument("--seed", type=int, default=777, help="not the training seed: these scenes are new")
     parser.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="network weights (default: the shipped ones)")
+    add_mask_arguments(parser)
     args = parser.parse_args()
+    check_mask_settings(parser, args)
     rng = np.random.default_rng(args.seed)
     start = time.monotonic()
-    results = grasp_errors(args.scenes, rng, CableSegmenter(args.weights))
+    results: dict[str, float] = {"threshold": args.threshold, "min_blob_px": args.min_blob_px}
+    segmenter = CableSegmenter(args.weights, threshold=args.threshold, min_blob_px=args.min_blob_px)
+    results.update(grasp_errors(args.scenes, rng, segmenter))
     print(
         f"grasp frame on {args.scenes} scenes ({results['grasp_missed']} without a cable found): point "
         f"{results['grasp_point_err_px_median']:.2f} px / {results['grasp_point_err_mm_median']:.2f} mm median "
         f"(p90 {results['grasp_point_err_px_p90']:.2f} px), axis {results['grasp_axis_err_deg_median']:.2f} deg "
         f"median (p90 {results['grasp_axis_err_deg_p90']:.2f})"
     )
-    results.update(stereo_errors(args.stereo_scenes, rng, CableSegmenter(args.weights)))
+    results.update(stereo_errors(args.stereo_scenes, rng, segmenter))
     print(
         f"stereo (second camera 0.12 m above, supports up to 8 cm off the known distance), {args.stereo_scenes} "
         f"scenes, {results['stereo_failed']} without a match: grasp point (same image point, 3D) "
