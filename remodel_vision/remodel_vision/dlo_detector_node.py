@@ -70,7 +70,7 @@ class DetectorConfig:
     compile_network: bool = param(
         False,
         "Compile the network for this CPU (TorchInductor, weights frozen in) on the first image of each size: "
-        "about 4 ms less a 640x480 frame on a 2-core machine, 10 to 30 s on that first image; needs a C++ "
+        "about 9 ms less a 640x480 frame on a 2-core machine, 10 to 30 s on that first image; needs a C++ "
         "compiler, else it says so and runs uncompiled",
     )
     min_blob_px: int = param(
