@@ -3,7 +3,7 @@
 A pinhole camera looks at one or more cables suspended between two supports
 at a known distance, sagging under their weight, over a cluttered background
 (procedural drip painting like the Pollock print of the deliverable, noise
-textures, printed patterns), with lighting changes, blur and noise, and
+textures, printed patterns, surfaces ruled by straight seams), with lighting changes, blur and noise, and
 optionally an ArUco marker on a finger at a known pose. Every render comes
 with the instance masks, the centrelines (pixels, ordered from the left) and
 the grasp frame of the target cable. Camera optical frame: x right, y down,
@@ -28,7 +28,7 @@ FloatArray = npt.NDArray[np.float64]
 ImageRGB = npt.NDArray[np.uint8]
 
 DEFAULT_CAMERA = PinholeCamera(fx=600.0, fy=600.0, cx=320.0, cy=240.0, width=640, height=480)
-BACKGROUNDS = ("drip", "texture", "pattern", "plain")
+BACKGROUNDS = ("drip", "texture", "pattern", "plain", "lattice")
 PHOTO = "photo"  # a crop of a photograph passed to render_scene (training only: see sim_serial.backgrounds)
 CABLE_LOOKS = ("flat", "shaded")
 DISTRACTORS = ("profile", "panel_edge", "din_rail", "text", "stroke", "tool")
@@ -117,6 +117,8 @@ def _background(kind: str, height: int, width: int, rng: np.random.Generator) ->
             centre = (int(rng.integers(0, width)), int(rng.integers(0, height)))
             cv2.circle(img, centre, int(rng.integers(5, 40)), tuple(int(c) for c in rng.integers(0, 255, 3)), -1)
         return img
+    if kind == "lattice":
+        return _lattice_background(height, width, rng)
     # "drip": the Pollock-like print of the deliverable, random-walk drips and splatters.
     drip: ImageRGB = np.full((height, width, 3), rng.integers(170, 240, 3), dtype=np.uint8)
     img = drip
@@ -133,6 +135,65 @@ def _background(kind: str, height: int, width: int, rng: np.random.Generator) ->
         centre = (int(rng.integers(0, width)), int(rng.integers(0, height)))
         cv2.circle(img, centre, int(rng.integers(1, 6)), tuple(int(c) for c in rng.integers(0, 256, 3)), -1)
     return img
+
+
+def _lattice_background(height: int, width: int, rng: np.random.Generator) -> ImageRGB:
+    """A surface ruled by straight seams, a hard negative for a cable detector: brick or tile walls (grout
+    lines between textured cells, rows offset or not), a cutting mat or grid paper (thin ruled lines,
+    every few a heavier one), a pegboard (rows of holes); seen at a slant (a random perspective)."""
+    variant = int(rng.choice(3, p=(0.45, 0.35, 0.2)))  # seams between cells, ruled lines, holes
+    # Drawn larger than the frame, so that the perspective warp leaves no empty corner.
+    big_h, big_w = int(height * 1.6), int(width * 1.6)
+    base = np.asarray(_random_colour(rng, 0.5))
+    yy, xx = np.mgrid[0:big_h, 0:big_w]
+    if variant == 0:  # bricks or tiles: cells with their own shade and texture, grout between them
+        cell_w = rng.uniform(25, 140)
+        cell_h = cell_w * rng.uniform(0.3, 1.0)
+        row = np.floor(yy / cell_h)
+        stagger = rng.choice([0.0, 0.5, rng.uniform(0.2, 0.8)])
+        col = np.floor(xx / cell_w + stagger * (row % 2))
+        cell_id = (row * 7919 + col).astype(np.int64)
+        shades = rng.normal(0, rng.uniform(5, 35), (int(cell_id.max()) + 1, 3))
+        image = base + shades[cell_id]
+        grain = rng.normal(0, 1, (big_h // 4 + 1, big_w // 4 + 1))
+        image += rng.uniform(3, 25) * np.asarray(cv2.resize(grain, (big_w, big_h)))[..., None]
+        grout = rng.uniform(1, 7)
+        in_x = (xx / cell_w + stagger * (row % 2)) % 1.0 * cell_w
+        in_y = (yy / cell_h) % 1.0 * cell_h
+        seam = (in_x < grout) | (in_y < grout)
+        image[seam] = np.asarray(_random_colour(rng, 0.7)) + rng.normal(0, 8, (int(seam.sum()), 3))
+    elif variant == 1:  # a cutting mat or grid paper: ruled lines, every n-th heavier
+        image = np.broadcast_to(base, (big_h, big_w, 3)).astype(np.float64)
+        pitch = rng.uniform(8, 45)
+        every = int(rng.integers(2, 6))
+        ink = np.asarray(_random_colour(rng, 0.6))
+        strength = rng.uniform(0.4, 1.0)
+        for coord in (xx, yy):
+            phase = coord / pitch
+            thin = np.abs(phase - np.round(phase)) * pitch < rng.uniform(0.5, 1.5)
+            heavy = (np.abs(phase / every - np.round(phase / every)) * pitch * every) < rng.uniform(1.0, 3.0)
+            for lines, weight in ((thin, 0.6 * strength), (heavy, strength)):
+                image[lines] = (1 - weight) * image[lines] + weight * ink
+    else:  # a pegboard or perforated panel: rows of dark holes
+        image = np.broadcast_to(base, (big_h, big_w, 3)).astype(np.float64).copy()
+        pitch = rng.uniform(12, 40)
+        radius = max(int(pitch * rng.uniform(0.1, 0.3)), 1)
+        hole = tuple(float(c) for c in np.clip(base * rng.uniform(0.05, 0.5), 0, 255))
+        for y in np.arange(pitch / 2, big_h, pitch):
+            for x in np.arange(pitch / 2, big_w, pitch):
+                cv2.circle(image, (int(x), int(y)), radius, hole, -1)
+    # A slant: the four corners of the frame taken from a jittered quadrilateral of the big drawing.
+    margin = np.array([(big_w - width) / 2, (big_h - height) / 2])
+    corners = np.array([[0, 0], [width, 0], [width, height], [0, height]], dtype=np.float64) + margin
+    jitter = rng.uniform(-1, 1, (4, 2)) * margin * rng.uniform(0.2, 1.0)
+    angle = rng.uniform(0, 2 * math.pi) if rng.random() < 0.5 else rng.normal(0, 0.1)
+    rotation = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    centre = np.array([big_w / 2, big_h / 2])
+    source = ((corners - centre) @ rotation.T * rng.uniform(0.6, 1.0) + centre + jitter).astype(np.float32)
+    target = np.array([[0, 0], [width, 0], [width, height], [0, height]], dtype=np.float32)
+    warp = cv2.getPerspectiveTransform(source, target)
+    image8 = np.clip(image, 0, 255).astype(np.uint8)
+    return np.asarray(cv2.warpPerspective(image8, warp, (width, height), borderMode=cv2.BORDER_REFLECT), dtype=np.uint8)
 
 
 def photo_background(photos: Sequence[ImageRGB], height: int, width: int, rng: np.random.Generator) -> ImageRGB:

@@ -95,13 +95,15 @@ def _at_input_size(image: np.ndarray, mask: np.ndarray, full_resolution: bool) -
     return image, soft
 
 
-SCENE_SETS = ("classic", "randomised")
+SCENE_SETS = ("classic", "randomised", "randomised_lattice")
 EMPTY_SCENE_FRACTION = 0.08  # of the randomised pool: backgrounds and hard negatives with no cable at all
 
 
-def randomised_specs(photos: bool) -> list[SceneSpec]:
+def randomised_specs(photos: bool, lattice: bool = False) -> list[SceneSpec]:
     """Domain-randomised scenes (issue 15): cables 1.5 to 40 px wide, shaded, bundled, shadowed, over
-    photographs and procedural backgrounds with hard negatives, through a camera with glare and JPEG."""
+    photographs and procedural backgrounds with hard negatives, through a camera with glare and JPEG.
+    ``lattice``: also over surfaces ruled by straight seams (brick and tile walls, cutting mats, grid
+    paper, pegboards; synthetic.py's "lattice"), whose seams a network takes for cables."""
     common = {
         "cable_look": "shaded",
         "shadow_fraction": 0.4,
@@ -112,6 +114,8 @@ def randomised_specs(photos: bool) -> list[SceneSpec]:
     backgrounds = (
         [PHOTO, PHOTO, "drip", "texture", "pattern", "plain"] if photos else ["drip", "texture", "pattern", "plain"]
     )
+    if lattice:
+        backgrounds += ["lattice", "lattice"]  # one spec of thin cables, one of thick (k % 2 below)
     specs = []
     for k, background in enumerate(backgrounds):
         thick = k % 2 == 1  # every other spec draws thick cables (15 to 40 px), which the network used to miss
@@ -143,7 +147,8 @@ def synthetic_pool(
 
     ``scenes`` "classic" draws the five specs of the first shipped weights; "randomised" draws those for
     a third of the pool and :func:`randomised_specs` (over ``photos`` where given) for the rest, with
-    :data:`EMPTY_SCENE_FRACTION` of empty frames.
+    :data:`EMPTY_SCENE_FRACTION` of empty frames; "randomised_lattice" as "randomised", with the lattice
+    backgrounds among the randomised specs.
     """
     if scenes not in SCENE_SETS:
         raise InvalidValueError(f"scenes must be one of {SCENE_SETS}, got {scenes!r}")
@@ -156,14 +161,15 @@ def synthetic_pool(
         ),
         SceneSpec(cables=5, background="plain", diameter_m=(0.005, 0.014), curl_m=(0.0, 0.1), loose_end_fraction=0.5),
     ]
-    specs = classic if scenes == "classic" else classic + randomised_specs(bool(photos)) * 2
+    randomised = randomised_specs(bool(photos), lattice=scenes == "randomised_lattice")
+    specs = classic if scenes == "classic" else classic + randomised * 2
     pool: Pool = []
     bar = ProgressBar("rendering synthetic scenes", count) if progress else None
     k = 0
     while len(pool) < count:
         k += 1
         spec = specs[k % len(specs)]
-        if scenes == "randomised" and rng.random() < EMPTY_SCENE_FRACTION:
+        if scenes != "classic" and rng.random() < EMPTY_SCENE_FRACTION:
             image = render_empty_scene(replace(spec, distractors=(2, 7)), rng, photos or ())
             empty = np.zeros(image.shape[:2], bool)
             pool.append((*_at_input_size(image, empty, full_resolution), True))
@@ -805,8 +811,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenes",
         choices=SCENE_SETS,
         default="classic",
-        help="synthetic scenes: classic (the first shipped weights' five kinds) or randomised (issue 15: thick, "
-        "shaded, bundled cables, hard negatives, photographs, camera effects, empty frames); default classic",
+        help="synthetic scenes: classic (the first shipped weights' five kinds), randomised (issue 15: thick, "
+        "shaded, bundled cables, hard negatives, photographs, camera effects, empty frames) or randomised_lattice "
+        "(randomised, also over brick and tile walls, cutting mats, grid paper and pegboards); default classic",
     )
     parser.add_argument(
         "--augment",

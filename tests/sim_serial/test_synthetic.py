@@ -143,3 +143,23 @@ def test_a_polyline_outside_the_image_is_far_from_every_pixel_without_overflow()
     assert highlight.max() == 0.0
     inside = _distance_to_polyline((480, 640), np.array([[10.0, 10.0], [100.0, 10.0]]))
     assert inside[10, 50] == 0.0 and inside[20, 50] == pytest.approx(10.0, abs=0.5)
+
+
+def test_lattice_backgrounds_are_ruled_by_long_straight_seams():
+    """The lattice background (walls, mats, grid paper, pegboards) is a hard negative of long straight lines
+    that no cable casts: most of its frames hold several, the noise texture none."""
+    import cv2
+    from sim_serial.synthetic import _background
+
+    def long_lines(image):
+        edges = cv2.Canny(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), 50, 150)
+        lines = cv2.HoughLinesP(edges, 1, np.pi / 180, 80, minLineLength=200, maxLineGap=5)
+        return 0 if lines is None else len(lines)
+
+    rng = np.random.default_rng(0)
+    lattice = [_background("lattice", 480, 640, rng) for _ in range(20)]
+    assert all(frame.shape == (480, 640, 3) and frame.dtype == np.uint8 for frame in lattice)
+    assert sum(long_lines(frame) >= 2 for frame in lattice) >= 8
+    assert all(long_lines(_background("texture", 480, 640, rng)) == 0 for _ in range(5))
+    # The slant never leaves an unpainted corner: every frame's corners look like its middle's colours.
+    assert all(frame.reshape(-1, 3).std(axis=0).max() > 3.0 for frame in lattice)

@@ -64,6 +64,21 @@ def test_randomised_pool_holds_empty_frames_and_photographs(tmp_path):
         synthetic_pool(1, np.random.default_rng(0), progress=False, scenes="cartoon")
 
 
+def test_lattice_scenes_add_thin_and_thick_cables_over_ruled_surfaces():
+    import numpy as np
+    from sim_serial.train_segmentation import randomised_specs, synthetic_pool
+
+    plain = randomised_specs(photos=False)
+    lattice = [spec for spec in randomised_specs(photos=False, lattice=True) if spec.background == "lattice"]
+    assert not any(spec.background == "lattice" for spec in plain)
+    assert sorted(spec.diameter_m[1] for spec in lattice) == sorted({spec.diameter_m[1] for spec in plain})
+    pool = synthetic_pool(
+        30, np.random.default_rng(2), full_resolution=True, progress=False, scenes="randomised_lattice"
+    )
+    assert len(pool) == 30 and any(mask.any() for _, mask, _ in pool)
+    assert any(not mask.any() for _, mask, _ in pool)  # its empty frames too
+
+
 def test_leaving_a_real_set_out_trains_on_none_of_its_images(tmp_path):
     import cv2
     import numpy as np
