@@ -78,7 +78,9 @@ class CellConfig:
     tactile_noise_fraction: float = _setting(0.01, "tactile noise, fraction of the response (sim_world)")
     camera_noise_std: float = _setting(3.0, "camera noise, grey levels (sim_world)")
     background: str = _setting(
-        "drip", "what the camera sees behind the cable", choices=("drip", "texture", "pattern", "plain")
+        "drip",
+        "what the camera sees behind the cable",
+        choices=("drip", "texture", "pattern", "plain", "lattice"),
     )
     cable: str = _setting(
         "figure_25",
