@@ -18,7 +18,8 @@ frame with the rest held; B with a, g held, smoothed by a second-difference pena
 each cell's shift by a Gauss-Newton step on its own residuals, shrunk toward the nominal place). It
 then learns how far to trust the fit's own standard deviations: k-fold over the recording, the 95th
 percentile of |error| / reported deviation on held-out frames sets a scale, so that about 95 % of the
-errors fall inside the reported 2 sigma on a finger like the recorded one.
+errors fall inside the reported 2 sigma on a finger like the recorded one. The angle's deviation also
+grows with the size of the fitted load tilt (below), whose prior leaves part of a real tilt unfitted.
 
 :class:`LearnedWireEstimator` finds (offset, angle) by variable projection: for a pose the amplitudes
 are a linear least-squares solution, so the search is over two numbers only. A coarse grid (0.5 mm x
@@ -66,6 +67,12 @@ TILT_PRIOR = 0.003
 # validation split (1.0 against 0, 0.8, 1.5, 2 and 3: 30 % less time, the same errors but for the
 # profile finger's offset over the whole range, 0.024 -> 0.028 mm).
 ENOUGH_RMS_FACTOR = 1.0
+# The angle's reported deviation grows with the fitted tilt's size, 1 + ANGLE_STD_PER_TILT * |tilt|: the
+# prior holds the tilt near an even load, so what it leaves unfitted biases the angle in proportion to
+# the tilt, which the covariance does not see. Chosen on the validation split (8 against 0, 1, 2, 4, 16
+# and 32; two draws of validation contacts, seeds 777 and 778: every finger's angle inside 90 to 98 %
+# over the pad, near the goal and tilted near it; docs/BENCHMARKS.md). The scale is learned with it.
+ANGLE_STD_PER_TILT = 8.0
 
 
 def _bspline_basis(d: FloatArray, knots: FloatArray, slope: bool = False) -> FloatArray:
@@ -105,6 +112,9 @@ class LearnedResponse:
     # twice the result on frames the response was not learned from (k-fold over the calibration frames).
     offset_std_scale: float = 1.0
     angle_std_scale: float = 1.0
+    # The angle's deviation is also multiplied by 1 + angle_std_per_tilt * |fitted tilt| (0: not; files
+    # written before session 30 have no such field and keep the meaning their scale was learned with).
+    angle_std_per_tilt: float = 0.0
 
     @property
     def knots(self) -> FloatArray:
@@ -145,9 +155,13 @@ def learn_response(
     shift_prior_mm: float = 0.3,
     uncertainty_folds: int = 4,
     knot_spacing_mm: float = KNOT_SPACING_MM,
+    angle_std_per_tilt: float = ANGLE_STD_PER_TILT,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
-    (N x 2 or more: offset_mm, angle_rad, ...)."""
+    (N x 2 or more: offset_mm, angle_rad, ...). ``angle_std_per_tilt``: how the reported angle deviation
+    grows with the fitted tilt (:data:`ANGLE_STD_PER_TILT`); the deviations' scales are learned with it."""
+    if not angle_std_per_tilt >= 0.0:
+        raise InvalidValueError(f"angle_std_per_tilt must be >= 0, got {angle_std_per_tilt}")
     frames = np.asarray(frames_v, dtype=np.float64)
     pose = np.asarray(poses, dtype=np.float64)
     if frames.ndim != 2 or frames.shape[1] != layout.cell_count or pose.shape[0] != frames.shape[0]:
@@ -236,7 +250,7 @@ def learn_response(
             0,
             knot_spacing_mm,
         )
-        estimator = LearnedWireEstimator(partial, layout)
+        estimator = LearnedWireEstimator(dataclasses.replace(partial, angle_std_per_tilt=angle_std_per_tilt), layout)
         for frame, truth in zip(frames[held], pose[held], strict=True):
             fit = estimator.estimate(frame)
             if fit.in_contact and fit.offset_std_mm > 0 and fit.angle_std_rad > 0:
@@ -249,7 +263,12 @@ def learn_response(
     if len(ratios) < 20:
         return response
     offset_q, angle_q = np.quantile(np.asarray(ratios), 0.95, axis=0)
-    return dataclasses.replace(response, offset_std_scale=float(offset_q / 2.0), angle_std_scale=float(angle_q / 2.0))
+    return dataclasses.replace(
+        response,
+        offset_std_scale=float(offset_q / 2.0),
+        angle_std_scale=float(angle_q / 2.0),
+        angle_std_per_tilt=angle_std_per_tilt,
+    )
 
 
 @dataclass(frozen=True)
@@ -353,7 +372,7 @@ class LearnedWireEstimator:
         )  # fmt: skip
         offset, angle, offset_std, angle_std, rms, tilt = (float(v) for v in out)
         offset_std *= self.response.offset_std_scale
-        angle_std *= self.response.angle_std_scale
+        angle_std *= self.response.angle_std_scale * (1.0 + self.response.angle_std_per_tilt * abs(tilt))
         # The same line with the angle turned by pi has the opposite offset (and runs the other way).
         turns = math.floor((angle + math.pi / 2) / math.pi)
         angle -= turns * math.pi

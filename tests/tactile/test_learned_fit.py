@@ -110,6 +110,42 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
         LearnedWireEstimator(response, tilt_prior=-1.0)
 
 
+def test_the_angle_deviation_widens_with_the_fitted_tilt_and_its_scale_is_learned_with_it(thick_layer_rig):
+    """The reported angle deviation is the fit's own times 1 + angle_std_per_tilt * |tilt| (the offset's is
+    not touched); learn_response records the factor and learns the scale with it; a calibration written
+    without the field keeps its old meaning (no factor), and a negative factor is refused."""
+    import dataclasses
+
+    from remodel_tactile.learned_fit import ANGLE_STD_PER_TILT, LearnedResponse
+
+    response, _ = thick_layer_rig
+    assert response.angle_std_per_tilt == ANGLE_STD_PER_TILT > 0
+    plain = dataclasses.replace(response, angle_std_per_tilt=0.0)
+    estimator, untouched = LearnedWireEstimator(response), LearnedWireEstimator(plain)
+    x, y = estimator._x, estimator._y
+    along = x * np.cos(0.02) + y * np.sin(0.02)
+    frame = (estimator._design(np.array(0.3), np.array(0.02)) @ np.array([1.0, 0.1])) * (1 + 0.3 * along / 10)
+    fit, fit_plain = estimator.estimate(frame), untouched.estimate(frame)
+    assert abs(fit.load_tilt) > 0.05 and fit.angle_rad == fit_plain.angle_rad
+    assert fit.angle_std_rad == pytest.approx(fit_plain.angle_std_rad * (1 + ANGLE_STD_PER_TILT * abs(fit.load_tilt)))
+    assert fit.offset_std_mm == fit_plain.offset_std_mm
+    old_file = {k: v for k, v in dataclasses.asdict(response).items() if k != "angle_std_per_tilt"}
+    assert LearnedResponse.from_dict(old_file).angle_std_per_tilt == 0.0
+    with pytest.raises(InvalidValueError, match="angle_std_per_tilt"):
+        learn_response(np.zeros((30, 25)), np.zeros((30, 2)), angle_std_per_tilt=-1.0)
+
+
+def test_the_angle_scale_is_learned_with_the_tilt_factor():
+    """Learned without the factor, the same frames give the same offset scale and a wider angle scale (the
+    held-out frames' fitted tilts widen their deviations, so less scale is needed)."""
+    options = RigOptions(seed=0, pose_count=200, finger_model="thick_layer")
+    poses, frames = record_device_fingers(["F001"], options)["F001"]
+    table = np.array([[p.offset_mm, p.angle_rad] for p in poses])
+    with_factor, without = learn_response(frames, table), learn_response(frames, table, angle_std_per_tilt=0.0)
+    assert with_factor.offset_std_scale == without.offset_std_scale
+    assert with_factor.angle_std_scale < 0.95 * without.angle_std_scale
+
+
 def test_contacts_whose_load_varies_along_the_wire_keep_their_angle():
     """On a simulated finger whose load varies along the chord (as a cable pulled to one side loads it),
     the estimate that follows the tilt keeps the angle near the goal; the even-load fit is biased."""
