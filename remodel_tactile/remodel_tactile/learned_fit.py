@@ -9,7 +9,9 @@ the wire) defeats it. This one learns the shape. Each cell's change is modelled 
 with d_k the signed distance of cell k from the wire's line, (dx_k, dy_k) the cell's learned shift from
 its nominal place (photo-reflectors are not placed exactly), g_k a per-cell gain, B_1..B_J shared
 response functions of the distance's size |d| (cubic B-splines over 0..15 mm, learned; even in d, so
-that no mix of them can mimic a shifted wire), and a_1..a_J the frame's amplitudes (free per frame:
+that no mix of them can mimic a shifted wire, and flat at d = 0, as a pad's deflection is smooth across
+the wire's line: a function of |d| with a slope at 0 has a cusp there, which biased fits whose wire lay
+along a row of cells, near the grasp goal most of all), and a_1..a_J the frame's amplitudes (free per frame:
 force, diameter and saturation change the shape, which J = 2 functions follow; with 3, a mix could
 stand in for a wire elsewhere).
 
@@ -18,8 +20,10 @@ frame with the rest held; B with a, g held, smoothed by a second-difference pena
 each cell's shift by a Gauss-Newton step on its own residuals, shrunk toward the nominal place). It
 then learns how far to trust the fit's own standard deviations: k-fold over the recording, the 95th
 percentile of |error| / reported deviation on held-out frames sets a scale, so that about 95 % of the
-errors fall inside the reported 2 sigma on a finger like the recorded one. The angle's deviation also
-grows with the size of the fitted load tilt (below), whose prior leaves part of a real tilt unfitted.
+errors fall inside the reported 2 sigma on a finger like the recorded one. The deviations follow the
+fit's geometry and the frame's misfit less than in proportion and grow with the fitted load tilt
+(:class:`DeviationForm`): the errors are mostly the learned response's bias, not noise, and the tilt's
+prior leaves part of a real tilt unfitted.
 
 :class:`LearnedWireEstimator` finds (offset, angle) by variable projection: for a pose the amplitudes
 are a linear least-squares solution, so the search is over two numbers only. A coarse grid (0.5 mm x
@@ -40,7 +44,8 @@ precision (they only rank the starts).
 
 Choices made on a validation split (contacts of seed 777, not the benchmark's test contacts): learned
 shifts, 0.5 mm knots, six starts of two iterations, the tilt in the final fit only (the starts' fits
-keep an even load), its prior and when the starts stop (docs/BENCHMARKS.md).
+keep an even load), its prior and when the starts stop, the functions' zero slope at the wire's line
+and the angle deviation's factor in the tilt (docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -67,12 +72,39 @@ TILT_PRIOR = 0.003
 # validation split (1.0 against 0, 0.8, 1.5, 2 and 3: 30 % less time, the same errors but for the
 # profile finger's offset over the whole range, 0.024 -> 0.028 mm).
 ENOUGH_RMS_FACTOR = 1.0
-# The angle's reported deviation grows with the fitted tilt's size, 1 + ANGLE_STD_PER_TILT * |tilt|: the
-# prior holds the tilt near an even load, so what it leaves unfitted biases the angle in proportion to
-# the tilt, which the covariance does not see. Chosen on the validation split (8 against 0, 1, 2, 4, 16
-# and 32; two draws of validation contacts, seeds 777 and 778: every finger's angle inside 90 to 98 %
-# over the pad, near the goal and tilted near it; docs/BENCHMARKS.md). The scale is learned with it.
-ANGLE_STD_PER_TILT = 8.0
+
+
+@dataclass(frozen=True)
+class DeviationForm:
+    """How a reported standard deviation is made from the fit: ``scale * g**geometry_exponent *
+    r**residual_exponent * (1 + per_tilt * |tilt|)``, with g the fit's deviation per volt of rms residual
+    (the geometry: how sharply the frame pins the pose down), r the frame's rms residual (volts) and
+    tilt the fitted load tilt. (1, 1, 0) is the textbook deviation, g * r. The scale is learned from the
+    calibration's held-out frames (:func:`learn_response`)."""
+
+    geometry_exponent: float = 1.0
+    residual_exponent: float = 1.0
+    per_tilt: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (self.geometry_exponent > 0.0 and self.residual_exponent > 0.0 and self.per_tilt >= 0.0):
+            raise InvalidValueError(f"a deviation form needs positive exponents and per_tilt >= 0, got {self}")
+
+    def shape(self, geometry: float, residual_v: float, tilt: float) -> float:
+        """The deviation before its scale."""
+        return float(
+            geometry**self.geometry_exponent * residual_v**self.residual_exponent * (1.0 + self.per_tilt * abs(tilt))
+        )
+
+
+# The reported deviations' forms, chosen on the validation split (two draws of validation contacts,
+# seeds 777 and 778, 300 over the pad, 300 near the goal and 300 tilted near it per finger; exponents
+# 0.5 to 1 and 0.25 to 1, per_tilt 0 to 24; docs/BENCHMARKS.md). The errors are mostly the response's
+# bias, not noise, so they follow the fit's geometry and the frame's misfit less than in proportion;
+# the tilt's prior leaves part of a real tilt unfitted, which the covariance does not see. The residual
+# exponent stays above zero so that a frame the response cannot explain is not reported as certain.
+OFFSET_STD_FORM = DeviationForm(0.75, 0.25, 16.0)
+ANGLE_STD_FORM = DeviationForm(0.5, 0.25, 16.0)
 
 
 def _bspline_basis(d: FloatArray, knots: FloatArray, slope: bool = False) -> FloatArray:
@@ -112,9 +144,10 @@ class LearnedResponse:
     # twice the result on frames the response was not learned from (k-fold over the calibration frames).
     offset_std_scale: float = 1.0
     angle_std_scale: float = 1.0
-    # The angle's deviation is also multiplied by 1 + angle_std_per_tilt * |fitted tilt| (0: not; files
-    # written before session 30 have no such field and keep the meaning their scale was learned with).
-    angle_std_per_tilt: float = 0.0
+    # The forms the scales were learned with (DeviationForm); files written before session 30 have none
+    # and keep the meaning their scales were learned with, the textbook (1, 1, 0).
+    offset_std_form: DeviationForm = DeviationForm()
+    angle_std_form: DeviationForm = DeviationForm()
 
     @property
     def knots(self) -> FloatArray:
@@ -128,6 +161,12 @@ class LearnedResponse:
         values["coefficients"] = tuple(tuple(float(c) for c in row) for row in values["coefficients"])  # type: ignore[attr-defined]
         shifts = values.get("cell_shifts_mm", ())
         values["cell_shifts_mm"] = tuple((float(dx), float(dy)) for dx, dy in shifts)  # type: ignore[attr-defined]
+        for key in ("offset_std_form", "angle_std_form"):
+            if key in values:
+                form = values[key]
+                if not isinstance(form, dict):
+                    raise InvalidValueError(f"learned response: {key} must be an object, got {form!r}")
+                values[key] = DeviationForm(**{k: float(v) for k, v in form.items()})
         if values["cell_shifts_mm"] and len(values["cell_shifts_mm"]) != len(values["gains"]):  # type: ignore[arg-type]
             raise InvalidValueError("learned response: cell_shifts_mm needs one (dx, dy) per gain")
         response = cls(**values)  # type: ignore[arg-type]
@@ -155,13 +194,15 @@ def learn_response(
     shift_prior_mm: float = 0.3,
     uncertainty_folds: int = 4,
     knot_spacing_mm: float = KNOT_SPACING_MM,
-    angle_std_per_tilt: float = ANGLE_STD_PER_TILT,
+    offset_std_form: DeviationForm = OFFSET_STD_FORM,
+    angle_std_form: DeviationForm = ANGLE_STD_FORM,
+    smooth_at_wire: bool = True,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
-    (N x 2 or more: offset_mm, angle_rad, ...). ``angle_std_per_tilt``: how the reported angle deviation
-    grows with the fitted tilt (:data:`ANGLE_STD_PER_TILT`); the deviations' scales are learned with it."""
-    if not angle_std_per_tilt >= 0.0:
-        raise InvalidValueError(f"angle_std_per_tilt must be >= 0, got {angle_std_per_tilt}")
+    (N x 2 or more: offset_mm, angle_rad, ...). ``offset_std_form``, ``angle_std_form``: how the reported
+    deviations are made (:class:`DeviationForm`); their scales are learned with them.
+    ``smooth_at_wire``: each function's slope is held at zero at |d| = 0 (off: a cusp there is allowed,
+    as before session 30)."""
     frames = np.asarray(frames_v, dtype=np.float64)
     pose = np.asarray(poses, dtype=np.float64)
     if frames.ndim != 2 or frames.shape[1] != layout.cell_count or pose.shape[0] != frames.shape[0]:
@@ -179,14 +220,24 @@ def learn_response(
     cos_t, sin_t = np.cos(pose[:, 1])[:, None], np.sin(pose[:, 1])[:, None]
     gains = np.ones(cells)
     # Start: one function, the frames' mean profile; the others small and distinct.
+    # The coefficients as free ones: with smooth_at_wire, the first equals the third, which makes each
+    # function's slope zero at |d| = 0 (a pad's deflection is smooth and even across the wire's line).
+    free = np.eye(m)
+    if smooth_at_wire:
+        free = free[:, 1:]
+        free[0, 1] = 1.0
     coef = np.zeros((functions, m))
-    flat = basis.reshape(n * cells, m)
-    coef[0] = np.linalg.lstsq(flat.T @ flat + 1e-3 * np.eye(m), flat.T @ frames.reshape(-1), rcond=None)[0]
+    flat = basis.reshape(n * cells, m) @ free
+    coef[0] = (
+        free @ np.linalg.lstsq(flat.T @ flat + 1e-3 * np.eye(free.shape[1]), flat.T @ frames.reshape(-1), rcond=None)[0]
+    )
     for j in range(1, functions):
         coef[j] = np.roll(coef[0], j) - np.roll(coef[0], -j)  # a different shape, to start from
         coef[j] *= 0.1 / max(np.abs(coef[j]).max(), 1e-12)
+        coef[j] = free @ np.linalg.lstsq(free, coef[j], rcond=None)[0]
     penalty = np.diff(np.eye(m), 2, axis=0)
-    penalty = penalty.T @ penalty
+    penalty = free.T @ penalty.T @ penalty @ free
+    free_all = np.kron(np.eye(functions), free)
     amplitudes = np.ones((n, functions))
     residual = math.nan
     for _ in range(rounds):
@@ -196,8 +247,10 @@ def learn_response(
             amplitudes[i] = np.linalg.lstsq(design[i], frames[i], rcond=None)[0]
         # Coefficients, with the amplitudes and gains held: rows (i, k), columns (j, m).
         rows = (gains[None, :, None, None] * amplitudes[:, None, :, None] * basis[:, :, None, :]).reshape(n * cells, -1)
+        rows = rows @ free_all
         lhs = rows.T @ rows + smoothing * n * np.kron(np.eye(functions), penalty)
-        coef = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rows.T @ frames.reshape(-1)).reshape(functions, m)
+        solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rows.T @ frames.reshape(-1))
+        coef = np.asarray(free_all @ solved, dtype=np.float64).reshape(functions, m)
         predicted = np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
         gains = np.sum(frames * predicted, axis=0) / np.maximum(np.sum(predicted * predicted, axis=0), 1e-12)
         gains /= np.mean(gains)
@@ -249,8 +302,10 @@ def learn_response(
             shift_prior_mm,
             0,
             knot_spacing_mm,
+            smooth_at_wire=smooth_at_wire,
         )
-        estimator = LearnedWireEstimator(dataclasses.replace(partial, angle_std_per_tilt=angle_std_per_tilt), layout)
+        forms = dataclasses.replace(partial, offset_std_form=offset_std_form, angle_std_form=angle_std_form)
+        estimator = LearnedWireEstimator(forms, layout)
         for frame, truth in zip(frames[held], pose[held], strict=True):
             fit = estimator.estimate(frame)
             if fit.in_contact and fit.offset_std_mm > 0 and fit.angle_std_rad > 0:
@@ -267,7 +322,8 @@ def learn_response(
         response,
         offset_std_scale=float(offset_q / 2.0),
         angle_std_scale=float(angle_q / 2.0),
-        angle_std_per_tilt=angle_std_per_tilt,
+        offset_std_form=offset_std_form,
+        angle_std_form=angle_std_form,
     )
 
 
@@ -370,9 +426,10 @@ class LearnedWireEstimator:
             self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv, self.iterations, self.starts,
             self.start_iterations, self._tilt_weight, TILT_PER_MM, self._enough_rms_v, out,
         )  # fmt: skip
-        offset, angle, offset_std, angle_std, rms, tilt = (float(v) for v in out)
-        offset_std *= self.response.offset_std_scale
-        angle_std *= self.response.angle_std_scale * (1.0 + self.response.angle_std_per_tilt * abs(tilt))
+        offset, angle, offset_geometry, angle_geometry, rms, tilt = (float(v) for v in out)
+        response = self.response
+        offset_std = response.offset_std_scale * response.offset_std_form.shape(offset_geometry, rms, tilt)
+        angle_std = response.angle_std_scale * response.angle_std_form.shape(angle_geometry, rms, tilt)
         # The same line with the angle turned by pi has the opposite offset (and runs the other way).
         turns = math.floor((angle + math.pi / 2) / math.pi)
         angle -= turns * math.pi
@@ -510,7 +567,8 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
     dv, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
     start_iterations, tilt_weight, tilt_per_mm, enough_rms_v, out,
 ):  # fmt: skip
-    """out = (offset, angle, offset std, angle std, rms residual, load tilt): the coarse grid's projected cost, then
+    """out = (offset, angle, offset and angle deviations per volt of rms residual, rms residual, load tilt): the
+    coarse grid's projected cost, then
     Gauss-Newton from each of its ``starts`` best poses that are not neighbours on the grid; the lowest
     cost wins (a narrow response has narrow valleys that one start can miss)."""
     total = dv @ dv
@@ -691,7 +749,8 @@ def _gauss_newton(  # type: ignore[no-untyped-def]
     if not covariance:
         return
     dof = max(n - p - m, 1)
-    sigma2 = squares / dof
+    # Deviations per volt of rms residual: times the rms, the textbook sqrt(squares / dof * inverse).
+    per_rms2 = n / dof
     # The pose's covariance: the inverse normal matrix (the tilt's prior included), its first 2 x 2.
     for i in range(p):
         for col in range(p):
@@ -706,7 +765,7 @@ def _gauss_newton(  # type: ignore[no-untyped-def]
             move[col] = 1.0 if col == i else 0.0
         inverse[:, :] = normal
         if _solve_symmetric(inverse, move, p) and move[i] > 0.0:
-            out[2 + i] = math.sqrt(sigma2 * move[i])
+            out[2 + i] = math.sqrt(per_rms2 * move[i])
 
 
 def warm_up() -> None:

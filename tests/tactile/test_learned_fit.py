@@ -110,40 +110,88 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
         LearnedWireEstimator(response, tilt_prior=-1.0)
 
 
-def test_the_angle_deviation_widens_with_the_fitted_tilt_and_its_scale_is_learned_with_it(thick_layer_rig):
-    """The reported angle deviation is the fit's own times 1 + angle_std_per_tilt * |tilt| (the offset's is
-    not touched); learn_response records the factor and learns the scale with it; a calibration written
-    without the field keeps its old meaning (no factor), and a negative factor is refused."""
+def test_the_reported_deviations_follow_their_forms_and_grow_with_misfit_and_tilt(thick_layer_rig):
+    """A reported deviation is scale * g**a * r**b * (1 + c |tilt|), g the textbook deviation over the rms
+    residual r; a noisier frame of the same pose gets wider deviations (the residual's exponent is above
+    zero), and so does a more tilted load. A calibration written before the forms existed keeps the
+    textbook form; a bad form is refused."""
     import dataclasses
 
-    from remodel_tactile.learned_fit import ANGLE_STD_PER_TILT, LearnedResponse
+    from remodel_tactile.learned_fit import ANGLE_STD_FORM, OFFSET_STD_FORM, DeviationForm, LearnedResponse
 
     response, _ = thick_layer_rig
-    assert response.angle_std_per_tilt == ANGLE_STD_PER_TILT > 0
-    plain = dataclasses.replace(response, angle_std_per_tilt=0.0)
-    estimator, untouched = LearnedWireEstimator(response), LearnedWireEstimator(plain)
+    assert response.offset_std_form == OFFSET_STD_FORM and response.angle_std_form == ANGLE_STD_FORM
+    shipped = dataclasses.replace(response, offset_std_scale=1.0, angle_std_scale=1.0)
+    textbook = dataclasses.replace(shipped, offset_std_form=DeviationForm(), angle_std_form=DeviationForm())
+    estimator, plain = LearnedWireEstimator(shipped), LearnedWireEstimator(textbook)
     x, y = estimator._x, estimator._y
-    along = x * np.cos(0.02) + y * np.sin(0.02)
-    frame = (estimator._design(np.array(0.3), np.array(0.02)) @ np.array([1.0, 0.1])) * (1 + 0.3 * along / 10)
-    fit, fit_plain = estimator.estimate(frame), untouched.estimate(frame)
-    assert abs(fit.load_tilt) > 0.05 and fit.angle_rad == fit_plain.angle_rad
-    assert fit.angle_std_rad == pytest.approx(fit_plain.angle_std_rad * (1 + ANGLE_STD_PER_TILT * abs(fit.load_tilt)))
-    assert fit.offset_std_mm == fit_plain.offset_std_mm
-    old_file = {k: v for k, v in dataclasses.asdict(response).items() if k != "angle_std_per_tilt"}
-    assert LearnedResponse.from_dict(old_file).angle_std_per_tilt == 0.0
-    with pytest.raises(InvalidValueError, match="angle_std_per_tilt"):
-        learn_response(np.zeros((30, 25)), np.zeros((30, 2)), angle_std_per_tilt=-1.0)
+    rng = np.random.default_rng(2)
+
+    def frame(tilt, noise_v):
+        along = x * np.cos(0.02) + y * np.sin(0.02)
+        clean = (estimator._design(np.array(0.3), np.array(0.02)) @ np.array([1.0, 0.1])) * (1 + tilt * along / 10)
+        return clean + rng.normal(0.0, noise_v, clean.shape)
+
+    for tilt, noise_v in ((0.0, 0.005), (0.3, 0.005), (0.0, 0.02)):
+        dv = frame(tilt, noise_v)
+        fit, fit_plain = estimator.estimate(dv), plain.estimate(dv)
+        assert fit.offset_mm == fit_plain.offset_mm and fit.rms_residual_v > 0
+        for form, std, std_plain in (
+            (OFFSET_STD_FORM, fit.offset_std_mm, fit_plain.offset_std_mm),
+            (ANGLE_STD_FORM, fit.angle_std_rad, fit_plain.angle_std_rad),
+        ):
+            assert std == pytest.approx(form.shape(std_plain / fit.rms_residual_v, fit.rms_residual_v, fit.load_tilt))
+    even, tilted, noisy = (estimator.estimate(frame(t, n)) for t, n in ((0.0, 0.005), (0.3, 0.005), (0.0, 0.02)))
+    assert abs(tilted.load_tilt) > abs(even.load_tilt) + 0.05
+    assert tilted.angle_std_rad > even.angle_std_rad and tilted.offset_std_mm > even.offset_std_mm
+    assert noisy.offset_std_mm > even.offset_std_mm and noisy.angle_std_rad > even.angle_std_rad
+    old_file = {k: v for k, v in dataclasses.asdict(response).items() if not k.endswith("_std_form")}
+    assert LearnedResponse.from_dict(old_file).angle_std_form == DeviationForm()
+    with pytest.raises(InvalidValueError, match="positive exponents"):
+        DeviationForm(0.0, 1.0)
+    with pytest.raises(InvalidValueError, match="offset_std_form must be an object"):
+        LearnedResponse.from_dict({**old_file, "offset_std_form": [1, 1, 0]})
 
 
-def test_the_angle_scale_is_learned_with_the_tilt_factor():
-    """Learned without the factor, the same frames give the same offset scale and a wider angle scale (the
-    held-out frames' fitted tilts widen their deviations, so less scale is needed)."""
+def test_the_response_is_flat_at_the_wire_and_that_helps_a_narrow_finger_near_the_goal():
+    """Each learned function has zero slope at |d| = 0 (its first spline coefficient equals its third);
+    allowed a cusp there, the thin layer's near-goal offsets are worse."""
+    options = RigOptions(seed=0, pose_count=300, finger_model="thin_layer")
+    poses, frames = record_device_fingers(["F001"], options)["F001"]
+    table = np.array([[p.offset_mm, p.angle_rad] for p in poses])
+    smooth = learn_response(frames, table, uncertainty_folds=0)
+    cusped = learn_response(frames, table, uncertainty_folds=0, smooth_at_wire=False)
+    for row in smooth.coefficients:
+        assert row[0] == pytest.approx(row[2], abs=1e-12)
+    assert max(abs(row[0] - row[2]) for row in cusped.coefficients) > 1e-3
+    finger = make_finger_model("thin_layer", seed=0)
+    rng = np.random.default_rng(4)
+    rest = counts_to_volts(np.mean([finger.sample_counts(NO_CONTACT, rng) for _ in range(50)], axis=0))
+    errors = {"smooth": [], "cusped": []}
+    estimators = {"smooth": LearnedWireEstimator(smooth), "cusped": LearnedWireEstimator(cusped)}
+    for _ in range(60):
+        truth = WireContact(offset_mm=rng.uniform(-1, 1), angle_rad=rng.uniform(-0.05, 0.05), force_n=rng.uniform(1, 4))
+        frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
+        for name, estimator in estimators.items():
+            errors[name].append(abs(estimator.estimate(frame).offset_mm - truth.offset_mm))
+    assert np.mean(errors["smooth"]) < 0.9 * np.mean(errors["cusped"])
+
+
+def test_the_scales_are_learned_for_the_forms_given():
+    """The deviations' scales are learned with the forms they go with: on its own held-out frames each
+    form's scale puts about 95 % of the errors inside 2 sigma, so different forms get different scales,
+    and the response records the forms."""
+    from remodel_tactile.learned_fit import DeviationForm
+
     options = RigOptions(seed=0, pose_count=200, finger_model="thick_layer")
     poses, frames = record_device_fingers(["F001"], options)["F001"]
     table = np.array([[p.offset_mm, p.angle_rad] for p in poses])
-    with_factor, without = learn_response(frames, table), learn_response(frames, table, angle_std_per_tilt=0.0)
-    assert with_factor.offset_std_scale == without.offset_std_scale
-    assert with_factor.angle_std_scale < 0.95 * without.angle_std_scale
+    textbook = DeviationForm()
+    shipped = learn_response(frames, table)
+    plain = learn_response(frames, table, offset_std_form=textbook, angle_std_form=textbook)
+    assert plain.offset_std_form == plain.angle_std_form == textbook
+    assert shipped.offset_std_scale != pytest.approx(plain.offset_std_scale, rel=0.05)
+    assert shipped.angle_std_scale != pytest.approx(plain.angle_std_scale, rel=0.05)
 
 
 def test_contacts_whose_load_varies_along_the_wire_keep_their_angle():
