@@ -45,7 +45,7 @@ precision (they only rank the starts).
 Choices made on a validation split (contacts of seed 777, not the benchmark's test contacts): learned
 shifts, 0.5 mm knots, six starts of two iterations, the tilt in the final fit only (the starts' fits
 keep an even load), its prior and when the starts stop, the functions' zero slope at the wire's line
-and the angle deviation's factor in the tilt (docs/BENCHMARKS.md).
+and the deviations' forms (docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -140,8 +140,8 @@ class LearnedResponse:
     rms_residual_v: float = 0.0
     # Each cell's learned shift from its nominal place, (dx, dy) mm; empty: the nominal places.
     cell_shifts_mm: tuple[tuple[float, float], ...] = ()
-    # What the fit's own standard deviations are multiplied by, so that 95 % of the errors fall inside
-    # twice the result on frames the response was not learned from (k-fold over the calibration frames).
+    # What each deviation's form (below) is multiplied by, so that 95 % of the errors fall inside twice
+    # the result on frames the response was not learned from (k-fold over the calibration frames).
     offset_std_scale: float = 1.0
     angle_std_scale: float = 1.0
     # The forms the scales were learned with (DeviationForm); files written before session 30 have none
@@ -219,13 +219,13 @@ def learn_response(
     shifts = np.zeros((cells, 2))
     cos_t, sin_t = np.cos(pose[:, 1])[:, None], np.sin(pose[:, 1])[:, None]
     gains = np.ones(cells)
-    # Start: one function, the frames' mean profile; the others small and distinct.
-    # The coefficients as free ones: with smooth_at_wire, the first equals the third, which makes each
-    # function's slope zero at |d| = 0 (a pad's deflection is smooth and even across the wire's line).
+    # Each function's coefficients = free @ its free ones: with smooth_at_wire the first equals the
+    # third, which makes the slope zero at |d| = 0 (a pad's deflection is smooth across the wire's line).
     free = np.eye(m)
     if smooth_at_wire:
         free = free[:, 1:]
         free[0, 1] = 1.0
+    # Start: one function, the frames' mean profile; the others small and distinct.
     coef = np.zeros((functions, m))
     flat = basis.reshape(n * cells, m) @ free
     coef[0] = (
