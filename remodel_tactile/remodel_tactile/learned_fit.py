@@ -11,9 +11,12 @@ its nominal place (photo-reflectors are not placed exactly), g_k a per-cell gain
 response functions of the distance's size |d| (cubic B-splines over 0..15 mm, learned; even in d, so
 that no mix of them can mimic a shifted wire, and flat at d = 0, as a pad's deflection is smooth across
 the wire's line: a function of |d| with a slope at 0 has a cusp there, which biased fits whose wire lay
-along a row of cells, near the grasp goal most of all), and a_1..a_J the frame's amplitudes (free per frame:
+along a row of cells, near the grasp goal most of all), and a_1..a_J the frame's amplitudes (per frame:
 force, diameter and saturation change the shape, which J = 2 functions follow; with 3, a mix could
-stand in for a wire elsewhere).
+stand in for a wire elsewhere). The amplitudes are held near those the recording had, by a Gaussian
+prior with the recording's mean and covariance of them: left free, on a finger whose cells saturate,
+ten to twenty times any second amplitude the recording had let the pair stand in for a wire 2 mm
+further out (offsets past 4 mm on sim_serial.foundation_finger's saturating design).
 
 :func:`learn_response` fits g, B and the shifts to a recording by alternating least squares (a per
 frame with the rest held; B with a, g held, smoothed by a second-difference penalty; g with a, B held;
@@ -45,7 +48,8 @@ precision (they only rank the starts).
 Choices made on a validation split (contacts of seed 777, not the benchmark's test contacts): learned
 shifts, 0.5 mm knots, six starts of two iterations, the tilt in the final fit only (the starts' fits
 keep an even load), its prior and when the starts stop, the functions' zero slope at the wire's line
-and the deviations' forms (docs/BENCHMARKS.md).
+and the deviations' forms; the amplitudes' prior's weight on the same contacts and on fingers that are not
+the presets (bench/foreign_fingers.py; docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -72,6 +76,13 @@ TILT_PRIOR = 0.003
 # validation split (1.0 against 0, 0.8, 1.5, 2 and 3: 30 % less time, the same errors but for the
 # profile finger's offset over the whole range, 0.024 -> 0.028 mm).
 ENOUGH_RMS_FACTOR = 1.0
+# The frame's amplitudes are held near those the calibration frames had (a Gaussian prior, their mean and
+# covariance, weighted by this times the calibration's squared misfit per cell): free amplitudes let a
+# large multiple of the second function stand in for a wire a few mm away on a finger whose cells
+# saturate (an amplitude 10 to 20 times any the recording had, at offsets past 4 mm). Chosen on the
+# validation contacts (seeds 777 and 778) of the presets and of bench/foreign_fingers.py's designs: 1
+# against 0, 3 and 10 (3 and 10 bias the profile and thick-layer fingers; docs/BENCHMARKS.md).
+AMPLITUDE_PRIOR_WEIGHT = 1.0
 
 
 @dataclass(frozen=True)
@@ -148,6 +159,10 @@ class LearnedResponse:
     # and keep the meaning their scales were learned with, the textbook (1, 1, 0).
     offset_std_form: DeviationForm = DeviationForm()
     angle_std_form: DeviationForm = DeviationForm()
+    # The frame's amplitudes' prior: adds (a - mean)^T precision (a - mean) to the fit's sum of squared
+    # residuals (volts^2); empty (files written before session 31): amplitudes free.
+    amplitude_mean: tuple[float, ...] = ()
+    amplitude_precision: tuple[tuple[float, ...], ...] = ()
 
     @property
     def knots(self) -> FloatArray:
@@ -161,6 +176,11 @@ class LearnedResponse:
         values["coefficients"] = tuple(tuple(float(c) for c in row) for row in values["coefficients"])  # type: ignore[attr-defined]
         shifts = values.get("cell_shifts_mm", ())
         values["cell_shifts_mm"] = tuple((float(dx), float(dy)) for dx, dy in shifts)  # type: ignore[attr-defined]
+        values["amplitude_mean"] = tuple(float(a) for a in values.get("amplitude_mean", ()))  # type: ignore[attr-defined]
+        values["amplitude_precision"] = tuple(
+            tuple(float(v) for v in row)
+            for row in values.get("amplitude_precision", ())  # type: ignore[attr-defined]
+        )
         for key in ("offset_std_form", "angle_std_form"):
             if key in values:
                 form = values[key]
@@ -173,6 +193,16 @@ class LearnedResponse:
         expected = len(response.knots) + 2
         if not response.coefficients or any(len(row) != expected for row in response.coefficients):
             raise InvalidValueError(f"learned response: each function needs {expected} spline coefficients")
+        functions = len(response.coefficients)
+        if response.amplitude_mean or response.amplitude_precision:
+            precision = np.asarray(response.amplitude_precision, dtype=np.float64)
+            if len(response.amplitude_mean) != functions or precision.shape != (functions, functions):
+                raise InvalidValueError(
+                    f"learned response: amplitude_mean needs {functions} values and amplitude_precision "
+                    f"{functions} x {functions}"
+                )
+            if not np.allclose(precision, precision.T) or np.linalg.eigvalsh(precision).min() <= 0.0:
+                raise InvalidValueError("learned response: amplitude_precision must be symmetric positive definite")
         return response
 
 
@@ -197,12 +227,16 @@ def learn_response(
     offset_std_form: DeviationForm = OFFSET_STD_FORM,
     angle_std_form: DeviationForm = ANGLE_STD_FORM,
     smooth_at_wire: bool = True,
+    amplitude_prior_weight: float = AMPLITUDE_PRIOR_WEIGHT,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
     (N x 2 or more: offset_mm, angle_rad, ...). ``offset_std_form``, ``angle_std_form``: how the reported
     deviations are made (:class:`DeviationForm`); their scales are learned with them.
     ``smooth_at_wire``: each function's slope is held at zero at |d| = 0 (off: a cusp there is allowed,
-    as before session 30)."""
+    as before session 30). ``amplitude_prior_weight``: how strongly a frame's amplitudes are held near
+    the recording's (:data:`AMPLITUDE_PRIOR_WEIGHT`; 0: free)."""
+    if not amplitude_prior_weight >= 0.0:
+        raise InvalidValueError(f"amplitude_prior_weight must be >= 0, got {amplitude_prior_weight}")
     frames = np.asarray(frames_v, dtype=np.float64)
     pose = np.asarray(poses, dtype=np.float64)
     if frames.ndim != 2 or frames.shape[1] != layout.cell_count or pose.shape[0] != frames.shape[0]:
@@ -276,6 +310,18 @@ def learn_response(
             )
             predicted = np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
         residual = float(np.sqrt(np.mean((frames - gains * predicted) ** 2)))
+    prior_mean: tuple[float, ...] = ()
+    prior_precision: tuple[tuple[float, ...], ...] = ()
+    if amplitude_prior_weight > 0.0:
+        # The amplitudes each frame has at its known pose under the final response; their spread sets
+        # the prior (a small floor keeps the covariance invertible where a function hardly varies).
+        design = gains[None, :, None] * (basis @ coef.T)
+        final = np.array([np.linalg.lstsq(design[i], frames[i], rcond=None)[0] for i in range(n)])
+        covariance = np.atleast_2d(np.cov(final.T)) + 1e-6 * np.eye(functions)
+        precision = amplitude_prior_weight * residual**2 * np.linalg.inv(covariance)
+        precision = 0.5 * (precision + precision.T)
+        prior_mean = tuple(float(a) for a in final.mean(axis=0))
+        prior_precision = tuple(tuple(float(v) for v in row) for row in precision)
     response = LearnedResponse(
         tuple(float(g) for g in gains),
         tuple(tuple(float(c) for c in row) for row in coef),
@@ -283,6 +329,8 @@ def learn_response(
         frames_used=n,
         rms_residual_v=residual,
         cell_shifts_mm=tuple((float(dx), float(dy)) for dx, dy in shifts) if learn_shifts else (),
+        amplitude_mean=prior_mean,
+        amplitude_precision=prior_precision,
     )
     if uncertainty_folds < 2 or n < 10 * uncertainty_folds:
         return response
@@ -303,6 +351,7 @@ def learn_response(
             0,
             knot_spacing_mm,
             smooth_at_wire=smooth_at_wire,
+            amplitude_prior_weight=amplitude_prior_weight,
         )
         forms = dataclasses.replace(partial, offset_std_form=offset_std_form, angle_std_form=angle_std_form)
         estimator = LearnedWireEstimator(forms, layout)
@@ -396,15 +445,30 @@ class LearnedWireEstimator:
         angles = np.arange(-1.5, 1.5 + 1e-9, grid_angle_step_rad)
         self._grid = np.array([(o, a) for o in offsets for a in angles])
         self._angles_per_offset = len(angles)
-        # The design of every grid pose and its inverse Gram matrix, computed once: G x K x J, G x J x J.
+        # The amplitudes' prior as J pseudo-cells, rows prior_rows (P = L^T L) with targets L mean: their
+        # squared residual is (a - mean)^T P (a - mean), so the fit stays a plain projection.
+        functions = self._coef.shape[0]
+        if response.amplitude_precision:
+            self._prior_rows = np.ascontiguousarray(np.linalg.cholesky(np.asarray(response.amplitude_precision)).T)
+            self._prior_targets = self._prior_rows @ np.asarray(response.amplitude_mean, dtype=np.float64)
+        else:
+            self._prior_rows = np.zeros((0, functions))
+            self._prior_targets = np.zeros(0)
+        self._augmented = np.zeros(layout.cell_count + self._prior_targets.size)
+        self._augmented[layout.cell_count :] = self._prior_targets
+        # The design of every grid pose and its inverse Gram matrix, computed once: G x K x J, G x J x J
+        # (the prior's pseudo-cells appended to K).
         design = self._design(self._grid[:, 0], self._grid[:, 1])
+        design = np.concatenate(
+            [design, np.broadcast_to(self._prior_rows, (design.shape[0], *self._prior_rows.shape))], axis=1
+        )
         # Stored (G * J) x K, pose-major: the grid's costs start with one matrix-vector product.
         self._grid_design = (
             np.ascontiguousarray(design.transpose(0, 2, 1)).reshape(-1, design.shape[1]).astype(np.float32)
         )
         gram = np.einsum("gkj,gkl->gjl", design, design)
         self._grid_gram_inv = np.ascontiguousarray(np.linalg.inv(gram + 1e-9 * np.eye(gram.shape[1])))
-        self._out = np.zeros(6)
+        self._out = np.zeros(7)
         # The kernel's switch: a negative weight leaves the tilt out.
         self._tilt_weight = tilt_prior if follow_load_tilt else -1.0
         # Starts stop once one explains the frame down to the misfit of the calibration frames.
@@ -418,15 +482,20 @@ class LearnedWireEstimator:
         """The wire on a frame (volts, offset removed). ``seed``: Algorithm 1's fit of the same frame,
         if the caller has it (only its contact decision is used)."""
         dv = np.ascontiguousarray(delta_v, dtype=np.float64)
+        if dv.shape != (self.layout.cell_count,):
+            raise InvalidValueError(f"a frame needs {self.layout.cell_count} cells, got shape {dv.shape}")
         if not (seed if seed is not None else self.seed.estimate(dv)).in_contact:
             return LearnedFit(False, 0.0, 0.0, math.nan, math.nan, 0.0, 0.0)
         out = self._out
+        augmented = self._augmented
+        augmented[: dv.size] = dv
         _learned_kernel(
-            dv, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm, self.response.span_mm,
-            self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv, self.iterations, self.starts,
-            self.start_iterations, self._tilt_weight, TILT_PER_MM, self._enough_rms_v, out,
+            augmented, self._prior_rows, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm,
+            self.response.span_mm, self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv,
+            self.iterations, self.starts, self.start_iterations, self._tilt_weight, TILT_PER_MM, self._enough_rms_v,
+            out,
         )  # fmt: skip
-        offset, angle, offset_geometry, angle_geometry, rms, tilt = (float(v) for v in out)
+        offset, angle, offset_geometry, angle_geometry, rms, tilt = (float(v) for v in out[:6])
         response = self.response
         offset_std = response.offset_std_scale * response.offset_std_form.shape(offset_geometry, rms, tilt)
         angle_std = response.angle_std_scale * response.angle_std_form.shape(angle_geometry, rms, tilt)
@@ -564,23 +633,31 @@ def _choose_starts(costs, angles_per_offset, chosen):  # type: ignore[no-untyped
 
 @compiled
 def _learned_kernel(  # type: ignore[no-untyped-def]
-    dv, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
+    dv, prior_rows, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
     start_iterations, tilt_weight, tilt_per_mm, enough_rms_v, out,
 ):  # fmt: skip
-    """out = (offset, angle, offset and angle deviations per volt of rms residual, rms residual, load tilt): the
-    coarse grid's projected cost, then
+    """out = (offset, angle, offset and angle deviations per volt of rms residual, rms residual, load tilt,
+    the fit's whole cost): the coarse grid's projected cost, then
     Gauss-Newton from each of its ``starts`` best poses that are not neighbours on the grid; the lowest
-    cost wins (a narrow response has narrow valleys that one start can miss)."""
+    cost wins (a narrow response has narrow valleys that one start can miss). dv holds the cells, then the
+    amplitudes' prior's targets (one per row of prior_rows, none without a prior)."""
     total = dv @ dv
+    cells = x.size
+    energy = 0.0
+    for k in range(cells):
+        energy += dv[k] * dv[k]
     count = grid.shape[0]
     costs = np.empty(count)
     _grid_costs(dv, total, grid_design, grid_gram_inv, costs)
     chosen = np.full(starts, -1)
     _choose_starts(costs, angles_per_offset, chosen)
     # A few iterations from each start, then the best on to convergence.
-    trial = np.empty(6)
-    scratch = _gauss_newton_scratch(x.size, coef.shape[0])
-    out[4] = np.inf
+    trial = np.empty(7)
+    scratch = _gauss_newton_scratch(dv.size, coef.shape[0])
+    # The prior's pseudo-cells: fixed rows of the design, not moved by the pose.
+    scratch[0][cells:, :] = prior_rows
+    scratch[1][cells:, :] = 0.0
+    out[6] = np.inf
     for c in range(starts):
         if chosen[c] < 0:
             break
@@ -601,12 +678,12 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
         _gauss_newton(
             dv, x, y, gains, coef, h, span, offset, angle, -1.0, tilt_per_mm, start_iterations, False, scratch, trial
         )
-        if trial[4] < out[4]:
+        if trial[6] < out[6]:
             out[:] = trial
         if out[4] <= enough_rms_v:
             break  # explained down to the finger's own misfit: no later start can do much better
     # The tilt's prior scales with the frame's energy (a fraction of it per unit tilt squared).
-    prior = tilt_weight * total if tilt_weight >= 0.0 else -1.0
+    prior = tilt_weight * energy if tilt_weight >= 0.0 else -1.0
     _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], prior, tilt_per_mm, iterations, True, scratch, out)
 
 
@@ -646,8 +723,9 @@ def _gauss_newton(  # type: ignore[no-untyped-def]
     """Gauss-Newton on (offset, angle) from the given pose; out as in _learned_kernel (the deviations
     only with ``covariance``, NaN without). With ``tilt_weight`` >= 0 a third unknown, the load's tilt
     along the wire (the response times 1 + tilt * u * tilt_per_mm, u the place along the wire), held
-    near 0 by a prior that adds tilt_weight * tilt^2 to the cost; its uncertainty widens the pose's."""
-    n, m = x.size, coef.shape[0]
+    near 0 by a prior that adds tilt_weight * tilt^2 to the cost; its uncertainty widens the pose's.
+    Rows of dv past the cells are the amplitudes' prior's pseudo-cells (their design rows set in scratch)."""
+    n, m, cells = dv.size, coef.shape[0], x.size
     p = 3 if tilt_weight >= 0.0 else 2
     prior = max(tilt_weight, 0.0)
     design, d_design, amplitudes, residual, trial_residual, gram, jacobian, normal, inverse, rhs, move, projection = (
@@ -664,7 +742,10 @@ def _gauss_newton(  # type: ignore[no-untyped-def]
         # follow the pose: Kaufman's variable-projection Jacobian). The tilt's factor also turns with
         # the angle (du/dangle = y cos t - x sin t).
         c, s = math.cos(angle), math.sin(angle)
-        for k in range(n):
+        for k in range(cells, n):
+            for col in range(p):
+                jacobian[k, col] = 0.0  # the prior's rows do not move with the pose (before projection)
+        for k in range(cells):
             slope = 0.0
             fitted = 0.0
             for j in range(m):
@@ -740,17 +821,18 @@ def _gauss_newton(  # type: ignore[no-untyped-def]
         if abs(move[0]) < 1e-5 and abs(move[1]) < 1e-6:
             iterations = _ + 1
     squares = 0.0
-    for k in range(n):
+    for k in range(cells):
         squares += residual[k] * residual[k]
     out[0], out[1] = offset, angle
     out[2] = out[3] = math.nan
-    out[4] = math.sqrt(squares / n)
+    out[4] = math.sqrt(squares / cells)
     out[5] = tilt
+    out[6] = cost
     if not covariance:
         return
-    dof = max(n - p - m, 1)
+    dof = max(cells - p - m, 1)
     # Deviations per volt of rms residual: times the rms, the textbook sqrt(squares / dof * inverse).
-    per_rms2 = n / dof
+    per_rms2 = cells / dof
     # The pose's covariance: the inverse normal matrix (the tilt's prior included), its first 2 x 2.
     for i in range(p):
         for col in range(p):

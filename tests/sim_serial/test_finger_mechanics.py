@@ -141,8 +141,14 @@ def test_the_virtual_board_sends_a_mechanical_fingers_counts():
 
 def test_the_simulated_fingers_share_no_import_with_the_estimators():
     """No inverse crime: the finger models do not import the estimators, nor the estimators them."""
-    estimators = {"remodel_tactile.wire_fit", "remodel_tactile.refined_fit"}
-    for path in (REPO / "sim_serial/sim_serial/finger_mechanics.py", REPO / "sim_serial/sim_serial/tactile_physics.py"):
+    estimators = {
+        "remodel_tactile.wire_fit",
+        "remodel_tactile.refined_fit",
+        "remodel_tactile.learned_fit",
+        "remodel_tactile.calibrated_estimate",
+    }
+    models = ("finger_mechanics.py", "tactile_physics.py", "foundation_finger.py")
+    for path in (REPO / "sim_serial/sim_serial" / name for name in models):
         imported = {
             (node.module if isinstance(node, ast.ImportFrom) else alias.name) or ""
             for node in ast.walk(ast.parse(path.read_text()))
@@ -150,5 +156,5 @@ def test_the_simulated_fingers_share_no_import_with_the_estimators():
             for alias in node.names
         }
         assert not imported & estimators, path.name
-    for name in ("wire_fit.py", "refined_fit.py"):
+    for name in ("wire_fit.py", "refined_fit.py", "learned_fit.py", "calibrated_estimate.py"):
         assert "sim_serial" not in (REPO / "remodel_tactile/remodel_tactile" / name).read_text()

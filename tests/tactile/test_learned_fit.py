@@ -55,18 +55,66 @@ def test_a_free_pad_is_no_contact_and_bad_input_is_refused(thick_layer_rig):
 
 
 def test_frames_made_by_a_learned_response_are_inverted_to_their_poses(thick_layer_rig):
-    """The compiled search finds the pose that made a noise-free frame of its own model, at any amplitudes."""
+    """The compiled search finds the pose that made a noise-free frame of its own model: at any amplitudes
+    with the amplitudes free, and at the prior's mean amplitudes with the prior."""
+    import dataclasses
+
     response, _ = thick_layer_rig
-    estimator = LearnedWireEstimator(response)
+    assert len(response.amplitude_mean) == 2  # learned with its prior (the default)
+    free = LearnedWireEstimator(dataclasses.replace(response, amplitude_mean=(), amplitude_precision=()))
+    with_prior = LearnedWireEstimator(response)
     rng = np.random.default_rng(3)
-    for _ in range(30):
+    for k in range(30):
         offset, angle = rng.uniform(-6, 6), rng.uniform(-0.6, 0.6)
-        design = estimator._design(np.array(offset), np.array(angle))
-        frame = design @ np.array([rng.uniform(0.6, 1.4), rng.uniform(-0.2, 0.2)])
-        fit = estimator.estimate(frame)
+        design = free._design(np.array(offset), np.array(angle))
+        if k % 2:
+            estimator, amplitudes = free, np.array([rng.uniform(0.6, 1.4), rng.uniform(-0.2, 0.2)])
+        else:
+            estimator, amplitudes = with_prior, np.array(response.amplitude_mean)
+        fit = estimator.estimate(design @ amplitudes)
         assert fit.in_contact
         assert fit.offset_mm == pytest.approx(offset, abs=1e-4) and fit.angle_rad == pytest.approx(angle, abs=1e-5)
         assert fit.rms_residual_v < 1e-6
+    with pytest.raises(InvalidValueError, match="25 cells"):
+        with_prior.estimate(np.zeros(24))
+
+
+def test_the_amplitude_prior_is_the_recordings_spread_and_keeps_a_saturating_finger_from_mimicry():
+    """The prior's mean and precision are those of the recording's amplitudes at their known poses. On a
+    finger of another family whose optics saturate (sim_serial.foundation_finger), free amplitudes let
+    a large multiple of the second function stand in for a wire 2 mm further out; with the prior, none."""
+    from remodel_tactile.learned_fit import AMPLITUDE_PRIOR_WEIGHT
+    from sim_serial.calibration_rig import random_poses
+    from sim_serial.foundation_finger import FOUNDATION_DESIGNS, FoundationFinger
+
+    finger = FoundationFinger(FOUNDATION_DESIGNS["foundation_saturating"], seed=3)
+    rng = np.random.default_rng(5)
+    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
+    rig = random_poses(300, rng)
+    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig], dtype=np.float64)
+    poses = np.array([[c.offset_mm, c.angle_rad] for c in rig])
+    response = learn_response(frames, poses, uncertainty_folds=0)
+    free = learn_response(frames, poses, uncertainty_folds=0, amplitude_prior_weight=0.0)
+    assert free.amplitude_mean == () and free.amplitude_precision == ()
+    design = LearnedWireEstimator(free)._design(poses[:, 0], poses[:, 1])
+    amplitudes = np.array([np.linalg.lstsq(d, f, rcond=None)[0] for d, f in zip(design, frames, strict=True)])
+    assert np.allclose(response.amplitude_mean, amplitudes.mean(axis=0))
+    expected = AMPLITUDE_PRIOR_WEIGHT * response.rms_residual_v**2 * np.linalg.inv(np.cov(amplitudes.T))
+    assert np.allclose(response.amplitude_precision, expected, rtol=1e-3)
+    errors: dict[str, list[float]] = {"prior": [], "free": []}
+    estimators = {"prior": LearnedWireEstimator(response), "free": LearnedWireEstimator(free)}
+    for _ in range(60):
+        truth = WireContact(
+            offset_mm=rng.choice([-1, 1]) * rng.uniform(4.0, 6.5),
+            angle_rad=rng.uniform(-0.1, 0.1),
+            force_n=rng.uniform(1, 4),
+            diameter_mm=float(rng.choice([1.0, 2.5, 3.5])),
+        )
+        frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
+        for name, estimator in estimators.items():
+            errors[name].append(abs(estimator.estimate(frame).offset_mm - truth.offset_mm))
+    assert np.mean(np.array(errors["free"]) > 1.0) > 0.05  # 17 % here: the failure is real
+    assert max(errors["prior"]) < 0.5 and np.mean(errors["prior"]) < 0.08  # 0.16 and 0.04 mm here
 
 
 def test_a_learned_response_survives_the_calibration_file_and_a_broken_one_is_refused(thick_layer_rig, tmp_path):
@@ -99,7 +147,9 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
     for _ in range(20):
         offset, angle, tilt = rng.uniform(-3, 3), rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4)
         along = x * np.cos(angle) + y * np.sin(angle)
-        frame = (estimator._design(np.array(offset), np.array(angle)) @ np.array([1.0, 0.1])) * (1 + tilt * along / 10)
+        # At the amplitudes' prior mean, so that the prior does not pull them (and the pose) away.
+        amplitudes = np.array(response.amplitude_mean)
+        frame = (estimator._design(np.array(offset), np.array(angle)) @ amplitudes) * (1 + tilt * along / 10)
         fit = estimator.estimate(frame)
         assert fit.offset_mm == pytest.approx(offset, abs=1e-3) and fit.angle_rad == pytest.approx(angle, abs=1e-4)
         assert fit.load_tilt == pytest.approx(tilt, abs=2e-3)
@@ -151,6 +201,28 @@ def test_the_reported_deviations_follow_their_forms_and_grow_with_misfit_and_til
         DeviationForm(0.0, 1.0)
     with pytest.raises(InvalidValueError, match="offset_std_form must be an object"):
         LearnedResponse.from_dict({**old_file, "offset_std_form": [1, 1, 0]})
+
+
+def test_the_amplitude_prior_survives_its_json_form_and_a_broken_one_is_refused(thick_layer_rig):
+    """The prior is read back as written; a file without it (written before session 31) leaves the
+    amplitudes free; a prior of the wrong shape or not positive definite is refused."""
+    import dataclasses
+    import json
+
+    from remodel_tactile.learned_fit import LearnedResponse
+
+    response, _ = thick_layer_rig
+    as_json = json.loads(json.dumps(dataclasses.asdict(response)))
+    assert LearnedResponse.from_dict(as_json) == response and response.amplitude_precision
+    old_file = {k: v for k, v in as_json.items() if not k.startswith("amplitude_")}
+    old = LearnedResponse.from_dict(old_file)
+    assert old.amplitude_mean == () and LearnedWireEstimator(old)._prior_rows.shape == (0, 2)
+    with pytest.raises(InvalidValueError, match="amplitude_precision must be symmetric positive definite"):
+        LearnedResponse.from_dict(as_json | {"amplitude_precision": [[1.0, 0.0], [0.0, -1.0]]})
+    with pytest.raises(InvalidValueError, match="amplitude_mean needs 2 values"):
+        LearnedResponse.from_dict(as_json | {"amplitude_mean": [1.0]})
+    with pytest.raises(InvalidValueError, match="amplitude_prior_weight"):
+        learn_response(np.zeros((30, 25)), np.zeros((30, 2)), amplitude_prior_weight=-1.0)
 
 
 def test_the_response_is_flat_at_the_wire_and_that_helps_a_narrow_finger_near_the_goal():
