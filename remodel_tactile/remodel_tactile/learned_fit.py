@@ -457,16 +457,13 @@ class LearnedWireEstimator:
         self._augmented = np.zeros(layout.cell_count + self._prior_targets.size)
         self._augmented[layout.cell_count :] = self._prior_targets
         # The design of every grid pose and its inverse Gram matrix, computed once: G x K x J, G x J x J
-        # (the prior's pseudo-cells appended to K).
+        # (the prior's pseudo-cells add P to every Gram matrix and P mean to every projection).
         design = self._design(self._grid[:, 0], self._grid[:, 1])
-        design = np.concatenate(
-            [design, np.broadcast_to(self._prior_rows, (design.shape[0], *self._prior_rows.shape))], axis=1
-        )
         # Stored (G * J) x K, pose-major: the grid's costs start with one matrix-vector product.
         self._grid_design = (
             np.ascontiguousarray(design.transpose(0, 2, 1)).reshape(-1, design.shape[1]).astype(np.float32)
         )
-        gram = np.einsum("gkj,gkl->gjl", design, design)
+        gram = np.einsum("gkj,gkl->gjl", design, design) + self._prior_rows.T @ self._prior_rows
         self._grid_gram_inv = np.ascontiguousarray(np.linalg.inv(gram + 1e-9 * np.eye(gram.shape[1])))
         self._out = np.zeros(7)
         # The kernel's switch: a negative weight leaves the tilt out.
@@ -597,9 +594,10 @@ def _project(dv, design, gram, amplitudes, residual):  # type: ignore[no-untyped
 
 
 @compiled_fast
-def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[no-untyped-def]
-    """costs[g]: the least-squares residual of dv at grid pose g, from its design ((G * J) x K, pose-major)
-    and inverse Gram matrix (G x J x J)."""
+def _grid_costs(dv, total, grid_design, grid_gram_inv, prior_rhs, costs):  # type: ignore[no-untyped-def]
+    """costs[g]: the least-squares residual of dv (the K cells) at grid pose g, from its design ((G * J) x K,
+    pose-major) and inverse Gram matrix (G x J x J); ``prior_rhs`` (J) is the amplitudes' prior's part of
+    every projection, the same at every pose (zeros without a prior; ``total`` includes its energy)."""
     count, m = grid_gram_inv.shape[0], grid_gram_inv.shape[1]
     # One BLAS matrix-vector product, G * J dot products of K cells, in single precision: the grid
     # only ranks the poses to start from (half the memory to stream, the largest part of a frame's time).
@@ -608,7 +606,7 @@ def _grid_costs(dv, total, grid_design, grid_gram_inv, costs):  # type: ignore[n
         explained = 0.0
         for j in range(m):
             for i in range(m):
-                explained += rhs[g * m + j] * grid_gram_inv[g, j, i] * rhs[g * m + i]
+                explained += (rhs[g * m + j] + prior_rhs[j]) * grid_gram_inv[g, j, i] * (rhs[g * m + i] + prior_rhs[i])
         costs[g] = total - explained
 
 
@@ -648,7 +646,12 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
         energy += dv[k] * dv[k]
     count = grid.shape[0]
     costs = np.empty(count)
-    _grid_costs(dv, total, grid_design, grid_gram_inv, costs)
+    functions = coef.shape[0]
+    prior_rhs = np.zeros(functions)  # P mean = L^T (L mean): the prior rows against their targets
+    for i in range(dv.size - cells):
+        for j in range(functions):
+            prior_rhs[j] += prior_rows[i, j] * dv[cells + i]
+    _grid_costs(dv[:cells], total, grid_design, grid_gram_inv, prior_rhs, costs)
     chosen = np.full(starts, -1)
     _choose_starts(costs, angles_per_offset, chosen)
     # A few iterations from each start, then the best on to convergence.
