@@ -147,14 +147,19 @@ def test_the_simulated_fingers_share_no_import_with_the_estimators():
         "remodel_tactile.learned_fit",
         "remodel_tactile.calibrated_estimate",
     }
-    models = ("finger_mechanics.py", "tactile_physics.py", "foundation_finger.py")
-    for path in (REPO / "sim_serial/sim_serial" / name for name in models):
-        imported = {
+
+    def imports(path):  # type: ignore[no-untyped-def]
+        return {
             (node.module if isinstance(node, ast.ImportFrom) else alias.name) or ""
             for node in ast.walk(ast.parse(path.read_text()))
             if isinstance(node, ast.Import | ast.ImportFrom)
             for alias in node.names
         }
-        assert not imported & estimators, path.name
+
+    models = ("finger_mechanics.py", "tactile_physics.py", "foundation_finger.py")
+    for path in (REPO / "sim_serial/sim_serial" / name for name in models):
+        assert not imports(path) & estimators, path.name
+    # The estimators import nothing of the simulator (their docs may name it).
     for name in ("wire_fit.py", "refined_fit.py", "learned_fit.py", "calibrated_estimate.py"):
-        assert "sim_serial" not in (REPO / "remodel_tactile/remodel_tactile" / name).read_text()
+        imported = imports(REPO / "remodel_tactile/remodel_tactile" / name)
+        assert imported and not any(m.split(".")[0] == "sim_serial" for m in imported), name
