@@ -4,10 +4,11 @@ Issue 14's targets will be checked on a finger model nobody on the project wrote
 for that as well as the project can: fingers of another family (sim_serial.foundation_finger: a pad
 on an elastic foundation, crowned, with exponential optics, diagonal crosstalk and a common drift)
 and mechanical designs whose constants lie outside the presets' (sim_serial.finger_mechanics). Each is
-calibrated as tactile_calibrate does (calibrate_finger on --calibration-poses rig poses, sampled
-in-process, not through a pty), then tested on --contacts fresh contacts over the whole range and
---near-goal-contacts near the grasp goal; offset and angle MAE and p95, and the share of errors inside
-the reported 2 sigma, against issue 14's targets.
+calibrated as tactile_calibrate calibrates the learned estimator (learn_response, the part of
+calibrate_finger it uses, on --calibration-poses rig poses, sampled in-process, not through a pty),
+then tested on --contacts fresh contacts over the whole range and --near-goal-contacts near the grasp
+goal; offset and angle MAE and p95, and the share of errors inside the reported 2 sigma, against
+issue 14's targets.
 
 These designs are a validation set, not a test: the amplitude prior's weight
 (remodel_tactile.learned_fit.AMPLITUDE_PRIOR_WEIGHT) was chosen on them and on the presets' validation
@@ -84,7 +85,7 @@ def measure(design: str, args: argparse.Namespace) -> dict[str, float]:
     rig = random_poses(args.calibration_poses, rng)
     frames = np.array([frame(c) - rest for c in rig])
     poses = np.array([[c.offset_mm, c.angle_rad] for c in rig])
-    # What calibrate_finger learns for the learned estimator (tactile_calibrate), with the weight asked for.
+    # What calibrate_finger learns for the learned estimator, with the prior's weight asked for.
     estimator = LearnedWireEstimator(learn_response(frames, poses, amplitude_prior_weight=args.amplitude_prior_weight))
     result: dict[str, float] = {}
     for region, truth in (

@@ -450,12 +450,12 @@ class LearnedWireEstimator:
         functions = self._coef.shape[0]
         if response.amplitude_precision:
             self._prior_rows = np.ascontiguousarray(np.linalg.cholesky(np.asarray(response.amplitude_precision)).T)
-            self._prior_targets = self._prior_rows @ np.asarray(response.amplitude_mean, dtype=np.float64)
         else:
             self._prior_rows = np.zeros((0, functions))
-            self._prior_targets = np.zeros(0)
-        self._augmented = np.zeros(layout.cell_count + self._prior_targets.size)
-        self._augmented[layout.cell_count :] = self._prior_targets
+        # The frame's cells, then the prior's targets (fixed): the kernel's input, filled per frame.
+        self._augmented = np.zeros(layout.cell_count + self._prior_rows.shape[0])
+        if response.amplitude_precision:
+            self._augmented[layout.cell_count :] = self._prior_rows @ np.asarray(response.amplitude_mean)
         # The design of every grid pose and its inverse Gram matrix, computed once: G x K x J, G x J x J
         # (the prior's pseudo-cells add P to every Gram matrix and P mean to every projection).
         design = self._design(self._grid[:, 0], self._grid[:, 1])
