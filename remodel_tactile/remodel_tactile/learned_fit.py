@@ -18,9 +18,17 @@ prior with the recording's mean and covariance of them: left free, on a finger w
 ten to twenty times any second amplitude the recording had let the pair stand in for a wire 2 mm
 further out (offsets past 4 mm on sim_serial.foundation_finger's saturating design).
 
+A cell's reading also carries a share of its neighbours' signals (light from a neighbour's emitter, a
+pad that couples them): readings = (I + sum_p c_p N_p) signals over four kinds of neighbour (row,
+column, diagonal, anti-diagonal; :func:`neighbour_pairs`). The shares c_p are learned with the
+response and taken out of every frame before its fit. Inside the pad a symmetric leak only widens the
+response, which the functions absorb; at the pad's edges and for a wire at an angle it does not, and
+there it biased the fit (12 % crosstalk, bench/foreign_fingers.py: 0.035 -> 0.029 mm near the goal).
+
 :func:`learn_response` fits g, B and the shifts to a recording by alternating least squares (a per
 frame with the rest held; B with a, g held, smoothed by a second-difference penalty; g with a, B held;
-each cell's shift by a Gauss-Newton step on its own residuals, shrunk toward the nominal place). It
+each cell's shift by a Gauss-Newton step on its own residuals, shrunk toward the nominal place; the
+neighbours' shares with B, in one step). It
 then learns how far to trust the fit's own standard deviations: k-fold over the recording, the 95th
 percentile of |error| / reported deviation on held-out frames sets a scale, so that about 95 % of the
 errors fall inside the reported 2 sigma on a finger like the recorded one. The deviations follow the
@@ -83,6 +91,13 @@ ENOUGH_RMS_FACTOR = 1.0
 # validation contacts (seeds 777 and 778) of the presets and of bench/foreign_fingers.py's designs: 1
 # against 0, 3 and 10 (3 and 10 bias the profile and thick-layer fingers; docs/BENCHMARKS.md).
 AMPLITUDE_PRIOR_WEIGHT = 1.0
+# The neighbours' light in each cell's reading is learned with the response (:func:`neighbour_pairs`),
+# held toward none by a ridge of this share of its columns' mean energy: chosen on the validation
+# contacts (seeds 777 and 778) of the presets and of bench/foreign_fingers.py's designs, 0.003 against 0
+# and 0.01 (docs/BENCHMARKS.md).
+CROSSTALK_RIDGE = 0.003
+# A learned share of a neighbour's signal is kept inside +-this (the mixing stays far from singular).
+MAX_NEIGHBOUR_LEAK = 0.2
 
 
 @dataclass(frozen=True)
@@ -163,6 +178,10 @@ class LearnedResponse:
     # residuals (volts^2); empty (files written before session 31): amplitudes free.
     amplitude_mean: tuple[float, ...] = ()
     amplitude_precision: tuple[tuple[float, ...], ...] = ()
+    # The share of each kind of neighbour's signal in a cell's reading (row, column, diagonal,
+    # anti-diagonal: neighbour_pairs); the estimator takes it out of every frame first. Empty (files
+    # written before session 32): none.
+    neighbour_leak: tuple[float, ...] = ()
 
     @property
     def knots(self) -> FloatArray:
@@ -181,6 +200,12 @@ class LearnedResponse:
             tuple(float(v) for v in row)
             for row in values.get("amplitude_precision", ())  # type: ignore[attr-defined]
         )
+        leak = tuple(float(c) for c in values.get("neighbour_leak", ()))  # type: ignore[attr-defined]
+        values["neighbour_leak"] = leak
+        if leak and (len(leak) != 4 or not all(abs(c) <= MAX_NEIGHBOUR_LEAK for c in leak)):
+            raise InvalidValueError(
+                f"learned response: neighbour_leak needs 4 shares within +-{MAX_NEIGHBOUR_LEAK}, got {leak}"
+            )
         for key in ("offset_std_form", "angle_std_form"):
             if key in values:
                 form = values[key]
@@ -206,6 +231,23 @@ class LearnedResponse:
         return response
 
 
+def neighbour_pairs(layout: PadLayout = DEFAULT_LAYOUT) -> FloatArray:
+    """4 x K x K: entry [p, k, l] is 1 where cell l is cell k's neighbour of kind p: 0 the cells left and
+    right in its row, 1 above and below in its column, 2 on its diagonal (up-left, down-right), 3 on its
+    anti-diagonal (up-right, down-left). A reading v = (I + sum_p c_p N_p) s carries the share c_p of each
+    such neighbour's own signal s (light from a neighbour's emitter, a shared pad)."""
+    n = layout.cell_count
+    pairs = np.zeros((4, n, n))
+    kinds = (((0, -1), (0, 1)), ((-1, 0), (1, 0)), ((-1, -1), (1, 1)), ((-1, 1), (1, -1)))
+    for k in range(n):
+        row, col = divmod(k, layout.cols)
+        for p, steps in enumerate(kinds):
+            for dr, dc in steps:
+                if 0 <= row + dr < layout.rows and 0 <= col + dc < layout.cols:
+                    pairs[p, k, (row + dr) * layout.cols + col + dc] = 1.0
+    return pairs
+
+
 def signed_distances(x: FloatArray, y: FloatArray, offset_mm: FloatArray, angle_rad: FloatArray) -> FloatArray:
     """d[i, k]: cell k's signed distance from the line of pose i (the same convention as the refined fit)."""
     o = np.asarray(offset_mm, dtype=np.float64)[..., None]
@@ -228,15 +270,21 @@ def learn_response(
     angle_std_form: DeviationForm = ANGLE_STD_FORM,
     smooth_at_wire: bool = True,
     amplitude_prior_weight: float = AMPLITUDE_PRIOR_WEIGHT,
+    learn_crosstalk: bool = True,
+    crosstalk_ridge: float = CROSSTALK_RIDGE,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
     (N x 2 or more: offset_mm, angle_rad, ...). ``offset_std_form``, ``angle_std_form``: how the reported
     deviations are made (:class:`DeviationForm`); their scales are learned with them.
     ``smooth_at_wire``: each function's slope is held at zero at |d| = 0 (off: a cusp there is allowed,
     as before session 30). ``amplitude_prior_weight``: how strongly a frame's amplitudes are held near
-    the recording's (:data:`AMPLITUDE_PRIOR_WEIGHT`; 0: free)."""
+    the recording's (:data:`AMPLITUDE_PRIOR_WEIGHT`; 0: free). ``learn_crosstalk``: learn the share of
+    each kind of neighbour's signal in a reading (:func:`neighbour_pairs`) with the response, held toward
+    none by ``crosstalk_ridge`` (:data:`CROSSTALK_RIDGE`); off: cells read only their own signal."""
     if not amplitude_prior_weight >= 0.0:
         raise InvalidValueError(f"amplitude_prior_weight must be >= 0, got {amplitude_prior_weight}")
+    if not crosstalk_ridge >= 0.0:
+        raise InvalidValueError(f"crosstalk_ridge must be >= 0, got {crosstalk_ridge}")
     frames = np.asarray(frames_v, dtype=np.float64)
     pose = np.asarray(poses, dtype=np.float64)
     if frames.ndim != 2 or frames.shape[1] != layout.cell_count or pose.shape[0] != frames.shape[0]:
@@ -274,6 +322,11 @@ def learn_response(
     free_all = np.kron(np.eye(functions), free)
     amplitudes = np.ones((n, functions))
     residual = math.nan
+    # The readings as recorded; ``frames`` below are the cells' own signals, the neighbours' share
+    # (leak, learned) taken out.
+    readings = frames
+    pairs = neighbour_pairs(layout)
+    leak = np.zeros(len(pairs))
     for _ in range(rounds):
         responses = basis @ coef.T  # N x K x J
         design = gains[None, :, None] * responses
@@ -282,9 +335,31 @@ def learn_response(
         # Coefficients, with the amplitudes and gains held: rows (i, k), columns (j, m).
         rows = (gains[None, :, None, None] * amplitudes[:, None, :, None] * basis[:, :, None, :]).reshape(n * cells, -1)
         rows = rows @ free_all
-        lhs = rows.T @ rows + smoothing * n * np.kron(np.eye(functions), penalty)
-        solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rows.T @ frames.reshape(-1))
-        coef = np.asarray(free_all @ solved, dtype=np.float64).reshape(functions, m)
+        smooth = smoothing * n * np.kron(np.eye(functions), penalty)
+        if learn_crosstalk:
+            # Readings = mixing @ model, linear in the coefficients and in the leak: one Gauss-Newton step
+            # in both together (alternating them crawls: inside the pad the leak and the shape's width
+            # trade off, and only the pad's edges and the angles tell them apart).
+            mixing = np.eye(cells) + np.tensordot(leak, pairs, 1)
+            model = np.einsum("nkj,nj->nk", design, amplitudes)
+            mixed_rows = np.einsum("kl,nlp->nkp", mixing, rows.reshape(n, cells, -1)).reshape(n * cells, -1)
+            leak_rows = np.einsum("pkl,nl->nkp", pairs, model).reshape(n * cells, -1)
+            both = np.hstack([mixed_rows, leak_rows])
+            q = mixed_rows.shape[1]
+            ridge = crosstalk_ridge * float(np.sum(leak_rows * leak_rows)) / len(pairs)
+            lhs = both.T @ both
+            lhs[:q, :q] += smooth
+            lhs[q:, q:] += ridge * np.eye(len(pairs))
+            rhs = both.T @ readings.reshape(-1)
+            rhs[q:] -= ridge * leak
+            solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rhs)
+            coef = np.asarray(free_all @ solved[:q], dtype=np.float64).reshape(functions, m)
+            leak = np.clip(leak + solved[q:], -MAX_NEIGHBOUR_LEAK, MAX_NEIGHBOUR_LEAK)
+            frames = readings @ np.linalg.inv(np.eye(cells) + np.tensordot(leak, pairs, 1)).T
+        else:
+            lhs = rows.T @ rows + smooth
+            solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rows.T @ frames.reshape(-1))
+            coef = np.asarray(free_all @ solved, dtype=np.float64).reshape(functions, m)
         predicted = np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
         gains = np.sum(frames * predicted, axis=0) / np.maximum(np.sum(predicted * predicted, axis=0), 1e-12)
         gains /= np.mean(gains)
@@ -331,6 +406,7 @@ def learn_response(
         cell_shifts_mm=tuple((float(dx), float(dy)) for dx, dy in shifts) if learn_shifts else (),
         amplitude_mean=prior_mean,
         amplitude_precision=prior_precision,
+        neighbour_leak=tuple(float(c) for c in leak) if learn_crosstalk else (),
     )
     if uncertainty_folds < 2 or n < 10 * uncertainty_folds:
         return response
@@ -340,7 +416,7 @@ def learn_response(
     for fold in range(uncertainty_folds):
         held = fold_of == fold
         partial = learn_response(
-            frames[~held],
+            readings[~held],
             pose[~held],
             layout,
             functions,
@@ -352,10 +428,12 @@ def learn_response(
             knot_spacing_mm,
             smooth_at_wire=smooth_at_wire,
             amplitude_prior_weight=amplitude_prior_weight,
+            learn_crosstalk=learn_crosstalk,
+            crosstalk_ridge=crosstalk_ridge,
         )
         forms = dataclasses.replace(partial, offset_std_form=offset_std_form, angle_std_form=angle_std_form)
         estimator = LearnedWireEstimator(forms, layout)
-        for frame, truth in zip(frames[held], pose[held], strict=True):
+        for frame, truth in zip(readings[held], pose[held], strict=True):
             fit = estimator.estimate(frame)
             if fit.in_contact and fit.offset_std_mm > 0 and fit.angle_std_rad > 0:
                 ratios.append(
@@ -466,6 +544,13 @@ class LearnedWireEstimator:
         gram = np.einsum("gkj,gkl->gjl", design, design) + self._prior_rows.T @ self._prior_rows
         self._grid_gram_inv = np.ascontiguousarray(np.linalg.inv(gram + 1e-9 * np.eye(gram.shape[1])))
         self._out = np.zeros(7)
+        # What takes the neighbours' share out of a reading (none: the reading is the cell's own signal).
+        self._unmix: FloatArray | None = None
+        if response.neighbour_leak:
+            mixing = np.eye(layout.cell_count) + np.tensordot(
+                np.asarray(response.neighbour_leak), neighbour_pairs(layout), 1
+            )
+            self._unmix = np.ascontiguousarray(np.linalg.inv(mixing))
         # The kernel's switch: a negative weight leaves the tilt out.
         self._tilt_weight = tilt_prior if follow_load_tilt else -1.0
         # Starts stop once one explains the frame down to the misfit of the calibration frames.
@@ -485,7 +570,10 @@ class LearnedWireEstimator:
             return LearnedFit(False, 0.0, 0.0, math.nan, math.nan, 0.0, 0.0)
         out = self._out
         augmented = self._augmented
-        augmented[: dv.size] = dv
+        if self._unmix is None:
+            augmented[: dv.size] = dv
+        else:
+            np.dot(self._unmix, dv, out=augmented[: dv.size])
         _learned_kernel(
             augmented, self._prior_rows, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm,
             self.response.span_mm, self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv,

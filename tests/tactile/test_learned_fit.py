@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from remodel_tactile.errors import InvalidValueError
-from remodel_tactile.learned_fit import LearnedWireEstimator, _bspline_basis, learn_response
+from remodel_tactile.learned_fit import LearnedWireEstimator, _bspline_basis, learn_response, neighbour_pairs
 from remodel_tactile.protocol import counts_to_volts
-from sim_serial.calibration_rig import RigOptions, record_device_fingers
-from sim_serial.finger_mechanics import make_finger_model
+from sim_serial.calibration_rig import RigOptions, random_poses, record_device_fingers
+from sim_serial.finger_mechanics import MechanicalFinger, PadMechanics, make_finger_model
 from sim_serial.tactile_physics import NO_CONTACT, WireContact
 
 
@@ -63,6 +63,9 @@ def test_frames_made_by_a_learned_response_are_inverted_to_their_poses(thick_lay
     assert len(response.amplitude_mean) == 2  # learned with its prior (the default)
     free = LearnedWireEstimator(dataclasses.replace(response, amplitude_mean=(), amplitude_precision=()))
     with_prior = LearnedWireEstimator(response)
+    # The model's readings: the cells' signals with the learned share of their neighbours' added.
+    mixing = np.eye(25) + np.tensordot(np.asarray(response.neighbour_leak), neighbour_pairs(), 1)
+    assert response.neighbour_leak and not np.allclose(mixing, np.eye(25))
     rng = np.random.default_rng(3)
     for k in range(30):
         offset, angle = rng.uniform(-6, 6), rng.uniform(-0.6, 0.6)
@@ -71,7 +74,7 @@ def test_frames_made_by_a_learned_response_are_inverted_to_their_poses(thick_lay
             estimator, amplitudes = free, np.array([rng.uniform(0.6, 1.4), rng.uniform(-0.2, 0.2)])
         else:
             estimator, amplitudes = with_prior, np.array(response.amplitude_mean)
-        fit = estimator.estimate(design @ amplitudes)
+        fit = estimator.estimate(mixing @ design @ amplitudes)
         assert fit.in_contact
         assert fit.offset_mm == pytest.approx(offset, abs=1e-4) and fit.angle_rad == pytest.approx(angle, abs=1e-5)
         assert fit.rms_residual_v < 1e-6
@@ -96,8 +99,12 @@ def test_the_amplitude_prior_is_the_recordings_spread_and_keeps_a_saturating_fin
     response = learn_response(frames, poses, uncertainty_folds=0)
     free = learn_response(frames, poses, uncertainty_folds=0, amplitude_prior_weight=0.0)
     assert free.amplitude_mean == () and free.amplitude_precision == ()
-    design = LearnedWireEstimator(free)._design(poses[:, 0], poses[:, 1])
-    amplitudes = np.array([np.linalg.lstsq(d, f, rcond=None)[0] for d, f in zip(design, frames, strict=True)])
+    free_estimator = LearnedWireEstimator(free)
+    design = free_estimator._design(poses[:, 0], poses[:, 1])
+    # The amplitudes of the cells' own signals (the neighbours' learned share taken out, as in the fit).
+    assert free_estimator._unmix is not None and free.neighbour_leak == response.neighbour_leak
+    signals = frames @ free_estimator._unmix.T
+    amplitudes = np.array([np.linalg.lstsq(d, f, rcond=None)[0] for d, f in zip(design, signals, strict=True)])
     assert np.allclose(response.amplitude_mean, amplitudes.mean(axis=0))
     expected = AMPLITUDE_PRIOR_WEIGHT * response.rms_residual_v**2 * np.linalg.inv(np.cov(amplitudes.T))
     assert np.allclose(response.amplitude_precision, expected, rtol=1e-3)
@@ -142,6 +149,7 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
     estimator = LearnedWireEstimator(response, tilt_prior=0.0)
     even = LearnedWireEstimator(response, follow_load_tilt=False)
     x, y = estimator._x, estimator._y
+    mixing = np.eye(25) + np.tensordot(np.asarray(response.neighbour_leak), neighbour_pairs(), 1)
     rng = np.random.default_rng(5)
     even_errors = []
     for _ in range(20):
@@ -149,7 +157,8 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
         along = x * np.cos(angle) + y * np.sin(angle)
         # At the amplitudes' prior mean, so that the prior does not pull them (and the pose) away.
         amplitudes = np.array(response.amplitude_mean)
-        frame = (estimator._design(np.array(offset), np.array(angle)) @ amplitudes) * (1 + tilt * along / 10)
+        signals = (estimator._design(np.array(offset), np.array(angle)) @ amplitudes) * (1 + tilt * along / 10)
+        frame = mixing @ signals  # the readings: the neighbours' learned share added
         fit = estimator.estimate(frame)
         assert fit.offset_mm == pytest.approx(offset, abs=1e-3) and fit.angle_rad == pytest.approx(angle, abs=1e-4)
         assert fit.load_tilt == pytest.approx(tilt, abs=2e-3)
@@ -223,6 +232,56 @@ def test_the_amplitude_prior_survives_its_json_form_and_a_broken_one_is_refused(
         LearnedResponse.from_dict(as_json | {"amplitude_mean": [1.0]})
     with pytest.raises(InvalidValueError, match="amplitude_prior_weight"):
         learn_response(np.zeros((30, 25)), np.zeros((30, 2)), amplitude_prior_weight=-1.0)
+
+
+def test_the_neighbours_share_is_learned_and_taken_out_of_each_frame():
+    """A layer whose cells read 12 % of their four neighbours' mean: the share of the neighbours above and
+    below (across a wire at angle 0) comes out of the recording, larger than the diagonals'; taking it
+    out makes near-goal offsets better than the same recording learned without it."""
+    finger = MechanicalFinger(
+        PadMechanics(layer_thickness_mm=3.0, youngs_modulus_mpa=0.5, poisson_ratio=0.46, crosstalk=0.12), seed=1
+    )
+    rng = np.random.default_rng(6)
+    rest = counts_to_volts(np.mean([finger.sample_counts(NO_CONTACT, rng) for _ in range(30)], axis=0))
+    rig = random_poses(300, rng)
+    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig])
+    poses = np.array([[c.offset_mm, c.angle_rad] for c in rig])
+    truth = [
+        WireContact(offset_mm=rng.uniform(-1, 1), angle_rad=rng.uniform(-0.05, 0.05), force_n=rng.uniform(1, 4))
+        for _ in range(80)
+    ]
+    test = [counts_to_volts(finger.sample_counts(c, rng)) - rest for c in truth]
+    errors = {}
+    for learn in (True, False):
+        response = learn_response(frames, poses, uncertainty_folds=0, learn_crosstalk=learn)
+        estimator = LearnedWireEstimator(response)
+        errors[learn] = np.mean(
+            [abs(estimator.estimate(v).offset_mm - c.offset_mm) for v, c in zip(test, truth, strict=True)]
+        )
+        if learn:
+            _row, column, diagonal, anti_diagonal = response.neighbour_leak
+            assert 0.02 < column < 0.08 and abs(diagonal) < column and abs(anti_diagonal) < column
+        else:
+            assert response.neighbour_leak == ()
+    assert errors[True] < 0.85 * errors[False]
+
+
+def test_a_broken_neighbour_share_is_refused_and_an_old_file_has_none(thick_layer_rig):
+    import dataclasses
+    import json
+
+    from remodel_tactile.learned_fit import LearnedResponse
+
+    response, _ = thick_layer_rig
+    as_json = json.loads(json.dumps(dataclasses.asdict(response)))
+    assert LearnedResponse.from_dict(as_json) == response and len(response.neighbour_leak) == 4
+    old = LearnedResponse.from_dict({k: v for k, v in as_json.items() if k != "neighbour_leak"})
+    assert old.neighbour_leak == () and LearnedWireEstimator(old)._unmix is None
+    for broken in ([0.01, 0.02, 0.03], [0.0, 0.5, 0.0, 0.0]):
+        with pytest.raises(InvalidValueError, match="neighbour_leak needs 4 shares"):
+            LearnedResponse.from_dict(as_json | {"neighbour_leak": broken})
+    with pytest.raises(InvalidValueError, match="crosstalk_ridge"):
+        learn_response(np.zeros((30, 25)), np.zeros((30, 2)), crosstalk_ridge=-1.0)
 
 
 def test_the_response_is_flat_at_the_wire_and_that_helps_a_narrow_finger_near_the_goal():
