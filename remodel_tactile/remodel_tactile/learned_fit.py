@@ -103,34 +103,50 @@ MAX_NEIGHBOUR_LEAK = 0.2
 @dataclass(frozen=True)
 class DeviationForm:
     """How a reported standard deviation is made from the fit: ``scale * g**geometry_exponent *
-    r**residual_exponent * (1 + per_tilt * |tilt|)``, with g the fit's deviation per volt of rms residual
-    (the geometry: how sharply the frame pins the pose down), r the frame's rms residual (volts) and
-    tilt the fitted load tilt. (1, 1, 0) is the textbook deviation, g * r. The scale is learned from the
+    r**residual_exponent * (1 + per_tilt * |tilt|) * (1 + per_angle_rad * |angle|)``, with g the fit's
+    deviation per volt of rms residual (the geometry: how sharply the frame pins the pose down), r the
+    frame's rms residual (volts), tilt the fitted load tilt and angle the fitted wire's angle (rad).
+    (1, 1, 0, 0) is the textbook deviation, g * r. The scale is learned from the
     calibration's held-out frames (:func:`learn_response`)."""
 
     geometry_exponent: float = 1.0
     residual_exponent: float = 1.0
     per_tilt: float = 0.0
+    per_angle_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (self.geometry_exponent > 0.0 and self.residual_exponent > 0.0 and self.per_tilt >= 0.0):
-            raise InvalidValueError(f"a deviation form needs positive exponents and per_tilt >= 0, got {self}")
+        if not (
+            self.geometry_exponent > 0.0
+            and self.residual_exponent > 0.0
+            and self.per_tilt >= 0.0
+            and self.per_angle_rad >= 0.0
+        ):
+            raise InvalidValueError(
+                f"a deviation form needs positive exponents, per_tilt >= 0 and per_angle_rad >= 0, got {self}"
+            )
 
-    def shape(self, geometry: float, residual_v: float, tilt: float) -> float:
+    def shape(self, geometry: float, residual_v: float, tilt: float, angle_rad: float = 0.0) -> float:
         """The deviation before its scale."""
         return float(
-            geometry**self.geometry_exponent * residual_v**self.residual_exponent * (1.0 + self.per_tilt * abs(tilt))
+            geometry**self.geometry_exponent
+            * residual_v**self.residual_exponent
+            * (1.0 + self.per_tilt * abs(tilt))
+            * (1.0 + self.per_angle_rad * abs(angle_rad))
         )
 
 
-# The reported deviations' forms, chosen on the validation split (two draws of validation contacts,
-# seeds 777 and 778, 300 over the pad, 300 near the goal and 300 tilted near it per finger; exponents
-# 0.5 to 1 and 0.25 to 1, per_tilt 0 to 24; docs/BENCHMARKS.md). The errors are mostly the response's
-# bias, not noise, so they follow the fit's geometry and the frame's misfit less than in proportion;
-# the tilt's prior leaves part of a real tilt unfitted, which the covariance does not see. The residual
-# exponent stays above zero so that a frame the response cannot explain is not reported as certain.
-OFFSET_STD_FORM = DeviationForm(0.75, 0.25, 16.0)
-ANGLE_STD_FORM = DeviationForm(0.5, 0.25, 16.0)
+# The reported deviations' forms, chosen on the validation split (four draws of validation contacts,
+# seeds 777 to 780, 300 over the pad, 300 near the goal and 300 tilted near it, on the four presets and
+# bench/foreign_fingers.py's six designs; geometry exponents 0.5 to 1.25, residual exponents 0.125 to 1,
+# per_tilt 0 to 16, per_angle_rad 0 to 2, a term growing with |offset| too; the summed distance of the
+# 120 shares per output from 90 to 98 %: offset 77 -> 52, angle 55 -> 26; docs/BENCHMARKS.md). The
+# offset's errors follow the geometry and the misfit less than in proportion (they are more the
+# response's bias than noise); the angle's follow both, and grow with the fitted tilt (the tilt's prior
+# leaves part of a real tilt unfitted, which the covariance does not see) and with the wire's angle. The
+# residual exponent stays above zero so that a frame the response cannot explain is not reported as
+# certain.
+OFFSET_STD_FORM = DeviationForm(1.0, 0.25)
+ANGLE_STD_FORM = DeviationForm(1.0, 1.0, 4.0, per_angle_rad=1.0)
 
 
 def _bspline_basis(d: FloatArray, knots: FloatArray, slope: bool = False) -> FloatArray:
@@ -582,13 +598,13 @@ class LearnedWireEstimator:
         )  # fmt: skip
         offset, angle, offset_geometry, angle_geometry, rms, tilt = (float(v) for v in out[:6])
         response = self.response
-        offset_std = response.offset_std_scale * response.offset_std_form.shape(offset_geometry, rms, tilt)
-        angle_std = response.angle_std_scale * response.angle_std_form.shape(angle_geometry, rms, tilt)
         # The same line with the angle turned by pi has the opposite offset (and runs the other way).
         turns = math.floor((angle + math.pi / 2) / math.pi)
         angle -= turns * math.pi
         if turns % 2:
             offset, tilt = -offset, -tilt
+        offset_std = response.offset_std_scale * response.offset_std_form.shape(offset_geometry, rms, tilt, angle)
+        angle_std = response.angle_std_scale * response.angle_std_form.shape(angle_geometry, rms, tilt, angle)
         return LearnedFit(True, offset, angle, offset_std, angle_std, rms, tilt)
 
 

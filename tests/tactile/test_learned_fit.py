@@ -170,10 +170,10 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
 
 
 def test_the_reported_deviations_follow_their_forms_and_grow_with_misfit_and_tilt(thick_layer_rig):
-    """A reported deviation is scale * g**a * r**b * (1 + c |tilt|), g the textbook deviation over the rms
-    residual r; a noisier frame of the same pose gets wider deviations (the residual's exponent is above
-    zero), and so does a more tilted load. A calibration written before the forms existed keeps the
-    textbook form; a bad form is refused."""
+    """A reported deviation is scale * g**a * r**b * (1 + c |tilt|) * (1 + e |angle|), g the textbook
+    deviation over the rms residual r; a noisier frame of the same pose gets wider deviations (the
+    residual's exponent is above zero), and so does a more tilted load. A calibration written before the
+    forms existed keeps the textbook form; a bad form is refused."""
     import dataclasses
 
     from remodel_tactile.learned_fit import ANGLE_STD_FORM, OFFSET_STD_FORM, DeviationForm, LearnedResponse
@@ -199,7 +199,8 @@ def test_the_reported_deviations_follow_their_forms_and_grow_with_misfit_and_til
             (OFFSET_STD_FORM, fit.offset_std_mm, fit_plain.offset_std_mm),
             (ANGLE_STD_FORM, fit.angle_std_rad, fit_plain.angle_std_rad),
         ):
-            assert std == pytest.approx(form.shape(std_plain / fit.rms_residual_v, fit.rms_residual_v, fit.load_tilt))
+            shape = form.shape(std_plain / fit.rms_residual_v, fit.rms_residual_v, fit.load_tilt, fit.angle_rad)
+            assert std == pytest.approx(shape)
     even, tilted, noisy = (estimator.estimate(frame(t, n)) for t, n in ((0.0, 0.005), (0.3, 0.005), (0.0, 0.02)))
     assert abs(tilted.load_tilt) > abs(even.load_tilt) + 0.05
     assert tilted.angle_std_rad > even.angle_std_rad and tilted.offset_std_mm > even.offset_std_mm
@@ -208,6 +209,11 @@ def test_the_reported_deviations_follow_their_forms_and_grow_with_misfit_and_til
     assert LearnedResponse.from_dict(old_file).angle_std_form == DeviationForm()
     with pytest.raises(InvalidValueError, match="positive exponents"):
         DeviationForm(0.0, 1.0)
+    with pytest.raises(InvalidValueError, match="per_angle_rad >= 0"):
+        DeviationForm(1.0, 1.0, per_angle_rad=-0.1)
+    # The angle's deviation grows with the wire's angle (its form's angle term), all else equal.
+    assert ANGLE_STD_FORM.per_angle_rad > 0
+    assert ANGLE_STD_FORM.shape(1.0, 0.01, 0.0, -0.4) > ANGLE_STD_FORM.shape(1.0, 0.01, 0.0, 0.0)
     with pytest.raises(InvalidValueError, match="offset_std_form must be an object"):
         LearnedResponse.from_dict({**old_file, "offset_std_form": [1, 1, 0]})
 
