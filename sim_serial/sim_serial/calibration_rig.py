@@ -246,6 +246,20 @@ def main(argv: list[str] | None = None) -> int:
             f"{finger_id}: profile exponent {cal.profile_exponent:.2f}, spread {cal.spread_mm:.2f} mm, "
             f"gains {min(cal.gains):.3f}..{max(cal.gains):.3f}, from {cal.frames_used} frames"
         )
+        learned = cal.learned
+        if learned is not None:
+            # What the learned estimator took from the recording: its misfit, and how much of each kind of
+            # neighbour's signal a cell reads (taken out of every frame before the fit).
+            kinds = ("row", "column", "diagonal", "anti-diagonal")
+            shares = (
+                ", ".join(f"{kind} {share:+.3f}" for kind, share in zip(kinds, learned.neighbour_leak, strict=True))
+                if learned.neighbour_leak
+                else "none"
+            )
+            print(
+                f"{finger_id}: learned response, rms misfit {1000 * learned.rms_residual_v:.1f} mV, "
+                f"neighbours' share {shares}"
+            )
     if args.output:
         print(f"wrote {args.output} in {time.monotonic() - start:.1f} s")
     return 0
