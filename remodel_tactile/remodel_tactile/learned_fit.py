@@ -23,18 +23,18 @@ pad that couples them): readings = (I + sum_p c_p N_p) signals over four kinds o
 column, diagonal, anti-diagonal; :func:`neighbour_pairs`). The shares c_p are learned with the
 response and taken out of every frame before its fit. Inside the pad a symmetric leak only widens the
 response, which the functions absorb; at the pad's edges and for a wire at an angle it does not, and
-there it biased the fit (12 % crosstalk, bench/foreign_fingers.py: 0.035 -> 0.029 mm near the goal).
+there it biased the fit (bench/foreign_fingers.py's 12 % crosstalk design, validation contacts: 0.035
+-> 0.030 and 0.029 mm near the goal).
 
 :func:`learn_response` fits g, B and the shifts to a recording by alternating least squares (a per
 frame with the rest held; B with a, g held, smoothed by a second-difference penalty; g with a, B held;
 each cell's shift by a Gauss-Newton step on its own residuals, shrunk toward the nominal place; the
-neighbours' shares with B, in one step). It
-then learns how far to trust the fit's own standard deviations: k-fold over the recording, the 95th
-percentile of |error| / reported deviation on held-out frames sets a scale, so that about 95 % of the
-errors fall inside the reported 2 sigma on a finger like the recorded one. The deviations follow the
-fit's geometry and the frame's misfit less than in proportion and grow with the fitted load tilt
-(:class:`DeviationForm`): the errors are mostly the learned response's bias, not noise, and the tilt's
-prior leaves part of a real tilt unfitted.
+neighbours' shares with B, in one step). It then learns how far to trust the fit's own standard
+deviations: k-fold over the recording, the 95th percentile of |error| / reported deviation on held-out
+frames sets a scale, so that about 95 % of the errors fall inside the reported 2 sigma on a finger like
+the recorded one. The offset's deviation follows the fit's misfit less than in proportion (its errors
+are more the learned response's bias than noise); the angle's grows with the fitted load tilt (the
+tilt's prior leaves part of a real tilt unfitted) and with the wire's angle (:class:`DeviationForm`).
 
 :class:`LearnedWireEstimator` finds (offset, angle) by variable projection: for a pose the amplitudes
 are a linear least-squares solution, so the search is over two numbers only. A coarse grid (0.5 mm x
@@ -56,8 +56,9 @@ precision (they only rank the starts).
 Choices made on a validation split (contacts of seed 777, not the benchmark's test contacts): learned
 shifts, 0.5 mm knots, six starts of two iterations, the tilt in the final fit only (the starts' fits
 keep an even load), its prior and when the starts stop, the functions' zero slope at the wire's line
-and the deviations' forms; the amplitudes' prior's weight on the same contacts and on fingers that are not
-the presets (bench/foreign_fingers.py; docs/BENCHMARKS.md).
+and session 30's deviations' forms; the amplitudes' prior's weight, the neighbours' shares' ridge and
+the present deviations' forms on the same contacts and more draws, and on fingers that are not the
+presets (bench/foreign_fingers.py; docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -264,6 +265,12 @@ def neighbour_pairs(layout: PadLayout = DEFAULT_LAYOUT) -> FloatArray:
     return pairs
 
 
+def mixing_matrix(leak: npt.ArrayLike, pairs: FloatArray) -> FloatArray:
+    """K x K: readings = this @ signals, for the shares ``leak`` of the neighbour kinds in ``pairs``
+    (:func:`neighbour_pairs`)."""
+    return np.asarray(np.eye(pairs.shape[1]) + np.tensordot(np.asarray(leak, dtype=np.float64), pairs, 1))
+
+
 def signed_distances(x: FloatArray, y: FloatArray, offset_mm: FloatArray, angle_rad: FloatArray) -> FloatArray:
     """d[i, k]: cell k's signed distance from the line of pose i (the same convention as the refined fit)."""
     o = np.asarray(offset_mm, dtype=np.float64)[..., None]
@@ -356,7 +363,7 @@ def learn_response(
             # Readings = mixing @ model, linear in the coefficients and in the leak: one Gauss-Newton step
             # in both together (alternating them crawls: inside the pad the leak and the shape's width
             # trade off, and only the pad's edges and the angles tell them apart).
-            mixing = np.eye(cells) + np.tensordot(leak, pairs, 1)
+            mixing = mixing_matrix(leak, pairs)
             model = np.einsum("nkj,nj->nk", design, amplitudes)
             mixed_rows = np.einsum("kl,nlp->nkp", mixing, rows.reshape(n, cells, -1)).reshape(n * cells, -1)
             leak_rows = np.einsum("pkl,nl->nkp", pairs, model).reshape(n * cells, -1)
@@ -371,7 +378,7 @@ def learn_response(
             solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rhs)
             coef = np.asarray(free_all @ solved[:q], dtype=np.float64).reshape(functions, m)
             leak = np.clip(leak + solved[q:], -MAX_NEIGHBOUR_LEAK, MAX_NEIGHBOUR_LEAK)
-            frames = readings @ np.linalg.inv(np.eye(cells) + np.tensordot(leak, pairs, 1)).T
+            frames = readings @ np.linalg.inv(mixing_matrix(leak, pairs)).T
         else:
             lhs = rows.T @ rows + smooth
             solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rows.T @ frames.reshape(-1))
@@ -563,9 +570,7 @@ class LearnedWireEstimator:
         # What takes the neighbours' share out of a reading (none: the reading is the cell's own signal).
         self._unmix: FloatArray | None = None
         if response.neighbour_leak:
-            mixing = np.eye(layout.cell_count) + np.tensordot(
-                np.asarray(response.neighbour_leak), neighbour_pairs(layout), 1
-            )
+            mixing = mixing_matrix(response.neighbour_leak, neighbour_pairs(layout))
             self._unmix = np.ascontiguousarray(np.linalg.inv(mixing))
         # The kernel's switch: a negative weight leaves the tilt out.
         self._tilt_weight = tilt_prior if follow_load_tilt else -1.0

@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from remodel_tactile.errors import InvalidValueError
-from remodel_tactile.learned_fit import LearnedWireEstimator, _bspline_basis, learn_response, neighbour_pairs
+from remodel_tactile.learned_fit import (
+    LearnedWireEstimator,
+    _bspline_basis,
+    learn_response,
+    mixing_matrix,
+    neighbour_pairs,
+)
 from remodel_tactile.protocol import counts_to_volts
 from sim_serial.calibration_rig import RigOptions, random_poses, record_device_fingers
 from sim_serial.finger_mechanics import MechanicalFinger, PadMechanics, make_finger_model
@@ -64,7 +70,7 @@ def test_frames_made_by_a_learned_response_are_inverted_to_their_poses(thick_lay
     free = LearnedWireEstimator(dataclasses.replace(response, amplitude_mean=(), amplitude_precision=()))
     with_prior = LearnedWireEstimator(response)
     # The model's readings: the cells' signals with the learned share of their neighbours' added.
-    mixing = np.eye(25) + np.tensordot(np.asarray(response.neighbour_leak), neighbour_pairs(), 1)
+    mixing = mixing_matrix(response.neighbour_leak, neighbour_pairs())
     assert response.neighbour_leak and not np.allclose(mixing, np.eye(25))
     rng = np.random.default_rng(3)
     for k in range(30):
@@ -149,7 +155,7 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
     estimator = LearnedWireEstimator(response, tilt_prior=0.0)
     even = LearnedWireEstimator(response, follow_load_tilt=False)
     x, y = estimator._x, estimator._y
-    mixing = np.eye(25) + np.tensordot(np.asarray(response.neighbour_leak), neighbour_pairs(), 1)
+    mixing = mixing_matrix(response.neighbour_leak, neighbour_pairs())
     rng = np.random.default_rng(5)
     even_errors = []
     for _ in range(20):
