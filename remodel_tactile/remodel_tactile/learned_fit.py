@@ -141,7 +141,7 @@ class DeviationForm:
 # bench/foreign_fingers.py's six designs; geometry exponents 0.5 to 1.25, residual exponents 0.125 to 1,
 # per_tilt 0 to 16, per_angle_rad 0 to 2, a term growing with |offset| too; the summed distance of the
 # 120 shares per output from 90 to 98 %: offset 77 -> 52, angle 55 -> 26; docs/BENCHMARKS.md). The
-# offset's errors follow the geometry and the misfit less than in proportion (they are more the
+# offset's errors follow the geometry, and the misfit less than in proportion (they are more the
 # response's bias than noise); the angle's follow both, and grow with the fitted tilt (the tilt's prior
 # leaves part of a real tilt unfitted, which the covariance does not see) and with the wire's angle. The
 # residual exponent stays above zero so that a frame the response cannot explain is not reported as
