@@ -2,7 +2,9 @@
 
 Subscribes to ``image`` (sensor_msgs/Image) and ``camera_info``
 (sensor_msgs/CameraInfo), and to ``camera_pose`` (PoseStamped, the camera in
-the world, latched) when a camera_pose_node publishes it. For each image:
+the world, latched) when a camera_pose_node publishes it. It keeps only the
+newest image (best effort, depth 1): slower than the camera, it skips frames
+rather than answering late. For each image it works on:
 
 * ``cable_mask`` (mono8 Image, Figure 5): the network's mask;
 * ``cable_detection`` (remodel_msgs/CableDetection): the chosen cable's
@@ -33,7 +35,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from remodel_common.errors import ConfigurationError
-from remodel_common.qos import LATCHED
+from remodel_common.qos import LATCHED, LATEST_FRAME
 from remodel_common.ros_cli import declare_config, param, param_specs, run_node
 from remodel_common.ros_conversions import pose_from, transform_from
 from scipy.spatial.transform import Rotation
@@ -111,6 +113,8 @@ class DetectorConfig:
 
 
 PARAMS = param_specs(DetectorConfig)
+LATE_ANSWER_S = 1.5  # older answers are warned about; the cell answered within 1.1 s (99 %), 2.0 s on one core
+OTHER_CLOCK_S = 60.0  # a frame stamped this long ago comes from a camera on a clock of its own
 
 
 class DloDetectorNode(Node):
@@ -141,13 +145,13 @@ class DloDetectorNode(Node):
         self.debug_pub = self.create_publisher(Image, "debug_image", 2)
         self.create_subscription(CameraInfo, "camera_info", self._on_camera_info, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, "camera_pose", self._on_camera_pose, LATCHED)
-        self.create_subscription(Image, "image", self._on_image, qos_profile_sensor_data)
+        self.create_subscription(Image, "image", self._on_image, LATEST_FRAME)
         self.right_camera: PinholeCamera | None = None
         self.right_cables: tuple[float, list[DetectedCable]] | None = None  # (stamp s, cables)
         self.transform_right_to_left = self._right_camera_pose()
         if self.config.stereo:
             self.create_subscription(CameraInfo, "right/camera_info", self._on_right_info, qos_profile_sensor_data)
-            self.create_subscription(Image, "right/image", self._on_right_image, qos_profile_sensor_data)
+            self.create_subscription(Image, "right/image", self._on_right_image, LATEST_FRAME)
         self.get_logger().info(
             f"segmentation weights {self.config.weights or DEFAULT_WEIGHTS} "
             f"({self.segmenter.record.data.get('iterations', '?')} training iterations); waiting for images"
@@ -244,6 +248,18 @@ class DloDetectorNode(Node):
             debug.header = msg.header
             self.debug_pub.publish(debug)
         self.detection_pub.publish(detection)
+        self._warn_if_late(msg)
+
+    def _warn_if_late(self, msg: Image) -> None:
+        """Say so when answers come late: a grasp waits for a frame taken after the arm came home."""
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        age_s = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
+        if LATE_ANSWER_S < age_s < OTHER_CLOCK_S:  # far older: stamped by another clock, not late
+            self.get_logger().warning(
+                f"answered a frame {age_s:.1f} s after it was taken: this machine is slower than the camera "
+                "(lower its rate, set compile_network, or give the detector a core of its own)",
+                throttle_duration_sec=10.0,
+            )
 
     def _fill(
         self, detection: CableDetection, cable: DetectedCable, frame: GraspFrameImage, count: int, index: int

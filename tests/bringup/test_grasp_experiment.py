@@ -74,7 +74,9 @@ class Cell:
         self.group = ProcessGroup(tmp / "logs")
         self.ports = tmp / "dev"
         self.ports.mkdir()
-        quick = {"detection_timeout_s": 4.0, "search_offsets_mm": [6.0]}  # keep the fault tests short
+        # A short search keeps the fault tests short. The detection wait is the one sim_world's out-of-view
+        # camera (no frames) ends on; with 4 s, a busier CI machine once saw no fresh detection in time.
+        quick = {"detection_timeout_s": 8.0, "search_offsets_mm": [6.0]}
         try:
             start_cell(self.group, cell_config(self.args, self.ports, self.calibration, quick))
         except BaseException:
@@ -94,7 +96,7 @@ class Cell:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.client = GraspClient(self.node, self.executor)
-        # The tests give the coordinator 4 s to see the cable: wait until the camera chain runs (the
+        # The tests give the coordinator 8 s to see the cable: wait until the camera chain runs (the
         # detector loads its network and compiles its kernels first, longer on a busy machine).
         detections: list[CableDetection] = []
         self.node.create_subscription(CableDetection, "cable_detection", detections.append, 10)
@@ -115,8 +117,8 @@ class Cell:
             self.group.check_alive()
             self.print_log_tails()
             pytest.fail(str(exc))
-        if report.outcome == R.NO_CONTACT:
-            self.print_log_tails()  # shown when the test fails: what the tactile chain said
+        if report.outcome != R.SUCCESS:
+            self.print_log_tails()  # shown when the test fails: what the nodes said
         return report
 
     def print_log_tails(self, lines: int = 15) -> None:
@@ -235,7 +237,13 @@ def test_cancel_stops_the_arm_where_it_is(cell):
     feedback: list = []
     assert cell.client.grasp(max_regrasps=2, on_feedback=feedback.append)
     approaching = GraspCable.Feedback.PHASE_APPROACH
-    assert cell.spin_until(lambda: any(f.phase == approaching for f in feedback), 60.0)
+    assert cell.spin_until(
+        lambda: any(f.phase == approaching for f in feedback) or cell.client.is_task_complete(), 60.0
+    )
+    if cell.client.is_task_complete():  # the goal ended before its approach: show why, not a timeout
+        result = cell.client.get_result()
+        cell.print_log_tails()
+        pytest.fail(f"the goal ended before its approach: {result.outcome.name}: {result.message}")
     assert cell.client.get_feedback() is feedback[-1]
     assert cell.client.cancel_task(10.0)
     assert cell.spin_until(cell.client.is_task_complete, 20.0)
@@ -286,7 +294,7 @@ def test_planning_failure_ends_with_its_code(cell):
     cell.group.start(
         "grasp_coordinator_node",
         "remodel_grasp.grasp_coordinator_node",
-        ["--scene-file", str(scene), "--detection-timeout-s", "4", "--seed", "3"],
+        ["--scene-file", str(scene), "--detection-timeout-s", "8", "--seed", "3"],
     )
     time.sleep(1.0)
     result = cell.grasp(max_regrasps=2, recompute_camera_pose=False)

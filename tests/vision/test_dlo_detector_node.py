@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from remodel_common.qos import LATCHED
 from remodel_common.ros_conversions import transform_from
@@ -79,6 +80,29 @@ def test_rendered_scene_gives_the_grasp_frame_in_camera_and_world(rig, executor)
     assert det.grasp_pose_world.pose.position.x == pytest.approx(1.0 + p.x)
     assert spin_until(executor, lambda: bool(camera.debug), 5)
     assert camera.debug[-1].encoding == "rgb8"
+
+
+def test_frames_that_came_while_it_was_busy_are_skipped_for_the_newest(ros_context, executor):
+    """A detector slower than its camera answers the newest frame, not a queue of old ones."""
+    detector = DloDetectorNode(context=ros_context)
+    camera = Camera(ros_context)
+    executor.add_node(camera)
+    detector_executor = SingleThreadedExecutor(context=ros_context)
+    detector_executor.add_node(detector)
+    try:
+        assert spin_until(executor, lambda: camera.image_pub.get_subscription_count() > 0, 10)
+        msg = array_to_image(np.full((480, 640, 3), 200, np.uint8), "rgb8")
+        for second in range(1, 6):  # five frames while the detector's executor is busy elsewhere (not spun)
+            msg.header.stamp.sec = second
+            camera.image_pub.publish(msg)
+        spin_until(executor, lambda: False, 1.0)  # delivered into the detector's reader meanwhile
+        spin_until(detector_executor, lambda: False, 2.0)
+        assert spin_until(executor, lambda: bool(camera.detections), 5)
+        spin_until(executor, lambda: False, 0.5)
+        assert [d.header.stamp.sec for d in camera.detections] == [5]
+    finally:
+        detector_executor.shutdown(timeout_sec=1.0)
+        detector.destroy_node()
 
 
 @pytest.mark.parametrize("kind", ["blank", "corrupt", "mono"])
