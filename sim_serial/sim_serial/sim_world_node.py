@@ -22,7 +22,8 @@ serves the virtual tactile finger and the virtual PG70 on their pseudo-terminals
   the PG70's grip force);
 * renders the camera at ``camera_rate_hz`` (``image``, ``camera_info``): the
   cable as the camera sees it, the arm and gripper where they are in view
-  (:mod:`sim_serial.arm_view`) and the marker where the arm holds it;
+  (:mod:`sim_serial.arm_view`) and the marker where the arm holds it (a cable
+  moved out of view leaves frames of the table without it, as a camera sends);
 * publishes the truth on ``sim/world_truth`` (remodel_msgs/WireContact, the
   cable in the sensing pad's frame) for evaluation only: no node of the real
   pipeline subscribes to it.
@@ -72,10 +73,10 @@ from remodel_msgs.msg import WireContact as WireContactMsg
 
 from .arm_view import ArmView, draw_silhouettes
 from .cables import CABLES, cable_material
-from .errors import DeviceConfigError, SimSerialError
+from .errors import DeviceConfigError, InvalidValueError, SimSerialError
 from .finger_mechanics import FINGER_MODELS
 from .physics_cell import PhysicsCell, PhysicsModelError, PhysicsOptions
-from .synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_scene, with_sensor_noise
+from .synthetic import BACKGROUNDS, DEFAULT_CAMERA, SceneSpec, render_empty_scene, render_scene, with_sensor_noise
 from .tactile_physics import NO_CONTACT, SiliconeModel, WireContact
 from .virtual_finger import VirtualTactileDevice
 from .virtual_pg70 import VirtualPG70
@@ -654,8 +655,9 @@ class SimWorldNode(Node):
             if self.last_frame is not None and key == self.last_frame[0]:
                 self._publish_frame(self.last_frame[1], stamp)
                 return
+
         try:
-            scene = render_scene(
+            drawn_image = render_scene(
                 self.spec,
                 np.random.default_rng(self.config.seed),  # the same still scene every frame
                 transform_marker_to_camera=marker_camera,
@@ -663,16 +665,26 @@ class SimWorldNode(Node):
                 cable_diameters_m=[self.cable.diameter_m],
                 draw_marker=drawn_marker,
                 occluders=lambda image: draw_silhouettes(image, arm_in_view),
+            ).image
+        except InvalidValueError as exc:
+            # A camera goes on sending frames when the cable has left its view: the table without it.
+            self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
+            drawn_image = render_empty_scene(
+                self.spec,
+                np.random.default_rng(self.config.seed),
+                transform_marker_to_camera=marker_camera,
+                draw_marker=drawn_marker,
+                occluders=lambda image: draw_silhouettes(image, arm_in_view),
             )
         except ValueError as exc:
-            self.get_logger().warning(f"camera: {exc}", throttle_duration_sec=10.0)
+            self.get_logger().warning(f"camera: no frame: {exc}", throttle_duration_sec=10.0)
             return
         if self.config.repeatable_noise:
             noise_rng = np.random.default_rng([self.config.seed + 101, *(abs(v) for v in state)])
         else:
             noise_rng = self.fresh_noise_rng
         self.frames_rendered += 1
-        noisy = with_sensor_noise(scene.image, self.config.camera_noise_std, noise_rng)
+        noisy = with_sensor_noise(drawn_image, self.config.camera_noise_std, noise_rng)
         image = array_to_image(noisy, "rgb8", "camera_optical")
         if self.config.repeatable_noise:
             self.last_frame = (key, image)

@@ -589,9 +589,48 @@ def _finish(image8: ImageRGB, spec: SceneSpec, rng: np.random.Generator) -> Imag
     return _camera_effects(image, rng) if spec.camera_effects else np.clip(image, 0, 255).astype(np.uint8)
 
 
-def render_empty_scene(spec: SceneSpec, rng: np.random.Generator, backgrounds: Sequence[ImageRGB] = ()) -> ImageRGB:
-    """A frame of ``spec``'s background, distractors and camera with no cable at all (a hard negative)."""
-    return _finish(_scene_background(spec, rng, backgrounds), spec, rng)
+def render_empty_scene(
+    spec: SceneSpec,
+    rng: np.random.Generator,
+    backgrounds: Sequence[ImageRGB] = (),
+    transform_marker_to_camera: FloatArray | None = None,
+    draw_marker: bool = False,
+    occluders: Callable[[ImageRGB], npt.NDArray[np.bool_]] | None = None,
+) -> ImageRGB:
+    """A frame of ``spec``'s background, distractors and camera with no cable at all: a hard negative, or
+    what a simulated camera sends once the cable has left its view. With ``draw_marker`` (and
+    ``spec.marker``) the marker at ``transform_marker_to_camera``, and ``occluders`` as
+    :func:`render_scene` draws them (a scene without a cable has no grasp frame, so no :class:`Scene`)."""
+    image8 = _scene_background(spec, rng, backgrounds)
+    _draw_foreground(image8, spec, rng, [], transform_marker_to_camera, draw_marker, occluders)
+    return _finish(image8, spec, rng)
+
+
+def _draw_foreground(
+    image8: ImageRGB,
+    spec: SceneSpec,
+    rng: np.random.Generator,
+    masks: list[npt.NDArray[np.bool_]],
+    transform_marker_to_camera: FloatArray | None,
+    draw_marker: bool,
+    occluders: Callable[[ImageRGB], npt.NDArray[np.bool_]] | None,
+) -> tuple[list[npt.NDArray[np.bool_]], FloatArray | None, FloatArray | None]:
+    """Draw what stands in front of the cables (occluders, then the marker) into ``image8``; the cables'
+    masks without what it covers, the marker's pose and its corners (None when not drawn)."""
+    transform = corners = None
+    if occluders is not None:
+        covered = occluders(image8)
+        masks = [m & ~covered for m in masks]
+    if spec.marker and draw_marker:  # the finger is in front of the cables and the background
+        transform = (
+            marker_transform(rng, spec.distance_m)
+            if transform_marker_to_camera is None
+            else (np.asarray(transform_marker_to_camera, dtype=np.float64))
+        )
+        corners = _draw_marker(image8, spec.camera, transform, spec)
+        plate = _marker_plate_mask(spec.camera, transform, spec)
+        masks = [m & ~plate for m in masks]
+    return masks, transform, corners
 
 
 def render_scene(
@@ -616,7 +655,6 @@ def render_scene(
     """
     cam = spec.camera
     image8 = _scene_background(spec, rng, backgrounds)
-    transform = corners = None
     masks, centrelines, points3d, diameters = [], [], [], []
     count = spec.cables if cable_points_camera_m is None else len(cable_points_camera_m)
     for index in range(count):
@@ -651,18 +689,9 @@ def render_scene(
             centrelines.append(polyline[visible])
             points3d.append(member[visible])
             diameters.append(diameter)
-    if occluders is not None:
-        covered = occluders(image8)
-        masks = [m & ~covered for m in masks]
-    if spec.marker and draw_marker:  # the finger is in front of the cables and the background
-        transform = (
-            marker_transform(rng, spec.distance_m)
-            if transform_marker_to_camera is None
-            else (np.asarray(transform_marker_to_camera, dtype=np.float64))
-        )
-        corners = _draw_marker(image8, cam, transform, spec)
-        plate = _marker_plate_mask(cam, transform, spec)
-        masks = [m & ~plate for m in masks]
+    masks, transform, corners = _draw_foreground(
+        image8, spec, rng, masks, transform_marker_to_camera, draw_marker, occluders
+    )
     # A later cable drawn over an earlier one hides it there: keep masks exclusive, front-most wins.
     for k in range(len(masks) - 1):
         for later in masks[k + 1 :]:

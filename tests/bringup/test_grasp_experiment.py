@@ -74,8 +74,8 @@ class Cell:
         self.group = ProcessGroup(tmp / "logs")
         self.ports = tmp / "dev"
         self.ports.mkdir()
-        # A short search keeps the fault tests short. The detection wait is the one sim_world's out-of-view
-        # camera (no frames) ends on; with 4 s, a busier CI machine once saw no fresh detection in time.
+        # A short search keeps the fault tests short. With a 4 s wait for a detection, a busier CI machine
+        # once saw no fresh one in time.
         quick = {"detection_timeout_s": 8.0, "search_offsets_mm": [6.0]}
         try:
             start_cell(self.group, cell_config(self.args, self.ports, self.calibration, quick))
@@ -228,6 +228,7 @@ def test_no_cable_in_view_is_no_cable_seen(cell):
     finally:
         cell.set_camera_error([0.0, 0.0, 0.0])
     assert result.outcome == R.NO_CABLE_SEEN, result.message
+    assert "no cable seen in" in result.message  # the detector's answers to frames of the empty table
     assert cell.gripper_open()
 
 

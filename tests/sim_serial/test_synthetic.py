@@ -117,6 +117,28 @@ def test_each_distractor_draws_something_and_empty_scenes_have_no_cable():
     assert empty.shape == (480, 640, 3) and empty.dtype == np.uint8
 
 
+def test_an_empty_scene_keeps_the_marker_and_what_stands_in_front():
+    """What a simulated camera sends once the cable has left its view: the table, the marker, the arm."""
+    pose = render_scene(SceneSpec(marker=True), np.random.default_rng(9)).transform_marker_to_camera
+    spec = SceneSpec(marker=True, background="plain")
+    arm = np.zeros((480, 640), bool)
+    arm[:, :40] = True
+
+    def occluders(image):
+        image[arm] = 0
+        return arm
+
+    def frame(**kwargs):
+        return render_empty_scene(spec, np.random.default_rng(2), transform_marker_to_camera=pose, **kwargs).astype(int)
+
+    bare, marked = frame(), frame(draw_marker=True, occluders=occluders)
+    corners = render_scene(replace(spec, cables=1), np.random.default_rng(9), transform_marker_to_camera=pose)
+    u, v = np.round(corners.marker_corners_px.mean(axis=0)).astype(int)
+    assert np.abs(marked[v - 5 : v + 5, u - 5 : u + 5] - bare[v - 5 : v + 5, u - 5 : u + 5]).mean() > 20  # the marker
+    assert marked[:, :30].mean() < 20 < bare[:, :30].mean()  # the arm, in front of the table
+    assert np.array_equal(frame(), bare)  # the same seed, the same frame
+
+
 def test_photo_backgrounds_come_from_the_photographs_given():
     photo = np.zeros((300, 500, 3), np.uint8)
     photo[..., 1] = 200  # all green
