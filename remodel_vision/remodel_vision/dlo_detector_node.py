@@ -113,7 +113,8 @@ class DetectorConfig:
 
 
 PARAMS = param_specs(DetectorConfig)
-LATE_ANSWER_S = 1.5  # older answers are warned about; the cell answered within 1.1 s (99 %), 2.0 s on one core
+# Older answers are warned about: in the cell, 99 % came within 1.1 s, all within 2.1 s with a core kept busy.
+LATE_ANSWER_S = 1.5
 OTHER_CLOCK_S = 60.0  # a frame stamped this long ago comes from a camera on a clock of its own
 
 

@@ -655,7 +655,6 @@ class SimWorldNode(Node):
             if self.last_frame is not None and key == self.last_frame[0]:
                 self._publish_frame(self.last_frame[1], stamp)
                 return
-
         try:
             drawn_image = render_scene(
                 self.spec,
