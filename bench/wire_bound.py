@@ -69,6 +69,8 @@ def bound_sigmas(finger: FingerModel, contact: WireContact, noise_precision: np.
 
 
 def contacts(count: int, rng: np.random.Generator, max_offset_mm: float, max_angle_rad: float) -> list[WireContact]:
+    """Like bench/wire_accuracy.py's contacts, but diameters over their whole range (1 to 3.5 mm), not the
+    three wires: the bound is a smooth function of the diameter, and the estimator is not told it."""
     return [
         WireContact(
             offset_mm=float(rng.uniform(-max_offset_mm, max_offset_mm)),

@@ -99,6 +99,8 @@ AMPLITUDE_PRIOR_WEIGHT = 1.0
 CROSSTALK_RIDGE = 0.003
 # A learned share of a neighbour's signal is kept inside +-this (the mixing stays far from singular).
 MAX_NEIGHBOUR_LEAK = 0.2
+# The kinds of neighbour whose share is learned, in the order of :func:`neighbour_pairs`.
+NEIGHBOUR_KINDS = ("row", "column", "diagonal", "anti-diagonal")
 
 
 @dataclass(frozen=True)
@@ -219,9 +221,10 @@ class LearnedResponse:
         )
         leak = tuple(float(c) for c in values.get("neighbour_leak", ()))  # type: ignore[attr-defined]
         values["neighbour_leak"] = leak
-        if leak and (len(leak) != 4 or not all(abs(c) <= MAX_NEIGHBOUR_LEAK for c in leak)):
+        if leak and (len(leak) != len(NEIGHBOUR_KINDS) or not all(abs(c) <= MAX_NEIGHBOUR_LEAK for c in leak)):
             raise InvalidValueError(
-                f"learned response: neighbour_leak needs 4 shares within +-{MAX_NEIGHBOUR_LEAK}, got {leak}"
+                f"learned response: neighbour_leak needs {len(NEIGHBOUR_KINDS)} shares within "
+                f"+-{MAX_NEIGHBOUR_LEAK}, got {leak}"
             )
         for key in ("offset_std_form", "angle_std_form"):
             if key in values:
@@ -249,16 +252,16 @@ class LearnedResponse:
 
 
 def neighbour_pairs(layout: PadLayout = DEFAULT_LAYOUT) -> FloatArray:
-    """4 x K x K: entry [p, k, l] is 1 where cell l is cell k's neighbour of kind p: 0 the cells left and
-    right in its row, 1 above and below in its column, 2 on its diagonal (up-left, down-right), 3 on its
-    anti-diagonal (up-right, down-left). A reading v = (I + sum_p c_p N_p) s carries the share c_p of each
-    such neighbour's own signal s (light from a neighbour's emitter, a shared pad)."""
+    """4 x K x K: entry [p, k, l] is 1 where cell l is cell k's neighbour of kind p (:data:`NEIGHBOUR_KINDS`):
+    0 the cells left and right in its row, 1 above and below in its column, 2 on its diagonal (up-left,
+    down-right), 3 on its anti-diagonal (up-right, down-left). A reading v = (I + sum_p c_p N_p) s carries
+    the share c_p of each such neighbour's own signal s (light from a neighbour's emitter, a shared pad)."""
     n = layout.cell_count
-    pairs = np.zeros((4, n, n))
-    kinds = (((0, -1), (0, 1)), ((-1, 0), (1, 0)), ((-1, -1), (1, 1)), ((-1, 1), (1, -1)))
+    steps_of_kind = (((0, -1), (0, 1)), ((-1, 0), (1, 0)), ((-1, -1), (1, 1)), ((-1, 1), (1, -1)))
+    pairs = np.zeros((len(NEIGHBOUR_KINDS), n, n))
     for k in range(n):
         row, col = divmod(k, layout.cols)
-        for p, steps in enumerate(kinds):
+        for p, steps in enumerate(steps_of_kind):
             for dr, dc in steps:
                 if 0 <= row + dr < layout.rows and 0 <= col + dc < layout.cols:
                     pairs[p, k, (row + dr) * layout.cols + col + dc] = 1.0

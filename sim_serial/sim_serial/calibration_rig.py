@@ -26,6 +26,7 @@ import numpy as np
 from remodel_common.errors import RemodelError
 from remodel_common.progress import ProgressBar
 from remodel_common.serial_transport import open_serial_port
+from remodel_tactile.learned_fit import NEIGHBOUR_KINDS
 from remodel_tactile.link import TactileLink
 from remodel_tactile.offset import OffsetEstimator
 from remodel_tactile.recording import check_for_calibration, read_recording, write_recording
@@ -250,9 +251,10 @@ def main(argv: list[str] | None = None) -> int:
         if learned is not None:
             # What the learned estimator took from the recording: its misfit, and how much of each kind of
             # neighbour's signal a cell reads (taken out of every frame before the fit).
-            kinds = ("row", "column", "diagonal", "anti-diagonal")
             shares = (
-                ", ".join(f"{kind} {share:+.3f}" for kind, share in zip(kinds, learned.neighbour_leak, strict=True))
+                ", ".join(
+                    f"{kind} {share:+.3f}" for kind, share in zip(NEIGHBOUR_KINDS, learned.neighbour_leak, strict=True)
+                )
                 if learned.neighbour_leak
                 else "none"
             )

@@ -655,6 +655,10 @@ class SimWorldNode(Node):
             if self.last_frame is not None and key == self.last_frame[0]:
                 self._publish_frame(self.last_frame[1], stamp)
                 return
+
+        def occluders(image: np.ndarray) -> np.ndarray:  # the arm, in front of the cable and the table
+            return draw_silhouettes(image, arm_in_view)
+
         try:
             drawn_image = render_scene(
                 self.spec,
@@ -663,7 +667,7 @@ class SimWorldNode(Node):
                 cable_points_camera_m=[cable_camera],
                 cable_diameters_m=[self.cable.diameter_m],
                 draw_marker=drawn_marker,
-                occluders=lambda image: draw_silhouettes(image, arm_in_view),
+                occluders=occluders,
             ).image
         except InvalidValueError as exc:
             # A camera goes on sending frames when the cable has left its view: the table without it.
@@ -673,7 +677,7 @@ class SimWorldNode(Node):
                 np.random.default_rng(self.config.seed),
                 transform_marker_to_camera=marker_camera,
                 draw_marker=drawn_marker,
-                occluders=lambda image: draw_silhouettes(image, arm_in_view),
+                occluders=occluders,
             )
         except ValueError as exc:
             self.get_logger().warning(f"camera: no frame: {exc}", throttle_duration_sec=10.0)
