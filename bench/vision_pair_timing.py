@@ -1,4 +1,4 @@
-"""Two segmentation weights, or two runtimes, timed against each other in one process, calls interleaved.
+"""Two segmentation weights timed against each other in one process, their calls interleaved.
 
 On a machine whose own speed swings by half within minutes (docs/BENCHMARKS.md, machine B), runs of
 bench/vision_real.py back to back can disagree on which network is quicker. Here both weights are
@@ -8,7 +8,6 @@ swapped every pass, so both see the same moments of the machine. Prints a summar
 line: each one's median ms a frame and the median of the paired differences (B - A).
 
     python bench/vision_pair_timing.py --data ../shared/datasets --weights-b other.pt [--passes 8]
-    python bench/vision_pair_timing.py --data ../shared/datasets --runtime-a torch --runtime-b onnxruntime
 """
 
 from __future__ import annotations
@@ -21,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from remodel_vision.datasets import cables_dataset
-from remodel_vision.segmentation import DEFAULT_WEIGHTS, PRECISIONS, RUNTIMES, CableSegmenter
+from remodel_vision.segmentation import DEFAULT_WEIGHTS, CableSegmenter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from vision_real import timed_chain  # the chain as vision_real times it
@@ -32,30 +31,20 @@ def main() -> None:
     parser.add_argument("--data", required=True, help="the shared datasets' folder (cables_dataset's 640x480 frames)")
     parser.add_argument("--split", default="val", choices=("train", "val", "test", "all"))
     parser.add_argument("--weights-a", default=str(DEFAULT_WEIGHTS), help="default: the shipped weights")
-    parser.add_argument("--weights-b", default="", help="default: the same as A (to compare runtimes)")
-    parser.add_argument("--runtime-a", default="auto", choices=RUNTIMES, help="what runs A's network (default auto)")
-    parser.add_argument("--runtime-b", default="auto", choices=RUNTIMES, help="what runs B's network (default auto)")
-    parser.add_argument("--precision-a", default="auto", choices=PRECISIONS, help="A's arithmetic (default auto)")
-    parser.add_argument("--precision-b", default="auto", choices=PRECISIONS, help="B's arithmetic (default auto)")
+    parser.add_argument("--weights-b", required=True)
     parser.add_argument("--passes", type=int, default=8, help="passes over the frames (the order swaps each pass)")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     if args.passes < 1:
         parser.error("--passes must be at least 1")
-    args.weights_b = args.weights_b or args.weights_a
-    if (args.weights_b, args.runtime_b, args.precision_b) == (args.weights_a, args.runtime_a, args.precision_a):
-        parser.error("A and B are the same: give --weights-b, or another --runtime-b or --precision-b")
 
     frames = [s.image_rgb() for s in cables_dataset(args.data, args.split)]
     frames = [f for f in frames if f.shape[:2] == (480, 640)]
     if not frames:
         parser.error(f"no 640x480 frame in cables_dataset's {args.split} split under {args.data}")
     segmenters = {
-        side: CableSegmenter(weights, threads=args.threads, precision=precision, runtime=runtime)
-        for side, weights, precision, runtime in (
-            ("a", args.weights_a, args.precision_a, args.runtime_a),
-            ("b", args.weights_b, args.precision_b, args.runtime_b),
-        )
+        "a": CableSegmenter(args.weights_a, threads=args.threads),
+        "b": CableSegmenter(args.weights_b, threads=args.threads),
     }
     for segmenter in segmenters.values():  # warm: the first calls allocate and pick kernels
         for frame in frames[:2]:
@@ -70,13 +59,11 @@ def main() -> None:
     a, b = np.array(ms["a"]), np.array(ms["b"])
     difference = b - a
     print(
-        f"A {args.weights_a} on {segmenters['a'].runtime} in {segmenters['a'].dtype}: "
-        f"median {np.median(a):.2f} ms a frame (p25 {np.percentile(a, 25):.2f}, p75 "
+        f"A {args.weights_a}: median {np.median(a):.2f} ms a frame (p25 {np.percentile(a, 25):.2f}, p75 "
         f"{np.percentile(a, 75):.2f})"
     )
     print(
-        f"B {args.weights_b} on {segmenters['b'].runtime} in {segmenters['b'].dtype}: "
-        f"median {np.median(b):.2f} ms a frame (p25 {np.percentile(b, 25):.2f}, p75 "
+        f"B {args.weights_b}: median {np.median(b):.2f} ms a frame (p25 {np.percentile(b, 25):.2f}, p75 "
         f"{np.percentile(b, 75):.2f})"
     )
     print(
@@ -86,8 +73,6 @@ def main() -> None:
     print(f"machine: {platform.machine()}, CPython {platform.python_version()}, {args.threads} threads")
     print(json.dumps({
         "frames": len(frames), "passes": args.passes, "pairs": len(difference),
-        "a_runtime": segmenters["a"].runtime, "b_runtime": segmenters["b"].runtime,
-        "a_dtype": str(segmenters["a"].dtype), "b_dtype": str(segmenters["b"].dtype),
         "a_ms_per_frame_median": round(float(np.median(a)), 2), "b_ms_per_frame_median": round(float(np.median(b)), 2),
         "b_minus_a_ms_median": round(float(np.median(difference)), 2),
         "b_quicker_share": round(float(np.mean(difference < 0)), 3),

@@ -31,7 +31,7 @@ from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.cable_model import grasp_frame_in_image
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import NoCableError
-from remodel_vision.segmentation import DEFAULT_WEIGHTS, PRECISIONS, RUNTIMES, CableSegmenter, dice, iou
+from remodel_vision.segmentation import DEFAULT_WEIGHTS, PRECISIONS, CableSegmenter, dice, iou
 from scipy import interpolate
 from sim_serial.synthetic import SceneSpec, render_scene
 
@@ -178,13 +178,6 @@ def main() -> None:
         help="have malloc keep the buffers a frame frees for the next one, as the node does (default on)",
     )
     parser.add_argument(
-        "--runtime",
-        default="auto",
-        choices=RUNTIMES,
-        help="what runs the network (default auto: onnxruntime where installed and the network is float32, "
-        "as the node does)",
-    )
-    parser.add_argument(
         "--compile-network",
         action="store_true",
         help="compile the network for 640x480 frames first (dlo_detector_node's compile_network); other sizes "
@@ -198,13 +191,8 @@ def main() -> None:
         min_blob_px=args.min_blob_px,
         precision=args.precision,
         keep_freed_memory=args.keep_freed_memory,
-        runtime=args.runtime,
     )
-    if args.compile_network and segmenter.runtime != "torch":
-        parser.error(f"--compile-network compiles for the torch runtime; this run's is {segmenter.runtime}")
-    results: dict[str, float | str] = {"threshold": args.threshold, "min_blob_px": args.min_blob_px}
-    results["runtime"] = segmenter.runtime
-    print(f"the network runs on {segmenter.runtime}; prepared for 640x480 in {segmenter.prepare_for(640, 480):.1f} s")
+    results: dict[str, float] = {"threshold": args.threshold, "min_blob_px": args.min_blob_px}
     if args.compile_network:
         print(f"compiled the network for 640x480 frames in {segmenter.compile_for(640, 480):.1f} s")
     results["compiled_network"] = args.compile_network

@@ -48,7 +48,7 @@ from .cable_model import GraspFrameImage, PinholeCamera, grasp_frame_in_image, g
 from .drawing import draw_detection
 from .errors import NoCableError, StereoError, VisionError
 from .image_conversion import array_to_image, to_rgb8
-from .segmentation import DEFAULT_WEIGHTS, MIN_BLOB_PX, PRECISIONS, RUNTIMES, CableSegmenter
+from .segmentation import DEFAULT_WEIGHTS, MIN_BLOB_PX, PRECISIONS, CableSegmenter
 from .stereo import StereoRig, grasp_pose_stereo
 
 
@@ -60,16 +60,9 @@ class DetectorConfig:
     threshold: float = param(0.5, "Probability above which a pixel is cable", 0.01, 0.99, writable=True)
     precision: str = param(
         "auto",
-        "Network arithmetic; auto: float32 on onnxruntime; on torch bfloat16 where the CPU multiplies it in "
-        "hardware (AMX, AVX-512 BF16), else float32",
+        "Network arithmetic; auto: bfloat16 where the CPU multiplies it in hardware (AMX, AVX-512 BF16), "
+        "about half the time, else float32",
         choices=PRECISIONS,
-    )
-    runtime: str = param(
-        "auto",
-        "What runs the network; onnxruntime: 2 to 3 ms less a 640x480 frame than torch on a 2-core machine, "
-        "no compiler, about a second on the first image of each size; torch: for bfloat16 precision and "
-        "compile_network; auto: onnxruntime where it is installed and precision is not bfloat16",
-        choices=RUNTIMES,
     )
     keep_freed_memory: bool = param(
         True,
@@ -80,7 +73,7 @@ class DetectorConfig:
         False,
         "Compile the network for this CPU (TorchInductor, weights frozen in) on the first image of each size: "
         "about 9 ms less a 640x480 frame on a 2-core machine, 10 to 30 s on that first image; needs a C++ "
-        "compiler, else it says so and runs uncompiled; torch runtime only",
+        "compiler, else it says so and runs uncompiled",
     )
     min_blob_px: int = param(
         MIN_BLOB_PX,
@@ -137,18 +130,11 @@ class DloDetectorNode(Node):
             min_blob_px=self.config.min_blob_px,
             precision=self.config.precision,
             keep_freed_memory=self.config.keep_freed_memory,
-            runtime=self.config.runtime,
         )
         kept = "kept for the next frame" if self.segmenter.keeps_freed_memory else "returned to the system"
         self.get_logger().info(
-            f"segmentation network on {self.segmenter.runtime} in "
-            f"{str(self.segmenter.dtype).removeprefix('torch.')}; freed buffers {kept}"
+            f"segmentation network in {str(self.segmenter.dtype).removeprefix('torch.')}; freed buffers {kept}"
         )
-        if self.config.compile_network and self.segmenter.runtime != "torch":
-            self.get_logger().warning(
-                f"compile_network applies to the torch runtime; ignored on {self.segmenter.runtime} "
-                "(set runtime to torch to compile)"
-            )
         self._compile_failed: set[tuple[int, int]] = set()
         self.camera: PinholeCamera | None = None
         self.transform_camera_to_world: np.ndarray | None = None
@@ -198,30 +184,14 @@ class DloDetectorNode(Node):
     def _on_right_image(self, msg: Image) -> None:
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         try:
-            image = to_rgb8(msg)
-            self._prepare_for(image.shape[1], image.shape[0])
-            cables = detect_cables(self.segmenter.mask(image), region_size_px=self.config.region_size_px)
+            cables = detect_cables(self.segmenter.mask(to_rgb8(msg)), region_size_px=self.config.region_size_px)
         except (VisionError, NoCableError):
             cables = []
         self.right_cables = (stamp, cables)
 
-    def _prepare_for(self, width: int, height: int) -> None:
-        """Once per image size, before its first frame (the executor waits meanwhile): ONNX Runtime's
-        session, or with compile_network on torch, the compiled network."""
-        if not self.segmenter.prepared_for(width, height):
-            log = self.get_logger()
-            log.info(f"preparing the segmentation network on onnxruntime for {width}x{height} images")
-            try:
-                seconds = self.segmenter.prepare_for(width, height)
-            except VisionError as exc:
-                self.segmenter.fall_back_to_torch()
-                log.warning(f"{exc}; running it on torch from now on")
-                return
-            log.info(f"prepared for {width}x{height} in {seconds:.1f} s")
-            return
-        if self.segmenter.runtime != "torch" or not self.config.compile_network:
-            return
-        if self.segmenter.compiled_for(width, height):
+    def _compile_for(self, width: int, height: int) -> None:
+        """With compile_network, compile for this image size once (the executor waits meanwhile)."""
+        if not self.config.compile_network or self.segmenter.compiled_for(width, height):
             return
         if (width, height) in self._compile_failed:
             return
@@ -256,7 +226,7 @@ class DloDetectorNode(Node):
             self.detection_pub.publish(detection)
             self.get_logger().warning(detection.message, throttle_duration_sec=5.0)
             return
-        self._prepare_for(image.shape[1], image.shape[0])
+        self._compile_for(image.shape[1], image.shape[0])
         mask = self.segmenter.mask(image)
         mask_msg = array_to_image((mask * 255).astype(np.uint8), "mono8", msg.header.frame_id)
         mask_msg.header = msg.header

@@ -35,7 +35,6 @@ from remodel_common import memory
 
 from .errors import VisionError, WeightsError
 from .lcnet import LCNetCable, fold_for_inference
-from .onnx_runtime import OnnxNetwork, onnxruntime_installed
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_WEIGHTS = DATA_DIR / "cable_seg.pt"
@@ -274,7 +273,6 @@ def to_network_input(
 
 
 PRECISIONS = ("auto", "float32", "bfloat16")
-RUNTIMES = ("auto", "onnxruntime", "torch")
 
 
 def cpu_has_bfloat16_units(cpuinfo: str | None = None) -> bool:
@@ -295,22 +293,6 @@ def network_dtype(precision: str) -> torch.dtype:
     if precision == "auto":
         return torch.bfloat16 if cpu_has_bfloat16_units() else torch.float32
     return torch.bfloat16 if precision == "bfloat16" else torch.float32
-
-
-def network_runtime(runtime: str, precision: str) -> str:
-    """What runs the network: ``auto`` is ONNX Runtime where it is installed, unless ``precision`` asks for
-    bfloat16 (ONNX Runtime's CPU engine runs float32; on a 2-core AVX-512 BF16 machine its float32 chain
-    was quicker than PyTorch's bfloat16 one, docs/BENCHMARKS.md), else PyTorch. VisionError for a runtime
-    that cannot run here or with that precision, with what to do."""
-    if runtime not in RUNTIMES:
-        raise VisionError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
-    if precision not in PRECISIONS:
-        raise VisionError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-    if runtime == "auto":
-        return "onnxruntime" if precision != "bfloat16" and onnxruntime_installed() else "torch"
-    if runtime == "onnxruntime" and precision == "bfloat16":
-        raise VisionError("runtime 'onnxruntime' runs the network in float32: set precision to float32 or auto")
-    return runtime
 
 
 @dataclass(frozen=True)
@@ -366,9 +348,9 @@ MIN_BLOB_PX = 300
 class CableSegmenter:
     """The trained network, ready for inference on the CPU.
 
-    ``precision`` ``auto`` runs it in float32 on ONNX Runtime; on PyTorch in bfloat16 where the CPU
-    has bfloat16 units (about half the float32 time on machine A, the same IoU on both real validation
-    sets to 0.0003), in float32 elsewhere; ``self.dtype`` says which.
+    ``precision`` ``auto`` runs it in bfloat16 where the CPU has bfloat16 units
+    (about half the float32 time here, the same IoU on both real validation sets
+    to 0.0003), in float32 elsewhere; ``self.dtype`` says which.
 
     ``keep_freed_memory`` (default on) has this process's malloc keep the
     buffers a frame frees for the next one
@@ -376,13 +358,9 @@ class CableSegmenter:
     it each frame faults in a few thousand fresh pages. ``self.keeps_freed_memory``
     says whether it took effect (not on a C library other than glibc).
 
-    ``runtime`` says what runs the network (:func:`network_runtime`; ``self.runtime`` says which):
-    ONNX Runtime (:class:`remodel_vision.onnx_runtime.OnnxNetwork`; 2 to 3 ms less a 640x480 frame on
-    a 2-core machine, about a second's export on the first frame of each size, or at
-    :meth:`prepare_for`) or PyTorch. With PyTorch, :meth:`compile_for` compiles the network for one
-    frame size with TorchInductor, the weights frozen in as constants (machine B, float32: 33 -> 29 ms;
-    10 to 30 s to compile, a C++ compiler needed); frames of that size then use it, others the network
-    as loaded.
+    :meth:`compile_for` compiles the network for one frame size with TorchInductor, the weights frozen
+    in as constants (machine B, float32: 33 -> 29 ms a 640x480 frame's network; 10 to 30 s to compile,
+    a C++ compiler needed); frames of that size then use it, others the network as loaded.
     """
 
     def __init__(
@@ -393,16 +371,13 @@ class CableSegmenter:
         min_blob_px: int = MIN_BLOB_PX,
         precision: str = "auto",
         keep_freed_memory: bool = True,
-        runtime: str = "auto",
     ) -> None:
         path = Path(weights)
         self.keeps_freed_memory = memory.keep_freed_memory() if keep_freed_memory else False
-        self.runtime = network_runtime(runtime, precision)
-        self.dtype = torch.float32 if self.runtime == "onnxruntime" else network_dtype(precision)
+        self.dtype = network_dtype(precision)
         net = prepared_for_inference(load_cable_net(path))
         net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.net = net.to(self.dtype)
-        self._onnx = OnnxNetwork(self.net, threads) if self.runtime == "onnxruntime" else None
         self.threshold = threshold
         self.min_blob_px = min_blob_px
         torch.set_num_threads(threads)
@@ -418,8 +393,7 @@ class CableSegmenter:
         height, width = image_rgb.shape[:2]
         size = input_size(width, height, self.net.full_resolution)
         batch = to_network_input([image_rgb], size, self.dtype)
-        run = self._onnx if self._onnx is not None else self._compiled.get(tuple(batch.shape), self.net)
-        logits = run(batch)[0, 0].float()
+        logits = self._compiled.get(tuple(batch.shape), self.net)(batch)[0, 0].float()
         prob = torch.sigmoid(logits).contiguous().numpy()
         if prob.shape == (height, width):
             return prob
@@ -427,20 +401,6 @@ class CableSegmenter:
 
     def _input_shape(self, width: int, height: int) -> tuple[int, ...]:
         return (1, 3, *reversed(input_size(width, height, self.net.full_resolution)))
-
-    def prepared_for(self, width: int, height: int) -> bool:
-        """Whether frames of this size (pixels) run without a first-frame delay: ONNX Runtime's session
-        for them is made (always true with PyTorch, compiled or not)."""
-        return self._onnx is None or self._onnx.prepared(self._input_shape(width, height))
-
-    def prepare_for(self, width: int, height: int) -> float:
-        """Make ONNX Runtime's session for frames of ``width`` x ``height`` pixels now (else the first such
-        frame does); the seconds it took, 0 with PyTorch. VisionError where it fails."""
-        return 0.0 if self._onnx is None else self._onnx.prepare(self._input_shape(width, height))
-
-    def fall_back_to_torch(self) -> None:
-        """Run the network on PyTorch from now on (where ONNX Runtime failed for a frame size)."""
-        self.runtime, self._onnx = "torch", None
 
     def compiled_for(self, width: int, height: int) -> bool:
         """Whether frames of this size (pixels) run the compiled network."""
@@ -453,8 +413,6 @@ class CableSegmenter:
         Raises VisionError, saying what to do, where TorchInductor cannot (no C++ compiler, an
         unsupported CPU or dtype); the network as loaded stays in use then.
         """
-        if self.runtime != "torch":
-            raise VisionError(f"compiling applies to the torch runtime; this segmenter runs {self.runtime}")
         shape = self._input_shape(width, height)
         if shape in self._compiled:
             return 0.0

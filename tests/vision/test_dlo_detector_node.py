@@ -189,10 +189,7 @@ def test_a_parameter_set_at_run_time_changes_what_the_detector_does(rig, executo
 def test_compile_network_compiles_for_the_images_size_on_the_first_image(ros_context, executor):
     from rclpy.parameter import Parameter
 
-    detector = DloDetectorNode(
-        context=ros_context,
-        parameter_overrides=[Parameter("compile_network", value=True), Parameter("runtime", value="torch")],
-    )
+    detector = DloDetectorNode(context=ros_context, parameter_overrides=[Parameter("compile_network", value=True)])
     camera = Camera(ros_context)
     for node in (detector, camera):
         executor.add_node(node)
@@ -213,55 +210,5 @@ def test_compile_network_compiles_for_the_images_size_on_the_first_image(ros_con
         assert spin_until(executor, answered, 180)
         assert camera.detections[-1].cable_found, camera.detections[-1].message
         assert detector.segmenter.compiled_for(width, height)
-    finally:
-        detector.destroy_node()
-
-
-@pytest.mark.parametrize("runtime", ["auto", "torch"])
-def test_the_runtime_parameter_picks_what_runs_the_network_and_the_first_image_prepares_it(
-    ros_context, executor, runtime
-):
-    from rclpy.parameter import Parameter
-
-    detector = DloDetectorNode(context=ros_context, parameter_overrides=[Parameter("runtime", value=runtime)])
-    camera = Camera(ros_context)
-    for node in (detector, camera):
-        executor.add_node(node)
-    try:
-        expected = "onnxruntime" if runtime == "auto" else "torch"
-        assert detector.segmenter.runtime == expected
-        assert spin_until(executor, lambda: camera.image_pub.get_subscription_count() > 0, 10)
-        scene = render_scene(
-            SceneSpec(cables=1, background="plain", diameter_m=(0.006, 0.008)), np.random.default_rng(9)
-        )
-        height, width = scene.image.shape[:2]
-        assert detector.segmenter.prepared_for(width, height) == (expected == "torch")
-        det = send(executor, camera, array_to_image(scene.image, "rgb8", "camera_optical"))
-        assert det.cable_found, det.message
-        assert detector.segmenter.prepared_for(width, height)
-    finally:
-        detector.destroy_node()
-
-
-def test_an_onnx_export_that_fails_leaves_the_detector_answering_on_torch(ros_context, executor, monkeypatch):
-    import torch
-
-    def broken_export(*args, **kwargs):
-        raise RuntimeError("exporter says no")
-
-    monkeypatch.setattr(torch.onnx, "export", broken_export)
-    detector = DloDetectorNode(context=ros_context)
-    camera = Camera(ros_context)
-    for node in (detector, camera):
-        executor.add_node(node)
-    try:
-        assert detector.segmenter.runtime == "onnxruntime"
-        assert spin_until(executor, lambda: camera.image_pub.get_subscription_count() > 0, 10)
-        scene = render_scene(
-            SceneSpec(cables=1, background="plain", diameter_m=(0.006, 0.008)), np.random.default_rng(9)
-        )
-        det = send(executor, camera, array_to_image(scene.image, "rgb8", "camera_optical"))
-        assert det.cable_found, det.message
-        assert detector.segmenter.runtime == "torch"
     finally:
         detector.destroy_node()

@@ -448,7 +448,7 @@ def test_train_segmentation_writes_loadable_weights_and_a_record(tmp_path):
 
 
 def test_the_network_compiled_for_a_size_gives_the_same_probabilities_and_serves_that_size_only():
-    segmenter = CableSegmenter(precision="float32", runtime="torch")
+    segmenter = CableSegmenter(precision="float32")
     scene = render_scene(SceneSpec(cables=2, background="drip"), np.random.default_rng(31))
     height, width = scene.image.shape[:2]
     eager = segmenter.probability(scene.image)
@@ -474,7 +474,7 @@ def test_a_compiler_that_cannot_run_is_a_clear_error_and_the_network_still_answe
     import torch
 
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path / "cache"))  # nothing compiled before is reused
-    segmenter = CableSegmenter(precision="float32", runtime="torch")
+    segmenter = CableSegmenter(precision="float32")
     image = render_scene(SceneSpec(cables=1, background="plain"), np.random.default_rng(32)).image[:240, :320]
     no_compiler = torch._inductor.config.patch({"cpp.cxx": (str(tmp_path / "no-such-g++"),)})
     failed = pytest.raises(VisionError, match=r"compiling the segmentation network for 320x240 failed .*g\+\+")
@@ -482,67 +482,3 @@ def test_a_compiler_that_cannot_run_is_a_clear_error_and_the_network_still_answe
         segmenter.compile_for(320, 240)
     assert not segmenter.compiled_for(320, 240)
     assert segmenter.probability(np.ascontiguousarray(image)).shape == (240, 320)
-
-
-def test_onnx_runtime_gives_torch_s_probabilities_for_any_image_and_prepares_each_size_once():
-    on_torch = CableSegmenter(precision="float32", runtime="torch")
-    on_onnx = CableSegmenter(precision="float32", runtime="onnxruntime")
-    assert (on_torch.runtime, on_onnx.runtime) == ("torch", "onnxruntime")
-    scene = render_scene(SceneSpec(cables=2, background="drip"), np.random.default_rng(33))
-    height, width = scene.image.shape[:2]
-    assert not on_onnx.prepared_for(width, height) and on_torch.prepared_for(width, height)
-    assert on_onnx.prepare_for(width, height) > 0.0
-    assert on_onnx.prepared_for(width, height) and not on_onnx.prepared_for(width // 2, height // 2)
-    assert on_onnx.prepare_for(width, height) == 0.0  # once a size
-    np.testing.assert_allclose(on_onnx.probability(scene.image), on_torch.probability(scene.image), atol=1e-4)
-    assert np.array_equal(on_onnx.mask(scene.image), on_torch.mask(scene.image))
-    # Sizes that the networks pad, grey, RGBA, tiny: each size its own export, each the same answer.
-    rng = np.random.default_rng(34)
-    for shape in [(241, 317, 3), (100, 130), (48, 60, 4)]:
-        image = (rng.random(shape) * 255).astype(np.uint8)
-        np.testing.assert_allclose(on_onnx.probability(image), on_torch.probability(image), atol=1e-4)
-    with pytest.raises(VisionError, match="torch runtime"):
-        on_onnx.compile_for(width, height)
-    on_onnx.fall_back_to_torch()
-    assert on_onnx.runtime == "torch" and on_onnx.prepare_for(width // 2, height // 2) == 0.0
-
-
-def test_the_runtime_is_chosen_by_what_is_installed_and_the_precision(monkeypatch):
-    import torch
-
-    from remodel_vision import onnx_runtime, segmentation
-
-    for precision in ("auto", "float32"):
-        assert segmentation.network_runtime("auto", precision) == "onnxruntime"
-    assert segmentation.network_runtime("auto", "bfloat16") == "torch"
-    assert segmentation.network_runtime("torch", "bfloat16") == "torch"
-    with pytest.raises(VisionError, match="set precision to float32 or auto"):
-        segmentation.network_runtime("onnxruntime", "bfloat16")
-    with pytest.raises(VisionError, match="runtime must be one of"):
-        segmentation.network_runtime("tensorrt", "float32")
-    with pytest.raises(VisionError, match="precision must be one of"):
-        segmentation.network_runtime("auto", "float16")
-    on_onnx = CableSegmenter()  # auto and auto: float32 on ONNX Runtime, whatever the CPU
-    assert (on_onnx.runtime, on_onnx.dtype) == ("onnxruntime", torch.float32)
-    monkeypatch.setattr(segmentation, "onnxruntime_installed", lambda: False)
-    monkeypatch.setattr(onnx_runtime, "onnxruntime_installed", lambda: False)
-    assert segmentation.network_runtime("auto", "float32") == "torch"
-    assert CableSegmenter(precision="float32").runtime == "torch"
-    with pytest.raises(VisionError, match="pip install onnxruntime"):
-        CableSegmenter(precision="float32", runtime="onnxruntime")
-
-
-def test_an_export_that_fails_is_a_clear_error_and_the_torch_network_still_answers(monkeypatch):
-    import torch
-
-    segmenter = CableSegmenter(precision="float32", runtime="onnxruntime")
-
-    def broken_export(*args, **kwargs):
-        raise RuntimeError("exporter says no")
-
-    monkeypatch.setattr(torch.onnx, "export", broken_export)
-    with pytest.raises(VisionError, match=r"ONNX Runtime for input \(1, 3, 240, 320\) failed .*set runtime to torch"):
-        segmenter.prepare_for(320, 240)
-    assert not segmenter.prepared_for(320, 240)
-    segmenter.fall_back_to_torch()
-    assert segmenter.probability(np.zeros((240, 320, 3), np.uint8)).shape == (240, 320)
