@@ -598,6 +598,15 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
             style_mixing_blocks=list(STYLE_MIXING_BLOCKS),
             random_convolution=args.random_convolution,
         )
+    # A running average of the weights (and of the batch norms' statistics), what is written when asked
+    # for: an average over the last few hundred steps sits in a flatter part of the loss than any one step.
+    average = (
+        torch.optim.swa_utils.AveragedModel(
+            net, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(args.ema_decay), use_buffers=True
+        )
+        if args.ema_decay > 0
+        else None
+    )
     bar = ProgressBar("training", args.iterations) if job.leader else None
     net.train()
     for step in range(args.iterations):
@@ -619,6 +628,8 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         loss.backward()
         optimiser.step()
         schedule.step()
+        if average is not None:
+            average.update_parameters(net)
         losses.append(loss.item())
         if bar is not None and ((step + 1) % 10 == 0 or step + 1 == args.iterations):
             bar.update(step + 1, f"loss {np.mean(losses[-50:]):.3f}")
@@ -637,12 +648,15 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     net = net.cpu()
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
     checkpoint = {"architecture": architecture, "widths": list(args.widths), "full_resolution": net.full_resolution}
     if isinstance(net, LCNetCable):
         checkpoint["pixel_skip"] = net.pixel_skip
         checkpoint["decoder"] = net.decoder
-    torch.save({**checkpoint, "state_dict": state}, output)
+    last_output = output.with_name(f"{output.stem}_last{output.suffix}")
+    written = {output: net} if average is None else {output: average.module.cpu(), last_output: net}
+    for path, weights in written.items():
+        state = {k: v.half() if v.is_floating_point() else v for k, v in weights.state_dict().items()}
+        torch.save({**checkpoint, "state_dict": state}, path)
     name = "LCNetCable" if architecture == "lcnet" else "CableNet"
     record = {
         "network": f"{name}{tuple(args.widths)}"
@@ -675,6 +689,12 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     }
     if getattr(args, "recipe_stage", None) is not None:  # a stage of a recipe: its flags, to know it again
         record["recipe_stage"] = list(args.recipe_stage)
+    if average is not None:
+        record["weights"] = f"the average of every step's, exponentially (decay {args.ema_decay})"
+        record["last_step_weights"] = last_output.name
+        last_record = {**record, "weights": "the last step's (the average is beside them)"}
+        del last_record["last_step_weights"]
+        last_output.with_suffix(".json").write_text(json.dumps(last_record, indent=1) + "\n")
     output.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
     return record
 
@@ -721,6 +741,8 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error("--paste-real needs --real-data: it pastes the real photographs' cables onto other scenes")
     if args.paste_backgrounds < 1:
         parser.error(f"--paste-backgrounds must be at least 1, got {args.paste_backgrounds}")
+    if not (args.ema_decay == 0.0 or 0.0 < args.ema_decay < 1.0):
+        parser.error(f"--ema-decay must be 0 (off) or between 0 and 1 (exclusive), got {args.ema_decay}")
     for flag in ("style_mixing", "random_convolution"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             parser.error(f"--{flag.replace('_', '-')} must be a share between 0 and 1, got {getattr(args, flag)}")
@@ -832,6 +854,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--lr", type=float, default=3e-3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--ema-decay",
+        type=float,
+        default=0.0,
+        help="write an exponential moving average of the weights (this decay a step, e.g. 0.998) to --output "
+        "and the last step's beside it (NAME_last.pt); default 0: the last step's only",
+    )
     parser.add_argument(
         "--widths",
         type=int,

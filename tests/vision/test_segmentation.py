@@ -447,6 +447,35 @@ def test_train_segmentation_writes_loadable_weights_and_a_record(tmp_path):
         main(["--output", str(output), "--init-weights", str(tmp_path / "absent.pt")])
 
 
+def test_train_segmentation_writes_the_weights_average_and_the_last_step_beside_it(tmp_path):
+    import torch
+    from remodel_vision.segmentation import load_cable_net
+    from sim_serial.train_segmentation import main
+
+    flags = ["--iterations", "4", "--synthetic", "3", "--batch", "2", "--widths", "4", "8", "--precision", "float32"]
+    plain, averaged = tmp_path / "plain.pt", tmp_path / "averaged.pt"
+    assert main(["--output", str(plain), *flags]) == 0
+    assert main(["--output", str(averaged), "--ema-decay", "0.5", *flags]) == 0
+    last = tmp_path / "averaged_last.pt"
+    assert last.is_file() and not (tmp_path / "plain_last.pt").exists()
+    record = CableSegmenter(averaged).record.data
+    assert "decay 0.5" in record["weights"] and record["last_step_weights"] == "averaged_last.pt"
+    assert "last step" in CableSegmenter(last).record.data["weights"]
+
+    def weights(path):
+        return {k: v.float() for k, v in torch.load(path, weights_only=True)["state_dict"].items()}
+
+    # The same seed, the same steps: the last step's weights are the run without an average, and the
+    # average is not (with decay 0.5 it is mostly the last two steps, their half-and-half mix).
+    a, b, c = weights(plain), weights(last), weights(averaged)
+    assert all(torch.allclose(a[k], b[k]) for k in a)
+    moved = [k for k in a if a[k].is_floating_point() and not torch.allclose(a[k], c[k], atol=1e-3)]
+    assert moved, "the averaged weights equal the last step's"
+    assert isinstance(load_cable_net(averaged), type(load_cable_net(plain)))
+    with pytest.raises(SystemExit):
+        main(["--output", str(plain), "--ema-decay", "1.0", *flags])
+
+
 def test_the_network_compiled_for_a_size_gives_the_same_probabilities_and_serves_that_size_only():
     segmenter = CableSegmenter(precision="float32")
     scene = render_scene(SceneSpec(cables=2, background="drip"), np.random.default_rng(31))
