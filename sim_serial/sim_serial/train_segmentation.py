@@ -690,11 +690,12 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
     if getattr(args, "recipe_stage", None) is not None:  # a stage of a recipe: its flags, to know it again
         record["recipe_stage"] = list(args.recipe_stage)
     if average is not None:
-        record["weights"] = f"the average of every step's, exponentially (decay {args.ema_decay})"
-        record["last_step_weights"] = last_output.name
         last_record = {**record, "weights": "the last step's (the average is beside them)"}
-        del last_record["last_step_weights"]
         last_output.with_suffix(".json").write_text(json.dumps(last_record, indent=1) + "\n")
+        record.update(
+            weights=f"the average of every step's, exponentially (decay {args.ema_decay})",
+            last_step_weights=last_output.name,
+        )
     output.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
     return record
 
