@@ -3,7 +3,9 @@
 Per dataset of ``--data`` (laid out like ../shared/datasets), on the
 validation and test splits (never trained on; the test split chooses nothing) or ``--split all``:
 semantic IoU and DICE of the network's mask, averaged over images, and the IoU of the same images turned
-a quarter (a camera mounted another way); on
+a quarter (a camera mounted another way); where mask and annotation part, pooled over the images (beside
+the other mask: the same cable drawn wider; away from it: background taken for cable or a cable missed)
+and the median ratio of the mask's mean width to the annotation's; on
 cables_dataset also the instance IoU (each annotated cable matched to its best
 predicted cable) and the mean distance in pixels from the predicted
 centrelines to the annotated splines, how well the dataset's splines and
@@ -31,9 +33,22 @@ from remodel_vision.ariadne import DetectedCable, detect_cables
 from remodel_vision.cable_model import grasp_frame_in_image
 from remodel_vision.datasets import cables_dataset, segmentation_real
 from remodel_vision.errors import NoCableError
-from remodel_vision.segmentation import DEFAULT_WEIGHTS, PRECISIONS, CableSegmenter, dice, iou
+from remodel_vision.segmentation import (
+    DEFAULT_WEIGHTS,
+    PRECISIONS,
+    CableSegmenter,
+    MaskDisagreement,
+    dice,
+    iou,
+    mask_disagreement,
+    mean_stroke_width_px,
+)
 from scipy import interpolate
 from sim_serial.synthetic import SceneSpec, render_scene
+
+# A pixel that one mask has and the other lacks, within this of the other, is the same cable drawn wider
+# (cables_dataset's strokes are about 6 px wide; the cables of both sets 6 to 20 px).
+NEAR_PX = 6.0
 
 
 def annotated_curve(points: np.ndarray) -> np.ndarray:
@@ -202,6 +217,7 @@ def main() -> None:
     for split, (name, loader) in [(sp, item) for sp in args.split for item in loaders.items() if item[0] in args.sets]:
         samples = loader(args.data, split)
         ious, dices, instance_ious, centreline_px, turned_ious = [], [], [], [], []
+        parts, width_ratios = MaskDisagreement(), []
         colours = np.zeros((2, 2), np.int64)
         bar = ProgressBar(f"{name} {split}", len(samples))
         for index, sample in enumerate(samples):
@@ -219,6 +235,9 @@ def main() -> None:
                     Path(args.overlays) / name / f"{sample.name.replace('/', '_')}.png", image, predicted, truth
                 )
             dices.append(dice(predicted, truth))
+            parts += mask_disagreement(predicted, truth, NEAR_PX)
+            if predicted.any() and truth.any():
+                width_ratios.append(mean_stroke_width_px(predicted) / mean_stroke_width_px(truth))
             if name != "cables_dataset":
                 continue
             colours += disagreement_colours(image, predicted, truth)
@@ -241,6 +260,18 @@ def main() -> None:
         print(
             f"{name} ({split}, {len(samples)} images): IoU {np.mean(ious):.3f}, DICE {np.mean(dices):.3f}; "
             f"the same images turned a quarter: IoU {np.mean(turned_ious):.3f}"
+        )
+        shares = parts.shares()
+        for part, share in shares.items():
+            results[f"union_share_{part}_{name}_{split}"] = round(share, 4)
+        width_ratio = float(np.median(width_ratios)) if width_ratios else float("nan")
+        results[f"width_ratio_median_{name}_{split}"] = round(width_ratio, 3)
+        print(
+            f"  of the union, pooled: agreed {shares['agreed']:.1%}; predicted only beside the annotation "
+            f"{shares['predicted_beside']:.1%}, away from it {shares['predicted_away']:.1%}; annotated only "
+            f"beside the prediction {shares['annotated_beside']:.1%}, away from it (missed) "
+            f"{shares['annotated_away']:.1%} (beside: within {NEAR_PX:g} px); the mask's mean width over the "
+            f"annotation's, median of the images: {width_ratio:.2f}"
         )
         if name == "cables_dataset":
             results[f"instance_iou_cables_dataset_{split}"] = round(float(np.mean(instance_ious)), 4)

@@ -19,7 +19,7 @@ import json
 import pickle
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass, fields
 from pathlib import Path
 from typing import cast
 
@@ -482,3 +482,77 @@ def dice(predicted: npt.NDArray[np.bool_], truth: npt.NDArray[np.bool_]) -> floa
     """2 TP / (2 TP + FP + FN); 1 when both are empty."""
     total = predicted.sum() + truth.sum()
     return float(2 * np.logical_and(predicted, truth).sum() / total) if total else 1.0
+
+
+@dataclass(frozen=True)
+class MaskDisagreement:
+    """Where a predicted mask and its annotation part, in pixels. "Beside" is within ``near_px`` of the
+    other mask (the two drew the same cable, one wider: a width convention or a blurred edge); "away" is
+    further (background taken for cable, or a cable missed). Counts add over images, so a split's shares
+    weigh every pixel alike, as a pooled IoU would."""
+
+    agreed_px: int = 0
+    predicted_beside_px: int = 0
+    predicted_away_px: int = 0
+    annotated_beside_px: int = 0
+    annotated_away_px: int = 0
+
+    def __add__(self, other: MaskDisagreement) -> MaskDisagreement:
+        return MaskDisagreement(*(a + b for a, b in zip(astuple(self), astuple(other), strict=True)))
+
+    @property
+    def union_px(self) -> int:
+        return sum(astuple(self))
+
+    def shares(self) -> dict[str, float]:
+        """Each count as a share of the union (they sum to 1; ``agreed`` is the pooled IoU); all 0 when empty."""
+        union = self.union_px
+        return {
+            field.name.removesuffix("_px"): (getattr(self, field.name) / union if union else 0.0)
+            for field in fields(self)
+        }
+
+
+def mask_disagreement(
+    predicted: npt.NDArray[np.bool_], truth: npt.NDArray[np.bool_], near_px: float = 6.0
+) -> MaskDisagreement:
+    """Split the union of ``predicted`` and ``truth`` (same shape) into agreed, predicted only and annotated
+    only, each of the last two beside the other mask (within ``near_px``, Euclidean) or away from it."""
+    if predicted.shape != truth.shape:
+        raise VisionError(f"mask_disagreement: masks of different shapes {predicted.shape} and {truth.shape}")
+    if near_px < 0:
+        raise VisionError(f"mask_disagreement: near_px must be >= 0, got {near_px}")
+    predicted, truth = predicted.astype(bool), truth.astype(bool)
+
+    def distance_to(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]:
+        if not mask.any():  # nothing to be beside: every pixel is away
+            return np.full(mask.shape, np.inf, np.float32)
+        return cv2.distanceTransform((~mask).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+    predicted_only, annotated_only = predicted & ~truth, truth & ~predicted
+    near_truth, near_predicted = distance_to(truth) <= near_px, distance_to(predicted) <= near_px
+    return MaskDisagreement(
+        agreed_px=int(np.count_nonzero(predicted & truth)),
+        predicted_beside_px=int(np.count_nonzero(predicted_only & near_truth)),
+        predicted_away_px=int(np.count_nonzero(predicted_only & ~near_truth)),
+        annotated_beside_px=int(np.count_nonzero(annotated_only & near_predicted)),
+        annotated_away_px=int(np.count_nonzero(annotated_only & ~near_predicted)),
+    )
+
+
+def mean_stroke_width_px(mask: npt.NDArray[np.bool_]) -> float:
+    """A mask's mean width in pixels: the width of the strip with its area and outline, the smaller root
+    of ``w**2 - (outline / 2) w + area`` (a w x L strip has area w L and half-outline w + L; for long
+    strokes about area over half the outline). Holes count as outline; a compact blob gives the side of
+    a square of its area; nan for an empty mask."""
+    mask8 = np.ascontiguousarray(mask, dtype=np.uint8)
+    area = int(np.count_nonzero(mask8))
+    if area == 0:
+        return float("nan")
+    contours, _ = cv2.findContours(mask8, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+    # The contour runs through the boundary pixels' centres: each piece's outline one pixel short a side.
+    half_outline = sum(cv2.arcLength(contour, True) for contour in contours) / 2 + 2 * len(contours)
+    discriminant = half_outline**2 - 4 * area
+    if discriminant <= 0:
+        return float(np.sqrt(area))
+    return float((half_outline - np.sqrt(discriminant)) / 2)

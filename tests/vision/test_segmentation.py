@@ -7,7 +7,16 @@ import numpy as np
 import pytest
 from remodel_vision.ariadne import detect_cables
 from remodel_vision.errors import NoCableError, VisionError
-from remodel_vision.segmentation import DEFAULT_WEIGHTS, CableSegmenter, WeightsError, colour_threshold_mask, iou
+from remodel_vision.segmentation import (
+    DEFAULT_WEIGHTS,
+    CableSegmenter,
+    MaskDisagreement,
+    WeightsError,
+    colour_threshold_mask,
+    iou,
+    mask_disagreement,
+    mean_stroke_width_px,
+)
 from sim_serial.synthetic import SceneSpec, render_scene
 
 
@@ -511,3 +520,47 @@ def test_a_compiler_that_cannot_run_is_a_clear_error_and_the_network_still_answe
         segmenter.compile_for(320, 240)
     assert not segmenter.compiled_for(320, 240)
     assert segmenter.probability(np.ascontiguousarray(image)).shape == (240, 320)
+
+
+def _stroke(width_px: int, row: int = 50, shape: tuple[int, int] = (120, 300)) -> np.ndarray:
+    """A straight cable ``width_px`` wide across the middle of the image, sloping down 10 px over 260."""
+    y, x = np.mgrid[: shape[0], : shape[1]]
+    normal = np.array([-10.0, 260.0]) / np.hypot(10.0, 260.0)
+    across = (x - 20) * normal[0] + (y - row) * normal[1]
+    return (np.abs(across) < width_px / 2) & (x >= 20) & (x < 280)
+
+
+def test_mask_disagreement_tells_a_wider_drawing_from_a_false_cable_and_a_missed_one():
+    truth = _stroke(5) | _stroke(5, row=100)
+    predicted = _stroke(11)  # the first cable drawn 3 px wider each side, the second one missed
+    predicted[5:9, 40:200] = True  # a straight edge far from any cable, taken for one
+    parts = mask_disagreement(predicted, truth, near_px=6)
+    shares = parts.shares()
+    assert parts.predicted_beside_px > 0 and parts.predicted_away_px == 4 * 160
+    assert parts.annotated_away_px == np.count_nonzero(_stroke(5, row=100) & ~predicted)
+    assert parts.annotated_beside_px == 0  # the wider drawing covers the first cable entirely
+    assert shares["agreed"] == pytest.approx(iou(predicted, truth))
+    assert sum(shares.values()) == pytest.approx(1.0)
+    # Counts add over images, so a split's shares pool its pixels.
+    both = parts + mask_disagreement(truth, truth)
+    assert both.agreed_px == parts.agreed_px + np.count_nonzero(truth)
+    assert both.union_px == parts.union_px + np.count_nonzero(truth)
+
+
+def test_mask_disagreement_of_empty_masks_and_bad_input():
+    empty = np.zeros((40, 50), bool)
+    assert mask_disagreement(empty, empty) == MaskDisagreement()
+    assert set(MaskDisagreement().shares().values()) == {0.0}
+    cable = empty.copy()
+    cable[20, 5:45] = True
+    assert mask_disagreement(empty, cable).annotated_away_px == 40  # nothing predicted: all of it missed
+    with pytest.raises(VisionError, match="different shapes"):
+        mask_disagreement(empty, np.zeros((40, 51), bool))
+    with pytest.raises(VisionError, match="near_px"):
+        mask_disagreement(empty, empty, near_px=-1)
+
+
+@pytest.mark.parametrize("width_px", [3, 6, 12, 20])
+def test_mean_stroke_width_is_the_drawn_width_to_a_pixel(width_px):
+    assert mean_stroke_width_px(_stroke(width_px)) == pytest.approx(width_px, abs=1.0)
+    assert np.isnan(mean_stroke_width_px(np.zeros((10, 10), bool)))
