@@ -527,7 +527,7 @@ def mask_disagreement(
     def distance_to(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]:
         if not mask.any():  # nothing to be beside: every pixel is away
             return np.full(mask.shape, np.inf, np.float32)
-        return cv2.distanceTransform((~mask).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        return np.asarray(cv2.distanceTransform((~mask).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE), np.float32)
 
     predicted_only, annotated_only = predicted & ~truth, truth & ~predicted
     near_truth, near_predicted = distance_to(truth) <= near_px, distance_to(predicted) <= near_px
