@@ -69,7 +69,9 @@ class Observer(Node):
         self.first: list[FirstOrderParams] = []
         self.estimates: list[WireEstimate] = []
         self.tactile: TactileSensorData | None = None
+        self.truth: WireContact | None = None  # the device's own word on where the wire is
         self.contact_pub = self.create_publisher(WireContact, "sim/set_contact", 10)
+        self.create_subscription(WireContact, "sim/tactile_truth", self._on_truth, 10)
         self.create_subscription(FirstOrderParams, first_order_topic(finger_id), self._keep(self.first), 50)
         self.create_subscription(WireEstimate, wire_estimate_topic(finger_id), self._keep(self.estimates), 50)
         self.create_subscription(TactileSensorData, tactile, self._on_tactile, qos_profile_sensor_data)
@@ -84,6 +86,37 @@ class Observer(Node):
     def _on_tactile(self, msg: TactileSensorData) -> None:
         with self.lock:
             self.tactile = msg
+
+    def _on_truth(self, msg: WireContact) -> None:
+        if msg.finger_id == self.finger_id:
+            with self.lock:
+                self.truth = msg
+
+    def holds(self, wire_mm: float, offset_mm: float, angle_rad: float) -> bool:
+        """Whether the device says the wire lies at this pose now (its truth on sim/tactile_truth; float32
+        fields, so compared to 1e-4, far closer than any two of the demo's poses)."""
+        with self.lock:
+            truth = self.truth
+        return (
+            truth is not None
+            and truth.in_contact
+            and math.isclose(truth.diameter_mm, wire_mm, abs_tol=1e-4)
+            and math.isclose(truth.offset_mm, offset_mm, abs_tol=1e-4)
+            and math.isclose(truth.angle_rad, angle_rad, abs_tol=1e-4)
+        )
+
+    def press_until_held(
+        self, wire_mm: float, offset_mm: float, angle_rad: float, force_n: float, timeout_s: float = 10.0
+    ) -> bool:
+        """Press, and press again each second until the device's truth shows the pose. A press published
+        before the device's subscription has matched this publisher is lost (a volatile topic), which a
+        loaded machine makes likely for the first one."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.press(wire_mm, offset_mm, angle_rad, force_n)
+            if wait_until(lambda: self.holds(wire_mm, offset_mm, angle_rad), min(1.0, deadline - time.monotonic())):
+                return True
+        return False
 
     def press(self, wire_mm: float, offset_mm: float, angle_rad: float, force_n: float) -> None:
         self.contact_pub.publish(
@@ -176,8 +209,13 @@ def _measure(
             total = len(WIRES_MM) * args.poses_per_wire
             for w, wire_mm in enumerate(WIRES_MM):
                 for p, (offset, angle) in enumerate(POSES[: args.poses_per_wire]):
-                    node.press(wire_mm, offset, angle, args.force)
-                    time.sleep(0.15)  # the press reaches the device, then the fit
+                    if not node.press_until_held(wire_mm, offset, angle, args.force):
+                        group.check_alive()
+                        raise BringupError(
+                            f"tactile_device did not take the press of wire {wire_mm} mm at offset {offset} mm "
+                            "within 10 s (its truth on sim/tactile_truth never showed it); see the node logs"
+                        )
+                    time.sleep(0.15)  # frames of the old pose still on their way through the fit
                     node.clear()
                     wait_until(lambda: len(node.first) >= args.samples and len(node.estimates) >= args.samples, 5.0)
                     with node.lock:
@@ -207,8 +245,7 @@ def _measure(
             group.check_alive()
             _figure(pictures, out / "wire_shapes.png")
             # The plotter as a user would run it, on the last pose.
-            node.press(WIRES_MM[0], POSES[1][0], POSES[1][1], args.force)
-            time.sleep(0.3)
+            node.press_until_held(WIRES_MM[0], POSES[1][0], POSES[1][1], args.force)
             plotter = group.start(
                 "plotter",
                 "remodel_tactile.plotter",
