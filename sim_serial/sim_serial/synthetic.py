@@ -60,6 +60,11 @@ class SceneSpec:
     shadow_fraction: float = 0.0  # chance that a cable casts a soft shadow on the background
     bundle_fraction: float = 0.0  # chance that a cable comes as a bundle of 2 to 4 with ties
     camera_effects: bool = False  # white balance, glare, vignetting, motion blur, JPEG
+    # Chance that everything behind the cables (background and distractors) lies far out of focus, as
+    # behind a cable close to a camera with an open aperture: a Gaussian blur of this sigma range (px)
+    # before the sharp cables are drawn. Blurred bars, posts and cables there are not cables to grasp.
+    background_defocus_fraction: float = 0.0
+    background_defocus_sigma_px: tuple[float, float] = (2.0, 10.0)
 
     def __post_init__(self) -> None:
         if self.background not in (*BACKGROUNDS, PHOTO):
@@ -72,7 +77,13 @@ class SceneSpec:
             raise InvalidValueError(
                 f"distractors must be a range (low, high) with 0 <= low <= high: {self.distractors}"
             )
-        for name in ("shadow_fraction", "bundle_fraction", "loose_end_fraction"):
+        low, high = self.background_defocus_sigma_px
+        if not 0.0 < low <= high:
+            raise InvalidValueError(
+                f"background_defocus_sigma_px must be a range (low, high) with 0 < low <= high: "
+                f"{self.background_defocus_sigma_px}"
+            )
+        for name in ("shadow_fraction", "bundle_fraction", "loose_end_fraction", "background_defocus_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise InvalidValueError(f"{name} is a probability, between 0 and 1: {getattr(self, name)}")
 
@@ -571,6 +582,10 @@ def _scene_background(spec: SceneSpec, rng: np.random.Generator, backgrounds: Se
         image = np.clip(_background(spec.background, cam.height, cam.width, rng), 0, 255).astype(np.uint8)
     if spec.distractors[1] > 0:
         add_distractors(image, int(rng.integers(spec.distractors[0], spec.distractors[1] + 1)), rng)
+    # Drawn only when asked, so that scenes of specs without it stay as they were for a given seed.
+    if spec.background_defocus_fraction > 0.0 and rng.random() < spec.background_defocus_fraction:
+        sigma = rng.uniform(*spec.background_defocus_sigma_px)
+        image = np.asarray(cv2.GaussianBlur(image, (0, 0), sigma), dtype=np.uint8)
     return image
 
 

@@ -99,12 +99,15 @@ SCENE_SETS = ("classic", "randomised", "randomised_lattice")
 EMPTY_SCENE_FRACTION = 0.08  # of the randomised pool: backgrounds and hard negatives with no cable at all
 
 
-def randomised_specs(photos: bool, lattice: bool = False) -> list[SceneSpec]:
+def randomised_specs(photos: bool, lattice: bool = False, background_defocus: float = 0.0) -> list[SceneSpec]:
     """Domain-randomised scenes (issue 15): cables 1.5 to 40 px wide, shaded, bundled, shadowed, over
     photographs and procedural backgrounds with hard negatives, through a camera with glare and JPEG.
     ``lattice``: also over surfaces ruled by straight seams (brick and tile walls, cutting mats, grid
-    paper, pegboards; synthetic.py's "lattice"), whose seams a network takes for cables."""
+    paper, pegboards; synthetic.py's "lattice"), whose seams a network takes for cables.
+    ``background_defocus``: the share of scenes whose background and distractors lie far out of focus
+    behind sharp cables (SceneSpec.background_defocus_fraction)."""
     common = {
+        "background_defocus_fraction": background_defocus,
         "cable_look": "shaded",
         "shadow_fraction": 0.4,
         "camera_effects": True,
@@ -142,13 +145,15 @@ def synthetic_pool(
     progress: bool = True,
     scenes: str = "classic",
     photos: list[np.ndarray] | None = None,
+    background_defocus: float = 0.0,
 ) -> Pool:
     """``count`` scenes at the network's input size (a progress bar on stderr unless ``progress`` is false).
 
     ``scenes`` "classic" draws the five specs of the first shipped weights; "randomised" draws those for
     a third of the pool and :func:`randomised_specs` (over ``photos`` where given) for the rest, with
     :data:`EMPTY_SCENE_FRACTION` of empty frames; "randomised_lattice" as "randomised", with the lattice
-    backgrounds among the randomised specs.
+    backgrounds among the randomised specs. ``background_defocus``: the share of the randomised specs'
+    scenes drawn with their background far out of focus (:func:`randomised_specs`).
     """
     if scenes not in SCENE_SETS:
         raise InvalidValueError(f"scenes must be one of {SCENE_SETS}, got {scenes!r}")
@@ -161,7 +166,7 @@ def synthetic_pool(
         ),
         SceneSpec(cables=5, background="plain", diameter_m=(0.005, 0.014), curl_m=(0.0, 0.1), loose_end_fraction=0.5),
     ]
-    randomised = randomised_specs(bool(photos), lattice=scenes == "randomised_lattice")
+    randomised = randomised_specs(bool(photos), scenes == "randomised_lattice", background_defocus)
     specs = classic if scenes == "classic" else classic + randomised * 2
     pool: Pool = []
     bar = ProgressBar("rendering synthetic scenes", count) if progress else None
@@ -541,8 +546,16 @@ def _train(args: argparse.Namespace, job: Distributed) -> dict[str, object]:
         sources = json.loads((folder / "SOURCES.json").read_text())
         data_record["photo_backgrounds"] = {"images": len(photos), "packages": sources["packages"]}
     data_record.update(scenes=args.scenes, augment=args.augment)
+    if args.background_defocus:
+        data_record["background_defocus"] = args.background_defocus
     synthetic = synthetic_pool(
-        args.synthetic, rng, net.full_resolution, progress=job.leader, scenes=args.scenes, photos=photos
+        args.synthetic,
+        rng,
+        net.full_resolution,
+        progress=job.leader,
+        scenes=args.scenes,
+        photos=photos,
+        background_defocus=args.background_defocus,
     )
     real: Pool | None = None
     if args.real_data:
@@ -744,7 +757,9 @@ def _check_stage(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         parser.error(f"--paste-backgrounds must be at least 1, got {args.paste_backgrounds}")
     if not (args.ema_decay == 0.0 or 0.0 < args.ema_decay < 1.0):
         parser.error(f"--ema-decay must be 0 (off) or between 0 and 1 (exclusive), got {args.ema_decay}")
-    for flag in ("style_mixing", "random_convolution"):
+    if args.background_defocus and args.scenes == "classic":
+        parser.error("--background-defocus draws randomised scenes: give --scenes randomised (or randomised_lattice)")
+    for flag in ("style_mixing", "random_convolution", "background_defocus"):
         if not 0.0 <= getattr(args, flag) <= 1.0:
             parser.error(f"--{flag.replace('_', '-')} must be a share between 0 and 1, got {getattr(args, flag)}")
 
@@ -837,6 +852,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="synthetic scenes: classic (the first shipped weights' five kinds), randomised (issue 15: thick, "
         "shaded, bundled cables, hard negatives, photographs, camera effects, empty frames) or randomised_lattice "
         "(randomised, also over brick and tile walls, cutting mats, grid paper and pegboards); default classic",
+    )
+    parser.add_argument(
+        "--background-defocus",
+        type=float,
+        default=0.0,
+        metavar="SHARE",
+        help="share of the randomised scenes whose background and distractors lie far out of focus (Gaussian "
+        "blur of 2 to 10 px) behind sharp cables; default 0",
     )
     parser.add_argument(
         "--augment",

@@ -62,6 +62,37 @@ def test_invalid_specs_are_refused():
         SceneSpec(distractors=(3, 1))
     with pytest.raises(ValueError, match="shadow_fraction"):
         SceneSpec(shadow_fraction=1.5)
+    with pytest.raises(ValueError, match="background_defocus_fraction"):
+        SceneSpec(background_defocus_fraction=-0.1)
+    with pytest.raises(ValueError, match="background_defocus_sigma_px"):
+        SceneSpec(background_defocus_sigma_px=(6.0, 3.0))
+
+
+def _sharpness(image, keep):
+    """Mean absolute Laplacian of the grey image over the pixels in ``keep``."""
+    import cv2
+
+    grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float64)
+    return float(np.abs(cv2.Laplacian(grey, cv2.CV_64F))[keep].mean())
+
+
+def test_a_defocused_background_is_blurred_behind_sharp_cables():
+    spec = replace(RANDOMISED, bundle_fraction=0.0, shadow_fraction=0.0, camera_effects=False, background="pattern")
+    spec = replace(spec, blur_sigma_px=(0.0, 0.0), noise_std=(0.0, 0.0))
+    sharp = render_scene(spec, np.random.default_rng(6))
+    # Off, the option draws nothing: the same scene as a spec without it, whatever its sigma range.
+    unused = render_scene(replace(spec, background_defocus_sigma_px=(5.0, 6.0)), np.random.default_rng(6))
+    assert np.array_equal(sharp.image, unused.image)
+    defocused = render_scene(replace(spec, background_defocus_fraction=1.0), np.random.default_rng(6))
+    import cv2
+
+    near_cable = cv2.dilate(sharp.mask_all.astype(np.uint8) | defocused.mask_all.astype(np.uint8), np.ones((9, 9)))
+    background = near_cable == 0
+    assert _sharpness(defocused.image, background) < 0.5 * _sharpness(sharp.image, background)
+    # The cables themselves are drawn after the blur: their insides stay as crisp as without it.
+    core = cv2.erode(defocused.mask_all.astype(np.uint8), np.ones((3, 3))) > 0
+    edges = cv2.dilate(defocused.mask_all.astype(np.uint8), np.ones((3, 3))) - core.astype(np.uint8) > 0
+    assert _sharpness(defocused.image, edges) > 2.0 * _sharpness(defocused.image, background)
 
 
 RANDOMISED = SceneSpec(

@@ -79,6 +79,21 @@ def test_lattice_scenes_add_thin_and_thick_cables_over_ruled_surfaces():
     assert any(not mask.any() for _, mask, _ in pool)  # its empty frames too
 
 
+def test_background_defocus_reaches_every_randomised_spec_and_is_refused_without_them(tmp_path, capsys):
+    from sim_serial.train_segmentation import main, randomised_specs
+
+    assert {spec.background_defocus_fraction for spec in randomised_specs(photos=False)} == {0.0}
+    assert {spec.background_defocus_fraction for spec in randomised_specs(False, True, 0.3)} == {0.3}
+    for argv, message in (
+        (["--background-defocus", "0.3"], "randomised"),
+        (["--scenes", "randomised", "--background-defocus", "1.5"], "between 0 and 1"),
+    ):
+        with pytest.raises(SystemExit):
+            main([*argv, "--output", str(tmp_path / "w.pt")])
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "w.pt").exists()
+
+
 def test_leaving_a_real_set_out_trains_on_none_of_its_images(tmp_path):
     import cv2
     import numpy as np
