@@ -165,13 +165,17 @@ def main() -> None:
         f"{args.contacts} contacts over the pad, {args.near_goal_contacts} near the goal, "
         f"amplitude prior weight {args.amplitude_prior_weight:g}"
     )
-    print(f"{'design':>24} {'region':>6} {'offset MAE':>11} {'p95':>8} {'angle MAE':>10} {'p95':>8} {'2 sigma':>12}")
+    print(
+        f"{'design':>24} {'region':>6} {'offset MAE':>11} {'p95':>8} {'angle MAE':>10} {'p95':>8} {'2 sigma':>12} "
+        f"{'found':>6}"
+    )
     for design, r in results.items():
         for region in ("whole", "near"):
             print(
                 f"{design:>24} {region:>6} {r[f'{region}_offset_mae_mm']:9.4f}mm {r[f'{region}_offset_p95_mm']:6.3f}mm "
                 f"{r[f'{region}_angle_mae_rad']:8.5f}rad {r[f'{region}_angle_p95_rad']:6.4f}rad "
-                f"{100 * r[f'{region}_offset_inside_2sigma']:5.1f}/{100 * r[f'{region}_angle_inside_2sigma']:4.1f}%"
+                f"{100 * r[f'{region}_offset_inside_2sigma']:5.1f}/{100 * r[f'{region}_angle_inside_2sigma']:4.1f}% "
+                f"{100 * r[f'{region}_found']:5.1f}%"
             )
     for design, r in results.items():
         missed = misses(r)

@@ -144,9 +144,13 @@ def main() -> None:
     # The learned-response estimator (wire_params_node's default), from the same calibration.
     learned_est = LearnedWireEstimator(calibration.learned)
 
-    def learned_errors(frame_set, truth_set, estimator=learned_est):  # type: ignore[no-untyped-def]
+    # Contacts the learned fit answered "no wire" on, per set (every test contact has a wire on the pad).
+    learned_no_wire: dict[str, int] = {}
+
+    def learned_errors(frame_set, truth_set, name, estimator=learned_est):  # type: ignore[no-untyped-def]
         fits = [estimator.estimate(f) for f in frame_set]
         pairs = [(f, c) for f, c in zip(fits, truth_set, strict=True) if f.in_contact]
+        learned_no_wire[name] = len(fits) - len(pairs)
         offset_err = np.array([abs(f.offset_mm - c.offset_mm) for f, c in pairs])
         angle_err = np.array([abs(f.angle_rad - c.angle_rad) for f, c in pairs])
         inside = (
@@ -156,11 +160,11 @@ def main() -> None:
         return offset_err, angle_err, inside
 
     stages.update(4, "learned fits and timing")
-    learn_off, learn_ang, learn_inside = learned_errors(frames, truth)
-    near_learn_off, near_learn_ang, near_learn_inside = learned_errors(near_frames, near)
-    tilt_learn_off, tilt_learn_ang, tilt_learn_inside = learned_errors(tilted_frames, tilted)
+    learn_off, learn_ang, learn_inside = learned_errors(frames, truth, "whole")
+    near_learn_off, near_learn_ang, near_learn_inside = learned_errors(near_frames, near, "near")
+    tilt_learn_off, tilt_learn_ang, tilt_learn_inside = learned_errors(tilted_frames, tilted, "tilted")
     even_est = LearnedWireEstimator(calibration.learned, follow_load_tilt=False)
-    tilt_even_off, tilt_even_ang, _ = learned_errors(tilted_frames, tilted, even_est)
+    tilt_even_off, tilt_even_ang, _ = learned_errors(tilted_frames, tilted, "tilted_even_load", even_est)
     tilt_seed_off, tilt_seed_ang = near_errors(seed_est.estimate, tilted_frames, tilted)
     # wire_params_node has Algorithm 1's fit of each frame already: time the learned estimate given it.
     # (Row views of an array are new objects at each iteration: pair each frame with its seed explicitly.)
@@ -227,7 +231,9 @@ def main() -> None:
         print(f"  {d} mm wire: offset MAE {so:.3f} -> {ro:.3f} mm, angle MAE {sa:.4f} -> {ra:.4f} rad")
     print(
         f"refined diameter MAE {diam.mean():.3f} mm, force relative error {np.mean(force) * 100:.1f} %; "
-        f"no-contact answers: Algorithm 1 {int(np.isnan(seed_off).sum())}, refined {int(np.isnan(ref_off).sum())}"
+        f"no-contact answers: Algorithm 1 {int(np.isnan(seed_off).sum())}, refined {int(np.isnan(ref_off).sum())}, "
+        f"learned {learned_no_wire['whole']} (near the goal: Algorithm 1 {int(np.isnan(near_seed_off).sum())}, "
+        f"learned {learned_no_wire['near']}; tilted {int(np.isnan(tilt_seed_off).sum())}, {learned_no_wire['tilted']})"
     )
     print(
         f"machine: {platform.processor() or platform.machine()}, {platform.python_implementation()} "
@@ -255,6 +261,11 @@ def main() -> None:
                 "refined_offset_inside_2sigma": round(float(inside_2sigma[0]), 3),
                 "refined_angle_inside_2sigma": round(float(inside_2sigma[1]), 3),
                 "refined_diameter_mae_mm": round(float(diam.mean()), 4),
+                "seed_no_contact": int(np.isnan(seed_off).sum()),
+                "near_seed_no_contact": int(np.isnan(near_seed_off).sum()),
+                "learned_no_contact": learned_no_wire["whole"],
+                "near_learned_no_contact": learned_no_wire["near"],
+                "tilted_learned_no_contact": learned_no_wire["tilted"],
                 "learned_offset_mae_mm": round(float(np.mean(learn_off)), 4),
                 "learned_offset_p95_mm": round(float(np.percentile(learn_off, 95)), 4),
                 "learned_angle_mae_rad": round(float(np.mean(learn_ang)), 5),

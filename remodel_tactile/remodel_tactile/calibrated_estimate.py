@@ -73,7 +73,7 @@ class CalibratedWireEstimator:
 
     def estimate(self, delta_v: npt.ArrayLike, seed: WireFit) -> CalibratedEstimate:
         """The wire on one frame of offset-removed voltages (volts, cell order); ``seed`` is Algorithm 1's
-        fit of the same frame (its contact decision, and the refined fit's start)."""
+        fit of the same frame (the refined fit's contact decision and start; the learned fit makes its own)."""
         if self.learned is not None:
             learned = self.learned.estimate(delta_v, seed=seed)
             return CalibratedEstimate(

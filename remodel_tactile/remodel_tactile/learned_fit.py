@@ -73,7 +73,7 @@ from remodel_common.compiled import compiled, compiled_fast
 
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
-from .wire_fit import SeedWireEstimator, WireFit
+from .wire_fit import WireFit
 
 SPAN_MM = 15.0  # the response functions are learned over distances 0..SPAN_MM from the wire's line
 KNOT_SPACING_MM = 0.5
@@ -500,8 +500,8 @@ class LearnedWireEstimator:
 
     The search runs in a compiled kernel (numba): the coarse grid's projected costs from designs and
     inverse Gram matrices computed once, then Gauss-Newton with Kaufman's analytic Jacobian of the
-    projected residual. ``seed``, Algorithm 1's fit of the same frame where the caller has it, saves
-    fitting it again for the contact decision.
+    projected residual. A wire is there when a cell's change reaches ``contact_threshold_v``
+    (:meth:`estimate`), not only when Algorithm 1 finds one.
     """
 
     def __init__(
@@ -532,7 +532,9 @@ class LearnedWireEstimator:
             raise InvalidValueError(f"enough_rms_factor must be >= 0, got {enough_rms_factor}")
         self.response = response
         self.layout = layout
-        self.seed = SeedWireEstimator(layout, contact_threshold_v=contact_threshold_v)
+        if not contact_threshold_v > 0.0:
+            raise InvalidValueError(f"contact_threshold_v must be positive, got {contact_threshold_v}")
+        self.contact_threshold_v = float(contact_threshold_v)
         self.max_offset_mm = max_offset_mm
         self.iterations = iterations
         self.starts = starts
@@ -585,12 +587,20 @@ class LearnedWireEstimator:
         return np.asarray(self._gains[..., None] * (_bspline_basis(d, self._knots) @ self._coef.T), dtype=np.float64)
 
     def estimate(self, delta_v: npt.ArrayLike, seed: WireFit | None = None) -> LearnedFit:
-        """The wire on a frame (volts, offset removed). ``seed``: Algorithm 1's fit of the same frame,
-        if the caller has it (only its contact decision is used)."""
+        """The wire on a frame (volts, offset removed). A wire is there when a cell's change reaches
+        ``contact_threshold_v`` (Algorithm 1's first test) and every value is finite. ``seed``:
+        Algorithm 1's fit of the same frame, if the caller has it; where it found a wire, the test is
+        not made again."""
         dv = np.ascontiguousarray(delta_v, dtype=np.float64)
         if dv.shape != (self.layout.cell_count,):
             raise InvalidValueError(f"a frame needs {self.layout.cell_count} cells, got shape {dv.shape}")
-        if not (seed if seed is not None else self.seed.estimate(dv)).in_contact:
+        # Algorithm 1 also answers "no wire" where fewer than two of its columns (rows) sum above
+        # zero: a pad that bulges beside a pressed wire, or cells that saturate, give that with a wire
+        # on it (13 % of the frames over the pad and 4 % near the goal on bench/foreign_fingers.py's
+        # hard saturating layer). This fit needs no such sums, so it decides for itself.
+        if not (seed is not None and seed.in_contact) and not (
+            np.all(np.isfinite(dv)) and float(np.max(np.abs(dv))) >= self.contact_threshold_v
+        ):
             return LearnedFit(False, 0.0, 0.0, math.nan, math.nan, 0.0, 0.0)
         out = self._out
         augmented = self._augmented

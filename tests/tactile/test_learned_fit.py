@@ -362,3 +362,49 @@ def test_contacts_whose_load_varies_along_the_wire_keep_their_angle():
         signs.append(np.sign(fit.load_tilt) == np.sign(tilt))
     assert np.mean(followed) < 0.008 and np.mean(even) > 2 * np.mean(followed)
     assert np.mean(signs) > 0.9
+
+
+def test_a_wire_that_algorithm_1_cannot_place_is_still_found():
+    """Algorithm 1 answers "no wire" where fewer than two of its columns (rows) sum above zero, which a
+    hard layer that bulges beside the wire, with optics that saturate, gives under a pressed wire. The
+    learned fit decides contact on the cells' change alone and places those wires; a free pad, a frame
+    under the threshold and a frame with a NaN stay "no wire", also when Algorithm 1's fit is passed."""
+    from remodel_tactile.wire_fit import SeedWireEstimator
+
+    finger = MechanicalFinger(
+        PadMechanics(
+            layer_thickness_mm=1.5,
+            youngs_modulus_mpa=2.0,
+            poisson_ratio=0.49,
+            saturation_mm=0.04,
+            saturation_spread=0.3,
+            load_tilt=0.3,
+        ),
+        seed=3,
+    )
+    rng = np.random.default_rng(21)
+    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
+    rig = random_poses(300, rng)
+    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig], dtype=np.float64)
+    response = learn_response(frames, np.array([[c.offset_mm, c.angle_rad] for c in rig]), uncertainty_folds=0)
+    estimator, algorithm_1 = LearnedWireEstimator(response), SeedWireEstimator()
+    errors = []
+    while len(errors) < 8:
+        truth = WireContact(offset_mm=rng.uniform(-8, 8), angle_rad=rng.uniform(-0.5, 0.5), force_n=rng.uniform(1, 4))
+        frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
+        seed = algorithm_1.estimate(frame)
+        if seed.in_contact:
+            continue
+        assert "positive sum" in seed.reason and np.max(np.abs(frame)) >= 0.05
+        for fit in (estimator.estimate(frame), estimator.estimate(frame, seed=seed)):
+            assert fit.in_contact and np.isfinite(fit.offset_std_mm)
+        errors.append(abs(fit.offset_mm - truth.offset_mm))
+    assert np.mean(errors) < 0.05 and max(errors) < 0.15  # 0.0085 mm over 81 such frames in a validation draw
+    quiet = np.full(25, 0.049)
+    broken = frames[0].copy()
+    broken[3] = np.nan
+    for frame in (np.zeros(25), quiet, broken):
+        assert not estimator.estimate(frame).in_contact
+        assert not estimator.estimate(frame, seed=algorithm_1.estimate(frame)).in_contact
+    with pytest.raises(InvalidValueError, match="contact_threshold_v"):
+        LearnedWireEstimator(response, contact_threshold_v=0.0)
