@@ -35,6 +35,11 @@ frames sets a scale, so that about 95 % of the errors fall inside the reported 2
 the recorded one. The offset's deviation follows the fit's misfit less than in proportion (its errors
 are more the learned response's bias than noise); the angle's grows with the fitted load tilt (the
 tilt's prior leaves part of a real tilt unfitted) and with the wire's angle (:class:`DeviationForm`).
+The same held-out frames show the offset's bias where the learned response cannot follow the finger
+(a crowned pad's load falls off toward its edge; the rig's uniform poses put it at every offset): as a
+function of the estimated offset, linear between knots 1 mm apart, it is learned and taken off every
+estimate, where a cross-validation over those frames finds it larger than the correction's own noise
+(:func:`learn_bias_correction`); the offset's scale is then learned from the corrected held-out errors.
 
 :class:`LearnedWireEstimator` finds (offset, angle) by variable projection: for a pose the amplitudes
 are a linear least-squares solution, so the search is over two numbers only. A coarse grid (0.5 mm x
@@ -58,11 +63,13 @@ shifts, 0.5 mm knots, six starts of two iterations, the tilt in the final fit on
 keep an even load), its prior and when the starts stop, the functions' zero slope at the wire's line
 and session 30's deviations' forms; the amplitudes' prior's weight, the neighbours' shares' ridge and
 the present deviations' forms on the same contacts and more draws, and on fingers that are not the
-presets (bench/foreign_fingers.py; docs/BENCHMARKS.md).
+presets (bench/foreign_fingers.py; docs/BENCHMARKS.md); the bias correction's knots, ridges and rule
+on seeds 777 and 778 of both.
 """
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -101,6 +108,16 @@ CROSSTALK_RIDGE = 0.003
 MAX_NEIGHBOUR_LEAK = 0.2
 # The kinds of neighbour whose share is learned, in the order of :func:`neighbour_pairs`.
 NEIGHBOUR_KINDS = ("row", "column", "diagonal", "anti-diagonal")
+# The estimates' bias as a function of the estimated offset (:func:`learn_bias_correction`): knots this far
+# apart over the recording's offsets, values held toward zero by one of these ridges (a share of the
+# frames' count), or no correction; chosen per recording by 5-fold cross-validation over the held-out
+# frames, the most shrunk choice within one standard error of the best. The spacing, the ridges and the
+# rule were chosen on the validation contacts (seeds 777 and 778) of the presets and of
+# bench/foreign_fingers.py's designs: 1 mm against 2 mm, against a second-difference penalty, against
+# the best choice without the standard-error margin (docs/BENCHMARKS.md).
+CORRECTION_KNOT_SPACING_MM = 1.0
+CORRECTION_RIDGES = (1.0, 0.1, 0.01, 0.001)
+CORRECTION_FOLDS = 5
 
 
 @dataclass(frozen=True)
@@ -201,6 +218,12 @@ class LearnedResponse:
     # anti-diagonal: neighbour_pairs); the estimator takes it out of every frame first. Empty (files
     # written before session 32): none.
     neighbour_leak: tuple[float, ...] = ()
+    # The offset's bias learned from the calibration's held-out frames (:func:`learn_bias_correction`):
+    # its error (mm) at these estimated offsets (mm, increasing), linear between them and held at the
+    # ends, subtracted from every estimate. Empty (files written before session 37, or no bias worth
+    # its correction's noise): none.
+    correction_knots_mm: tuple[float, ...] = ()
+    offset_correction_mm: tuple[float, ...] = ()
 
     @property
     def knots(self) -> FloatArray:
@@ -226,6 +249,23 @@ class LearnedResponse:
                 f"learned response: neighbour_leak needs {len(NEIGHBOUR_KINDS)} shares within "
                 f"+-{MAX_NEIGHBOUR_LEAK}, got {leak}"
             )
+        parsed: dict[str, tuple[float, ...]] = {}
+        for key in ("correction_knots_mm", "offset_correction_mm"):
+            parsed[key] = tuple(float(v) for v in values.get(key, ()))  # type: ignore[attr-defined]
+            values[key] = parsed[key]
+        knots = parsed["correction_knots_mm"]
+        if knots and (len(knots) < 2 or not np.all(np.diff(knots) > 0.0)):
+            raise InvalidValueError(
+                f"learned response: correction_knots_mm must be 2 or more increasing offsets, got {knots}"
+            )
+        correction = parsed["offset_correction_mm"]
+        if len(correction) != len(knots):
+            raise InvalidValueError(
+                f"learned response: offset_correction_mm needs one value per correction knot ({len(knots)}), "
+                f"got {len(correction)}"
+            )
+        if not np.all(np.isfinite(correction)):
+            raise InvalidValueError(f"learned response: offset_correction_mm must be finite, got {correction}")
         for key in ("offset_std_form", "angle_std_form"):
             if key in values:
                 form = values[key]
@@ -298,6 +338,7 @@ def learn_response(
     amplitude_prior_weight: float = AMPLITUDE_PRIOR_WEIGHT,
     learn_crosstalk: bool = True,
     crosstalk_ridge: float = CROSSTALK_RIDGE,
+    bias_correction: bool = True,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
     (N x 2 or more: offset_mm, angle_rad, ...). ``offset_std_form``, ``angle_std_form``: how the reported
@@ -306,7 +347,9 @@ def learn_response(
     as before session 30). ``amplitude_prior_weight``: how strongly a frame's amplitudes are held near
     the recording's (:data:`AMPLITUDE_PRIOR_WEIGHT`; 0: free). ``learn_crosstalk``: learn the share of
     each kind of neighbour's signal in a reading (:func:`neighbour_pairs`) with the response, held toward
-    none by ``crosstalk_ridge`` (:data:`CROSSTALK_RIDGE`); off: cells read only their own signal."""
+    none by ``crosstalk_ridge`` (:data:`CROSSTALK_RIDGE`); off: cells read only their own signal.
+    ``bias_correction``: learn the offset's bias from the held-out folds (:func:`learn_bias_correction`;
+    needs ``uncertainty_folds``); off: none."""
     if not amplitude_prior_weight >= 0.0:
         raise InvalidValueError(f"amplitude_prior_weight must be >= 0, got {amplitude_prior_weight}")
     if not crosstalk_ridge >= 0.0:
@@ -437,7 +480,8 @@ def learn_response(
     if uncertainty_folds < 2 or n < 10 * uncertainty_folds:
         return response
     # How far off the fit's own deviations are on frames it did not learn from: k folds of the recording.
-    ratios: list[tuple[float, float]] = []
+    # Per held-out frame found: estimated offset, angle, their deviations, true offset, angle.
+    held_out: list[tuple[float, float, float, float, float, float]] = []
     fold_of = np.arange(n) % uncertainty_folds
     for fold in range(uncertainty_folds):
         held = fold_of == fold
@@ -462,22 +506,100 @@ def learn_response(
         for frame, truth in zip(readings[held], pose[held], strict=True):
             fit = estimator.estimate(frame)
             if fit.in_contact and fit.offset_std_mm > 0 and fit.angle_std_rad > 0:
-                ratios.append(
-                    (
-                        abs(fit.offset_mm - truth[0]) / fit.offset_std_mm,
-                        abs(fit.angle_rad - truth[1]) / fit.angle_std_rad,
-                    )
-                )
-    if len(ratios) < 20:
+                found = (fit.offset_mm, fit.angle_rad, fit.offset_std_mm, fit.angle_std_rad)
+                held_out.append((*found, float(truth[0]), float(truth[1])))
+    if len(held_out) < 20:
         return response
-    offset_q, angle_q = np.quantile(np.asarray(ratios), 0.95, axis=0)
+    table = np.asarray(held_out)
+    errors = table[:, :2] - table[:, 4:6]
+    correction_knots: tuple[float, ...] = ()
+    correction: tuple[float, ...] = ()
+    if bias_correction:
+        # The offset's only: the angle's, learned the same way, took the thick layer's angle over the pad
+        # from 0.0047 to 0.0037 rad on the validation contacts but not near the goal, where the scale it
+        # narrowed then held 82 % of the angle errors (96 % without).
+        knots = correction_knots_for(pose[:, 0])
+        values, errors[:, 0] = learn_bias_correction(table[:, 0], errors[:, 0], knots)
+        if values is not None:
+            correction_knots = tuple(float(k) for k in knots)
+            correction = tuple(float(v) for v in values)
+    # The scale from the held-out errors as corrected by corrections learned without them (the
+    # cross-validation's own predictions), so that the correction's gain is not counted twice.
+    offset_q, angle_q = np.quantile(np.abs(errors) / table[:, 2:4], 0.95, axis=0)
     return dataclasses.replace(
         response,
         offset_std_scale=float(offset_q / 2.0),
         angle_std_scale=float(angle_q / 2.0),
         offset_std_form=offset_std_form,
         angle_std_form=angle_std_form,
+        correction_knots_mm=correction_knots,
+        offset_correction_mm=correction,
     )
+
+
+def correction_knots_for(offsets_mm: npt.ArrayLike, spacing_mm: float = CORRECTION_KNOT_SPACING_MM) -> FloatArray:
+    """Knots about ``spacing_mm`` apart from the smallest recorded offset to the largest (mm)."""
+    offsets = np.asarray(offsets_mm, dtype=np.float64)
+    low, high = float(offsets.min()), float(offsets.max())
+    return np.linspace(low, high, max(2, round((high - low) / spacing_mm) + 1))
+
+
+def _hat_basis(u: FloatArray, knots: FloatArray) -> FloatArray:
+    """N x len(knots): linear interpolation between the knots as a matrix (held at the ends)."""
+    basis = np.zeros((u.size, knots.size))
+    place = np.interp(u, knots, np.arange(knots.size, dtype=np.float64))
+    low = np.minimum(np.floor(place).astype(int), knots.size - 2)
+    share = place - low
+    rows = np.arange(u.size)
+    basis[rows, low] = 1.0 - share
+    basis[rows, low + 1] = share
+    return basis
+
+
+def learn_bias_correction(
+    estimated_offset_mm: npt.ArrayLike,
+    error: npt.ArrayLike,
+    knots_mm: npt.ArrayLike,
+    ridges: tuple[float, ...] = CORRECTION_RIDGES,
+    folds: int = CORRECTION_FOLDS,
+) -> tuple[FloatArray | None, FloatArray]:
+    """An estimate's bias as a function of the estimated offset, from held-out frames: ``error`` (the
+    estimate minus the truth, one quantity) at ``estimated_offset_mm``, values at ``knots_mm`` with linear
+    interpolation between. Each choice (no correction, or one of ``ridges``: the values held toward zero
+    by that share of the frames' count) is scored by its mean absolute error over ``folds`` folds; the
+    most shrunk choice within one standard error of the best is kept, so that a finger whose estimates
+    have no bias worth the correction's own noise gets none. Returns the values (None: no correction)
+    and each frame's error as corrected by the choice learned without its fold."""
+    offsets = np.asarray(estimated_offset_mm, dtype=np.float64)
+    err = np.asarray(error, dtype=np.float64)
+    knots = np.asarray(knots_mm, dtype=np.float64)
+    basis = _hat_basis(offsets, knots)
+
+    def solve(rows: FloatArray, target: FloatArray, ridge: float) -> FloatArray:
+        lhs = rows.T @ rows + ridge * target.size * np.eye(knots.size)
+        return np.asarray(np.linalg.solve(lhs, rows.T @ target), dtype=np.float64)
+
+    fold_of = np.arange(err.size) % folds
+    choices: list[float | None] = [None, *ridges]  # from the most shrunk (none) to the least
+    corrected = {}
+    for ridge in choices:
+        residual = err.copy()
+        if ridge is not None:
+            for fold in range(folds):
+                held = fold_of == fold
+                residual[held] -= basis[held] @ solve(basis[~held], err[~held], ridge)
+        corrected[ridge] = residual
+    cost = {ridge: np.abs(corrected[ridge]) for ridge in choices}
+    best = min(choices, key=lambda ridge: float(cost[ridge].mean()))
+    chosen = best
+    for ridge in choices:
+        difference = cost[ridge] - cost[best]
+        if difference.mean() <= difference.std(ddof=1) / math.sqrt(difference.size):
+            chosen = ridge
+            break
+    if chosen is None:
+        return None, err.copy()
+    return solve(basis, err, chosen), corrected[chosen]
 
 
 @dataclass(frozen=True)
@@ -581,6 +703,9 @@ class LearnedWireEstimator:
         self._tilt_weight = tilt_prior if follow_load_tilt else -1.0
         # Starts stop once one explains the frame down to the misfit of the calibration frames.
         self._enough_rms_v = enough_rms_factor * response.rms_residual_v
+        # The estimates' learned bias (LearnedResponse.correction_knots_mm), taken off each estimate.
+        self._correction_knots = list(response.correction_knots_mm)
+        self._offset_correction = list(response.offset_correction_mm)
 
     def _design(self, offsets: FloatArray, angles: FloatArray) -> FloatArray:
         d = np.abs(signed_distances(self._x, self._y, offsets, angles))
@@ -621,6 +746,12 @@ class LearnedWireEstimator:
         angle -= turns * math.pi
         if turns % 2:
             offset, tilt = -offset, -tilt
+        if self._correction_knots:
+            # Linear between the knots, held at the ends (np.interp's rule; plain floats: a few us less).
+            knots, values = self._correction_knots, self._offset_correction
+            place = min(max(bisect.bisect_right(knots, offset) - 1, 0), len(knots) - 2)
+            share = min(max((offset - knots[place]) / (knots[place + 1] - knots[place]), 0.0), 1.0)
+            offset -= values[place] + share * (values[place + 1] - values[place])
         offset_std = response.offset_std_scale * response.offset_std_form.shape(offset_geometry, rms, tilt, angle)
         angle_std = response.angle_std_scale * response.angle_std_form.shape(angle_geometry, rms, tilt, angle)
         return LearnedFit(True, offset, angle, offset_std, angle_std, rms, tilt)

@@ -258,9 +258,15 @@ def main(argv: list[str] | None = None) -> int:
                 if learned.neighbour_leak
                 else "none"
             )
+            # And the offset's bias its held-out frames showed (taken off every estimate), if any was worth it.
+            bias = (
+                f"up to {max(abs(v) for v in learned.offset_correction_mm):.3f} mm, taken off"
+                if learned.offset_correction_mm
+                else "none worth its noise"
+            )
             print(
                 f"{finger_id}: learned response, rms misfit {1000 * learned.rms_residual_v:.1f} mV, "
-                f"neighbours' share {shares}"
+                f"neighbours' share {shares}, offset bias {bias}"
             )
     if args.output:
         print(f"wrote {args.output} in {time.monotonic() - start:.1f} s")

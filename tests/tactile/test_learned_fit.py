@@ -67,6 +67,8 @@ def test_frames_made_by_a_learned_response_are_inverted_to_their_poses(thick_lay
 
     response, _ = thick_layer_rig
     assert len(response.amplitude_mean) == 2  # learned with its prior (the default)
+    # The search alone: the learned bias correction (a change of the answer after it) left out.
+    response = dataclasses.replace(response, correction_knots_mm=(), offset_correction_mm=())
     free = LearnedWireEstimator(dataclasses.replace(response, amplitude_mean=(), amplitude_precision=()))
     with_prior = LearnedWireEstimator(response)
     # The model's readings: the cells' signals with the learned share of their neighbours' added.
@@ -151,7 +153,11 @@ def test_a_load_tilted_along_the_wire_is_found_with_the_pose(thick_layer_rig):
     """A noise-free frame of the response times 1 + tilt * u / 10 mm (u along the wire) gives back the pose
     and the tilt (with no prior holding the tilt back; the analytic Jacobian is what makes it exact);
     without following the tilt the pose is off."""
+    import dataclasses
+
     response, _ = thick_layer_rig
+    # The search alone: the learned bias correction (a change of the answer after it) left out.
+    response = dataclasses.replace(response, correction_knots_mm=(), offset_correction_mm=())
     estimator = LearnedWireEstimator(response, tilt_prior=0.0)
     even = LearnedWireEstimator(response, follow_load_tilt=False)
     x, y = estimator._x, estimator._y
@@ -408,3 +414,70 @@ def test_a_wire_that_algorithm_1_cannot_place_is_still_found():
         assert not estimator.estimate(frame, seed=algorithm_1.estimate(frame)).in_contact
     with pytest.raises(InvalidValueError, match="contact_threshold_v"):
         LearnedWireEstimator(response, contact_threshold_v=0.0)
+
+
+def test_a_bias_correction_follows_a_smooth_bias_and_is_left_out_for_noise():
+    """:func:`learn_bias_correction` on held-out errors: a bias that varies with the estimated offset is
+    found at the knots and its corrected errors (each fold's correction learned without it) are smaller;
+    errors that are noise alone get no correction and come back unchanged."""
+    from remodel_tactile.learned_fit import correction_knots_for, learn_bias_correction
+
+    rng = np.random.default_rng(4)
+    offsets = rng.uniform(-8.0, 8.0, 400)
+    knots = correction_knots_for(offsets)
+    assert knots[0] == offsets.min() and knots[-1] == offsets.max() and 0.9 < np.diff(knots).mean() < 1.1
+    bias = 0.04 * np.sin(offsets / 1.5)
+    values, corrected = learn_bias_correction(offsets, bias + rng.normal(0.0, 0.01, 400), knots)
+    assert values is not None and np.max(np.abs(values - 0.04 * np.sin(knots / 1.5))) < 0.012
+    assert np.mean(np.abs(corrected)) < 0.5 * np.mean(np.abs(bias))
+    noise = rng.normal(0.0, 0.02, 400)
+    values, corrected = learn_bias_correction(offsets, noise, knots)
+    assert values is None and np.array_equal(corrected, noise)
+
+
+def test_a_bias_learned_from_the_recording_makes_a_crowned_saturating_finger_better_over_the_pad():
+    """On sim_serial.foundation_finger's saturating design, whose estimates read out 0.04 mm too far at
+    2 to 4 mm and up to 0.1 mm too near past 6 mm, the correction learned from the calibration's own
+    held-out frames takes part of that off fresh contacts; it survives the calibration's JSON form, a
+    file without it has none, and a broken one is refused."""
+    import dataclasses
+    import json
+
+    from remodel_tactile.learned_fit import LearnedResponse
+    from sim_serial.foundation_finger import FOUNDATION_DESIGNS, FoundationFinger
+
+    finger = FoundationFinger(FOUNDATION_DESIGNS["foundation_saturating"], seed=3)
+    rng = np.random.default_rng(31)
+    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
+    rig = random_poses(400, rng)
+    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig], dtype=np.float64)
+    poses = np.array([[c.offset_mm, c.angle_rad] for c in rig])
+    corrected = learn_response(frames, poses)
+    plain = learn_response(frames, poses, bias_correction=False)
+    assert plain.correction_knots_mm == () and corrected.offset_correction_mm
+    assert len(corrected.offset_correction_mm) == len(corrected.correction_knots_mm)
+    errors: dict[str, list[float]] = {"corrected": [], "plain": []}
+    estimators = {"corrected": LearnedWireEstimator(corrected), "plain": LearnedWireEstimator(plain)}
+    for _ in range(150):
+        truth = WireContact(
+            offset_mm=rng.choice([-1, 1]) * rng.uniform(2.0, 8.0),
+            angle_rad=rng.uniform(-0.5, 0.5),
+            force_n=rng.uniform(1, 4),
+            diameter_mm=float(rng.choice([1.0, 2.5, 3.5])),
+        )
+        frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
+        fits = {name: estimator.estimate(frame) for name, estimator in estimators.items()}
+        for name, fit in fits.items():
+            errors[name].append(abs(fit.offset_mm - truth.offset_mm))
+        # The same fit, less the learned bias at the estimated offset (the responses are the same).
+        bias = np.interp(fits["plain"].offset_mm, corrected.correction_knots_mm, corrected.offset_correction_mm)
+        assert fits["corrected"].offset_mm == pytest.approx(fits["plain"].offset_mm - bias, abs=1e-9)
+    assert np.mean(errors["corrected"]) < 0.92 * np.mean(errors["plain"])  # 0.049 against 0.057 mm here
+    as_json = json.loads(json.dumps(dataclasses.asdict(corrected)))
+    assert LearnedResponse.from_dict(as_json) == corrected
+    old = LearnedResponse.from_dict({k: v for k, v in as_json.items() if "correction" not in k})
+    assert old.correction_knots_mm == () and not LearnedWireEstimator(old)._correction_knots
+    with pytest.raises(InvalidValueError, match="one value per correction knot"):
+        LearnedResponse.from_dict(as_json | {"offset_correction_mm": [0.0, 0.1]})
+    with pytest.raises(InvalidValueError, match="increasing offsets"):
+        LearnedResponse.from_dict(as_json | {"correction_knots_mm": [1.0, 0.0]})
