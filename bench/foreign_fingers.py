@@ -29,49 +29,19 @@ from remodel_common.progress import ProgressBar
 from remodel_tactile.learned_fit import AMPLITUDE_PRIOR_WEIGHT, LearnedWireEstimator, learn_response
 from remodel_tactile.protocol import counts_to_volts
 from sim_serial.calibration_rig import random_poses
-from sim_serial.finger_mechanics import MechanicalFinger, PadMechanics
+from sim_serial.finger_mechanics import OUTSIDE_PRESETS, MechanicalFinger
 from sim_serial.foundation_finger import FOUNDATION_DESIGNS, FoundationFinger
 from sim_serial.tactile_physics import NO_CONTACT, WireContact
 from wire_accuracy import contacts
 
-MECHANICAL_DESIGNS = {
-    # Noisy cells (7 mV), strong crosstalk, cells far from their places, spans differing by +-30 %.
-    "layer_noisy_crosstalk": PadMechanics(
-        layer_thickness_mm=3.0,
-        youngs_modulus_mpa=0.5,
-        poisson_ratio=0.46,
-        noise_v=0.007,
-        crosstalk=0.12,
-        placement_sigma_mm=0.25,
-        span_spread=0.3,
-    ),
-    # An 8 mm layer of a very soft silicone seen through wide spots.
-    "layer_soft_8mm": PadMechanics(
-        layer_thickness_mm=8.0,
-        youngs_modulus_mpa=0.1,
-        poisson_ratio=0.4,
-        spot_sigma_mm=1.2,
-        saturation_mm=0.5,
-        load_tilt=0.05,
-    ),
-    # A hard 1.5 mm layer whose optics saturate within 40 um, and a strongly uneven load.
-    "layer_hard_saturating": PadMechanics(
-        layer_thickness_mm=1.5,
-        youngs_modulus_mpa=2.0,
-        poisson_ratio=0.49,
-        saturation_mm=0.04,
-        saturation_spread=0.3,
-        load_tilt=0.3,
-    ),
-}
-DESIGNS = (*FOUNDATION_DESIGNS, *MECHANICAL_DESIGNS)
+DESIGNS = (*FOUNDATION_DESIGNS, *OUTSIDE_PRESETS)
 FINGER_SEED = 3
 
 
 def make_finger(design: str) -> FoundationFinger | MechanicalFinger:
     if design in FOUNDATION_DESIGNS:
         return FoundationFinger(FOUNDATION_DESIGNS[design], seed=FINGER_SEED)
-    return MechanicalFinger(MECHANICAL_DESIGNS[design], seed=FINGER_SEED)
+    return MechanicalFinger(OUTSIDE_PRESETS[design], seed=FINGER_SEED)
 
 
 def measure(design: str, args: argparse.Namespace) -> dict[str, float]:

@@ -107,6 +107,39 @@ PRESETS: dict[str, PadMechanics] = {
 
 FINGER_MODELS = ("profile", *PRESETS)
 
+OUTSIDE_PRESETS: dict[str, PadMechanics] = {
+    # Noisy cells (7 mV), strong crosstalk, cells far from their places, spans differing by +-30 %.
+    "layer_noisy_crosstalk": PadMechanics(
+        layer_thickness_mm=3.0,
+        youngs_modulus_mpa=0.5,
+        poisson_ratio=0.46,
+        noise_v=0.007,
+        crosstalk=0.12,
+        placement_sigma_mm=0.25,
+        span_spread=0.3,
+    ),
+    # An 8 mm layer of a very soft silicone seen through wide spots.
+    "layer_soft_8mm": PadMechanics(
+        layer_thickness_mm=8.0,
+        youngs_modulus_mpa=0.1,
+        poisson_ratio=0.4,
+        spot_sigma_mm=1.2,
+        saturation_mm=0.5,
+        load_tilt=0.05,
+    ),
+    # A hard 1.5 mm layer whose optics saturate within 40 um, and a strongly uneven load.
+    "layer_hard_saturating": PadMechanics(
+        layer_thickness_mm=1.5,
+        youngs_modulus_mpa=2.0,
+        poisson_ratio=0.49,
+        saturation_mm=0.04,
+        saturation_spread=0.3,
+        load_tilt=0.3,
+    ),
+}
+"""Layer designs whose constants lie outside the presets', for bench/foreign_fingers.py's check that the
+learned estimator is not fitted to the presets (a validation set; not finger models of the device)."""
+
 
 def layer_compliance(k_per_mm: FloatArray, mechanics: PadMechanics) -> FloatArray:
     """Surface compliance C(|k|) of the bonded layer, mm^3/N (deflection = C * pressure in Fourier space)."""

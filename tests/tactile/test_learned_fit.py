@@ -18,6 +18,25 @@ from sim_serial.finger_mechanics import MechanicalFinger, PadMechanics, make_fin
 from sim_serial.tactile_physics import NO_CONTACT, WireContact
 
 
+def _in_process_recording(finger, rng, pose_count):  # type: ignore[no-untyped-def]
+    """A rig's recording of ``finger`` sampled in-process: the offset at rest (30 samples), then
+    ``pose_count`` rig poses' offset-removed frames (volts) and their (offset_mm, angle_rad)."""
+    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
+    rig = random_poses(pose_count, rng)
+    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig], dtype=np.float64)
+    return rest, frames, np.array([[c.offset_mm, c.angle_rad] for c in rig])
+
+
+def _off_centre_contact(rng, min_offset_mm, max_offset_mm, max_angle_rad):  # type: ignore[no-untyped-def]
+    """A contact min..max mm off the pad's centre line on either side, wires of 1, 2.5 and 3.5 mm."""
+    return WireContact(
+        offset_mm=rng.choice([-1, 1]) * rng.uniform(min_offset_mm, max_offset_mm),
+        angle_rad=rng.uniform(-max_angle_rad, max_angle_rad),
+        force_n=rng.uniform(1, 4),
+        diameter_mm=float(rng.choice([1.0, 2.5, 3.5])),
+    )
+
+
 def test_the_spline_basis_is_a_partition_of_unity_inside_its_span():
     knots = np.arange(0.0, 15.0 + 1e-9, 0.75)
     d = np.linspace(0.0, 15.0, 301)
@@ -95,15 +114,11 @@ def test_the_amplitude_prior_is_the_recordings_spread_and_keeps_a_saturating_fin
     finger of another family whose optics saturate (sim_serial.foundation_finger), free amplitudes let
     a large multiple of the second function stand in for a wire 2 mm further out; with the prior, none."""
     from remodel_tactile.learned_fit import AMPLITUDE_PRIOR_WEIGHT
-    from sim_serial.calibration_rig import random_poses
     from sim_serial.foundation_finger import FOUNDATION_DESIGNS, FoundationFinger
 
     finger = FoundationFinger(FOUNDATION_DESIGNS["foundation_saturating"], seed=3)
     rng = np.random.default_rng(5)
-    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
-    rig = random_poses(300, rng)
-    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig], dtype=np.float64)
-    poses = np.array([[c.offset_mm, c.angle_rad] for c in rig])
+    rest, frames, poses = _in_process_recording(finger, rng, 300)
     response = learn_response(frames, poses, uncertainty_folds=0)
     free = learn_response(frames, poses, uncertainty_folds=0, amplitude_prior_weight=0.0)
     assert free.amplitude_mean == () and free.amplitude_precision == ()
@@ -119,12 +134,7 @@ def test_the_amplitude_prior_is_the_recordings_spread_and_keeps_a_saturating_fin
     errors: dict[str, list[float]] = {"prior": [], "free": []}
     estimators = {"prior": LearnedWireEstimator(response), "free": LearnedWireEstimator(free)}
     for _ in range(60):
-        truth = WireContact(
-            offset_mm=rng.choice([-1, 1]) * rng.uniform(4.0, 6.5),
-            angle_rad=rng.uniform(-0.1, 0.1),
-            force_n=rng.uniform(1, 4),
-            diameter_mm=float(rng.choice([1.0, 2.5, 3.5])),
-        )
+        truth = _off_centre_contact(rng, 4.0, 6.5, 0.1)
         frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
         for name, estimator in estimators.items():
             errors[name].append(abs(estimator.estimate(frame).offset_mm - truth.offset_mm))
@@ -376,23 +386,12 @@ def test_a_wire_that_algorithm_1_cannot_place_is_still_found():
     learned fit decides contact on the cells' change alone and places those wires; a free pad, a frame
     under the threshold and a frame with a NaN stay "no wire", also when Algorithm 1's fit is passed."""
     from remodel_tactile.wire_fit import SeedWireEstimator
+    from sim_serial.finger_mechanics import OUTSIDE_PRESETS
 
-    finger = MechanicalFinger(
-        PadMechanics(
-            layer_thickness_mm=1.5,
-            youngs_modulus_mpa=2.0,
-            poisson_ratio=0.49,
-            saturation_mm=0.04,
-            saturation_spread=0.3,
-            load_tilt=0.3,
-        ),
-        seed=3,
-    )
+    finger = MechanicalFinger(OUTSIDE_PRESETS["layer_hard_saturating"], seed=3)
     rng = np.random.default_rng(21)
-    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
-    rig = random_poses(300, rng)
-    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig], dtype=np.float64)
-    response = learn_response(frames, np.array([[c.offset_mm, c.angle_rad] for c in rig]), uncertainty_folds=0)
+    rest, frames, poses = _in_process_recording(finger, rng, 300)
+    response = learn_response(frames, poses, uncertainty_folds=0)
     estimator, algorithm_1 = LearnedWireEstimator(response), SeedWireEstimator()
     errors = []
     while len(errors) < 8:
@@ -448,10 +447,7 @@ def test_a_bias_learned_from_the_recording_makes_a_crowned_saturating_finger_bet
 
     finger = FoundationFinger(FOUNDATION_DESIGNS["foundation_saturating"], seed=3)
     rng = np.random.default_rng(31)
-    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
-    rig = random_poses(400, rng)
-    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in rig], dtype=np.float64)
-    poses = np.array([[c.offset_mm, c.angle_rad] for c in rig])
+    rest, frames, poses = _in_process_recording(finger, rng, 400)
     corrected = learn_response(frames, poses)
     plain = learn_response(frames, poses, bias_correction=False)
     assert plain.correction_knots_mm == () and corrected.offset_correction_mm
@@ -459,12 +455,7 @@ def test_a_bias_learned_from_the_recording_makes_a_crowned_saturating_finger_bet
     errors: dict[str, list[float]] = {"corrected": [], "plain": []}
     estimators = {"corrected": LearnedWireEstimator(corrected), "plain": LearnedWireEstimator(plain)}
     for _ in range(150):
-        truth = WireContact(
-            offset_mm=rng.choice([-1, 1]) * rng.uniform(2.0, 8.0),
-            angle_rad=rng.uniform(-0.5, 0.5),
-            force_n=rng.uniform(1, 4),
-            diameter_mm=float(rng.choice([1.0, 2.5, 3.5])),
-        )
+        truth = _off_centre_contact(rng, 2.0, 8.0, 0.5)
         frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
         fits = {name: estimator.estimate(frame) for name, estimator in estimators.items()}
         for name, fit in fits.items():
