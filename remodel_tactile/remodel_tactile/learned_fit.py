@@ -87,10 +87,10 @@ KNOT_SPACING_MM = 0.5
 TILT_PER_MM = 0.1  # the load's tilt is stated per 10 mm along the wire
 # The tilt's prior, as a fraction of the frame's energy per unit tilt squared. Session 15 chose 0.003 on
 # the validation split (seed 777, the presets; against 0, 0.01, 0.03, 0.1, 0.3 and 1); session 38 chose
-# 0.006 against 0.003 on the validation contacts of seeds 777 to 780 (against 0.012 to 0.05 on 777 and
-# 778), the presets and bench/foreign_fingers.py's designs: near the pad's edge, where the wire has cells on one
-# side only, a tilt and a turn of the wire change the frame almost alike, and a weaker prior lets the
-# tilt take part of the angle (docs/BENCHMARKS.md).
+# 0.006 against 0.003, 0.0045 and 0.008 on the validation contacts of seeds 777 to 780 (against 0.012
+# to 0.05 on 777 and 778), the presets and bench/foreign_fingers.py's designs: near the pad's edge,
+# where the wire has cells on one side only, a tilt and a turn of the wire change the frame almost
+# alike, and a weaker prior lets the tilt take part of the angle (docs/BENCHMARKS.md).
 TILT_PRIOR = 0.006
 # Starts stop once one leaves no more misfit than the calibration frames had on average: chosen on the
 # validation split (1.0 against 0, 0.8, 1.5, 2 and 3: 30 % less time, the same errors but for the
