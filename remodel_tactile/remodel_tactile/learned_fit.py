@@ -54,6 +54,11 @@ wire), found with the pose (the amplitudes still projected out) and held near an
 weak prior; its uncertainty widens the pose's. Left out, a tilt of 0.3 biased the angle by about
 0.01 rad near the goal.
 
+A learned response misses a finger's strongest cells by more than its weak ones (saturating optics, a
+layer that spreads a hard press differently): the recording's own residuals give that law, a misfit of
+sqrt(floor^2 + (per_signal * v)^2) at a reading of v (:func:`misfit_law`), and the final fit weights
+each cell by its inverse, so that the cells the response describes well decide more of the pose.
+
 The starts run in the order of their grid cost and stop once one explains the frame down to the
 calibration frames' own misfit (most frames need one); the grid's costs are computed in single
 precision (they only rank the starts).
@@ -168,7 +173,9 @@ class DeviationForm:
 # response's bias than noise); the angle's follow both, and grow with the fitted tilt (the tilt's prior
 # leaves part of a real tilt unfitted, which the covariance does not see) and with the wire's angle. The
 # residual exponent stays above zero so that a frame the response cannot explain is not reported as
-# certain.
+# certain. Checked again in session 39 for the fit weighted by the misfit's law (the same draws and grid,
+# geometry exponents to 1.5): still the best angle form (summed distance 25.7), the offset's within 1.3
+# of the best (36.3 against 35.0 for a residual exponent of 0.125, inside the draws' noise): kept.
 OFFSET_STD_FORM = DeviationForm(1.0, 0.25)
 ANGLE_STD_FORM = DeviationForm(1.0, 1.0, 4.0, per_angle_rad=1.0)
 
@@ -228,6 +235,12 @@ class LearnedResponse:
     # its correction's noise): none.
     correction_knots_mm: tuple[float, ...] = ()
     offset_correction_mm: tuple[float, ...] = ()
+    # How far a cell's reading is from the learned response, as the recording showed it
+    # (:func:`misfit_law`): a deviation of sqrt(floor^2 + (per_signal * v)^2) volts at a reading of v
+    # volts; the final fit weights each cell by its inverse. Zero per_signal (files written before
+    # session 39, or a recording whose misfit does not grow with the signal): every cell alike.
+    misfit_floor_v: float = 0.0
+    misfit_per_signal: float = 0.0
 
     @property
     def knots(self) -> FloatArray:
@@ -276,6 +289,13 @@ class LearnedResponse:
                 if not isinstance(form, dict):
                     raise InvalidValueError(f"learned response: {key} must be an object, got {form!r}")
                 values[key] = DeviationForm(**{k: float(v) for k, v in form.items()})
+        for key in ("misfit_floor_v", "misfit_per_signal"):
+            value = float(values.get(key, 0.0))  # type: ignore[arg-type]
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InvalidValueError(f"learned response: {key} must be finite and >= 0, got {value}")
+            values[key] = value
+        if values["misfit_per_signal"] and not values["misfit_floor_v"]:
+            raise InvalidValueError("learned response: misfit_per_signal needs a misfit_floor_v above zero")
         if values["cell_shifts_mm"] and len(values["cell_shifts_mm"]) != len(values["gains"]):  # type: ignore[arg-type]
             raise InvalidValueError("learned response: cell_shifts_mm needs one (dx, dy) per gain")
         response = cls(**values)  # type: ignore[arg-type]
@@ -343,6 +363,7 @@ def learn_response(
     learn_crosstalk: bool = True,
     crosstalk_ridge: float = CROSSTALK_RIDGE,
     bias_correction: bool = True,
+    weight_by_misfit: bool = True,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
     (N x 2 or more: offset_mm, angle_rad, ...). ``offset_std_form``, ``angle_std_form``: how the reported
@@ -353,7 +374,9 @@ def learn_response(
     each kind of neighbour's signal in a reading (:func:`neighbour_pairs`) with the response, held toward
     none by ``crosstalk_ridge`` (:data:`CROSSTALK_RIDGE`); off: cells read only their own signal.
     ``bias_correction``: learn the offset's bias from the held-out folds (:func:`learn_bias_correction`;
-    needs ``uncertainty_folds``); off: none."""
+    needs ``uncertainty_folds``); off: none. ``weight_by_misfit``: learn how the response's misfit grows
+    with a cell's signal (:func:`misfit_law`), which the estimator's final fit weights the cells by;
+    off: every cell alike."""
     if not amplitude_prior_weight >= 0.0:
         raise InvalidValueError(f"amplitude_prior_weight must be >= 0, got {amplitude_prior_weight}")
     if not crosstalk_ridge >= 0.0:
@@ -481,6 +504,10 @@ def learn_response(
         amplitude_precision=prior_precision,
         neighbour_leak=tuple(float(c) for c in leak) if learn_crosstalk else (),
     )
+    if weight_by_misfit:
+        model = gains * np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
+        floor_v, per_signal = misfit_law(frames - model, model)
+        response = dataclasses.replace(response, misfit_floor_v=floor_v, misfit_per_signal=per_signal)
     if uncertainty_folds < 2 or n < 10 * uncertainty_folds:
         return response
     # How far off the fit's own deviations are on frames it did not learn from: k folds of the recording.
@@ -504,6 +531,7 @@ def learn_response(
             amplitude_prior_weight=amplitude_prior_weight,
             learn_crosstalk=learn_crosstalk,
             crosstalk_ridge=crosstalk_ridge,
+            weight_by_misfit=weight_by_misfit,
         )
         forms = dataclasses.replace(partial, offset_std_form=offset_std_form, angle_std_form=angle_std_form)
         estimator = LearnedWireEstimator(forms, layout)
@@ -539,6 +567,21 @@ def learn_response(
         correction_knots_mm=correction_knots,
         offset_correction_mm=correction,
     )
+
+
+def misfit_law(residuals_v: npt.ArrayLike, signals_v: npt.ArrayLike) -> tuple[float, float]:
+    """(floor_v, per_signal): the least-squares fit of residual^2 = floor^2 + (per_signal * signal)^2
+    over every cell of every frame (volts; the response's residuals at the recording's known poses and
+    its own prediction there). per_signal is 0 where the squared residual does not grow with the signal."""
+    r2 = np.square(np.asarray(residuals_v, dtype=np.float64)).reshape(-1)
+    s2 = np.square(np.asarray(signals_v, dtype=np.float64)).reshape(-1)
+    if r2.size != s2.size or r2.size < 2:
+        raise InvalidValueError(f"misfit_law needs as many residuals as signals, two or more; got {r2.size}, {s2.size}")
+    rows = np.stack([np.ones_like(s2), s2], axis=1)
+    (floor2, slope), *_ = np.linalg.lstsq(rows, r2, rcond=None)
+    if slope <= 0.0 or floor2 <= 0.0:
+        return float(math.sqrt(max(float(np.mean(r2)), 0.0))), 0.0
+    return float(math.sqrt(floor2)), float(math.sqrt(slope))
 
 
 def correction_knots_for(offsets_mm: npt.ArrayLike, spacing_mm: float = CORRECTION_KNOT_SPACING_MM) -> FloatArray:
@@ -608,7 +651,8 @@ def learn_bias_correction(
 
 @dataclass(frozen=True)
 class LearnedFit:
-    """One frame's estimate: pose (finger frame, mm, rad), its standard deviations, the residual."""
+    """One frame's estimate: pose (finger frame, mm, rad), its standard deviations, the residual (the final
+    fit's rms, volts; weighted by the response's misfit law where it has one, the weights' mean square 1)."""
 
     in_contact: bool
     offset_mm: float
@@ -710,6 +754,9 @@ class LearnedWireEstimator:
         # The estimates' learned bias (LearnedResponse.correction_knots_mm), taken off each estimate.
         self._correction_knots = list(response.correction_knots_mm)
         self._offset_correction = list(response.offset_correction_mm)
+        # The final fit's weights: each cell by the inverse of its expected misfit (none: all alike).
+        self._misfit_floor2 = response.misfit_floor_v**2
+        self._misfit_signal2 = response.misfit_per_signal**2
 
     def _design(self, offsets: FloatArray, angles: FloatArray) -> FloatArray:
         d = np.abs(signed_distances(self._x, self._y, offsets, angles))
@@ -741,7 +788,7 @@ class LearnedWireEstimator:
             augmented, self._prior_rows, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm,
             self.response.span_mm, self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv,
             self.iterations, self.starts, self.start_iterations, self._tilt_weight, TILT_PER_MM, self._enough_rms_v,
-            out,
+            self._misfit_floor2, self._misfit_signal2, out,
         )  # fmt: skip
         offset, angle, offset_geometry, angle_geometry, rms, tilt = (float(v) for v in out[:6])
         response = self.response
@@ -889,13 +936,15 @@ def _choose_starts(costs, angles_per_offset, chosen):  # type: ignore[no-untyped
 @compiled
 def _learned_kernel(  # type: ignore[no-untyped-def]
     dv, prior_rows, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
-    start_iterations, tilt_weight, tilt_per_mm, enough_rms_v, out,
+    start_iterations, tilt_weight, tilt_per_mm, enough_rms_v, misfit_floor2, misfit_signal2, out,
 ):  # fmt: skip
     """out = (offset, angle, offset and angle deviations per volt of rms residual, rms residual, load tilt,
     the fit's whole cost): the coarse grid's projected cost, then
     Gauss-Newton from each of its ``starts`` best poses that are not neighbours on the grid; the lowest
     cost wins (a narrow response has narrow valleys that one start can miss). dv holds the cells, then the
-    amplitudes' prior's targets (one per row of prior_rows, none without a prior)."""
+    amplitudes' prior's targets (one per row of prior_rows, none without a prior). With misfit_signal2
+    above zero the final fit weights cell k by 1 / sqrt(misfit_floor2 + misfit_signal2 * dv_k^2), scaled
+    to a mean square of 1 (the starts stay unweighted: they only choose where it begins)."""
     total = dv @ dv
     cells = x.size
     energy = 0.0
@@ -942,6 +991,24 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
             out[:] = trial
         if out[4] <= enough_rms_v:
             break  # explained down to the finger's own misfit: no later start can do much better
+    if misfit_signal2 > 0.0:
+        # A weighted fit is the plain one of the weighted frame against the weighted gains (the model is
+        # linear in each cell's gain); the prior's pseudo-cells keep their weight, and the tilt's prior
+        # stays a share of the frame's energy as read (of the weighted frame's, it loosened the tilt with
+        # the strong cells' weight: the saturating foundation design's angle over the pad +11 % on the
+        # validation contacts, against -3 %).
+        weights = np.empty(cells)
+        mean_square = 0.0
+        for k in range(cells):
+            weights[k] = 1.0 / (misfit_floor2 + misfit_signal2 * dv[k] * dv[k])
+            mean_square += weights[k]
+        mean_square /= cells
+        dv = dv.copy()
+        gains = gains.copy()
+        for k in range(cells):
+            weights[k] = math.sqrt(weights[k] / mean_square)
+            dv[k] *= weights[k]
+            gains[k] *= weights[k]
     # The tilt's prior scales with the frame's energy (a fraction of it per unit tilt squared).
     prior = tilt_weight * energy if tilt_weight >= 0.0 else -1.0
     _gauss_newton(dv, x, y, gains, coef, h, span, out[0], out[1], prior, tilt_per_mm, iterations, True, scratch, out)

@@ -264,8 +264,15 @@ def main(argv: list[str] | None = None) -> int:
                 if learned.offset_correction_mm
                 else "none worth its noise"
             )
+            # And how the misfit grows with a cell's signal (the final fit weights the cells by it).
+            law = (
+                f"{1000 * learned.misfit_floor_v:.1f} mV on weak cells, {100 * learned.misfit_per_signal:.1f} % of the "
+                "reading on strong ones"
+                if learned.misfit_per_signal
+                else "even over the signal"
+            )
             print(
-                f"{finger_id}: learned response, rms misfit {1000 * learned.rms_residual_v:.1f} mV, "
+                f"{finger_id}: learned response, rms misfit {1000 * learned.rms_residual_v:.1f} mV ({law}), "
                 f"neighbours' share {shares}, offset bias {bias}"
             )
     if args.output:

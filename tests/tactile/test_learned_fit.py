@@ -472,3 +472,56 @@ def test_a_bias_learned_from_the_recording_makes_a_crowned_saturating_finger_bet
         LearnedResponse.from_dict(as_json | {"offset_correction_mm": [0.0, 0.1]})
     with pytest.raises(InvalidValueError, match="increasing offsets"):
         LearnedResponse.from_dict(as_json | {"correction_knots_mm": [1.0, 0.0]})
+
+
+def test_the_misfit_law_is_read_from_residuals_and_a_flat_one_has_no_slope():
+    from remodel_tactile.learned_fit import misfit_law
+
+    rng = np.random.default_rng(5)
+    signal = rng.uniform(0.0, 1.5, (400, 25))
+    growing = rng.normal(0.0, np.sqrt(0.004**2 + (0.02 * signal) ** 2))
+    floor_v, per_signal = misfit_law(growing, signal)
+    assert floor_v == pytest.approx(0.004, rel=0.1) and per_signal == pytest.approx(0.02, rel=0.1)
+    floor_v, per_signal = misfit_law(rng.normal(0.0, 0.004, signal.shape), signal)
+    assert floor_v == pytest.approx(0.004, rel=0.1) and per_signal < 0.002
+    with pytest.raises(InvalidValueError, match="as many residuals"):
+        misfit_law(np.zeros(10), np.zeros(9))
+
+
+def test_a_misfit_that_grows_with_the_signal_weights_the_final_fit_and_keeps_a_tilted_loads_angle(thick_layer_rig):
+    """The thick layer's learned response misses its strongest cells most (its misfit grows with the
+    signal); the fit that weights the cells by the misfit the recording showed keeps the angle of
+    contacts near the goal whose load varies along the wire better than the fit that weighs them
+    alike. The law survives the calibration's JSON form; a broken one is refused, a file without it
+    weighs every cell alike."""
+    import dataclasses
+    import json
+
+    from remodel_tactile.learned_fit import LearnedResponse
+
+    response, finger = thick_layer_rig
+    assert response.misfit_floor_v > 0.0 and response.misfit_per_signal > 0.0
+    alike = dataclasses.replace(response, misfit_per_signal=0.0)
+    estimators = {"weighted": LearnedWireEstimator(response), "alike": LearnedWireEstimator(alike)}
+    rng = np.random.default_rng(17)
+    rest = counts_to_volts(np.mean([finger.sample_counts(NO_CONTACT, rng) for _ in range(50)], axis=0))
+    errors: dict[str, list[float]] = {name: [] for name in estimators}
+    for _ in range(80):
+        truth = WireContact(
+            offset_mm=rng.uniform(-1, 1),
+            angle_rad=rng.uniform(-0.05, 0.05),
+            force_n=rng.uniform(1, 4),
+            load_tilt=rng.uniform(-0.3, 0.3),
+        )
+        frame = counts_to_volts(finger.sample_counts(truth, rng)) - rest
+        for name, estimator in estimators.items():
+            errors[name].append(abs(estimator.estimate(frame).angle_rad - truth.angle_rad))
+    assert np.mean(errors["weighted"]) < 0.9 * np.mean(errors["alike"])
+    as_json = json.loads(json.dumps(dataclasses.asdict(response)))
+    assert LearnedResponse.from_dict(as_json) == response
+    old = LearnedResponse.from_dict({k: v for k, v in as_json.items() if not k.startswith("misfit")})
+    assert old.misfit_per_signal == 0.0 and LearnedWireEstimator(old)._misfit_signal2 == 0.0
+    with pytest.raises(InvalidValueError, match="misfit_per_signal must be finite"):
+        LearnedResponse.from_dict({**as_json, "misfit_per_signal": -0.1})
+    with pytest.raises(InvalidValueError, match="needs a misfit_floor_v"):
+        LearnedResponse.from_dict({**as_json, "misfit_floor_v": 0.0})

@@ -113,6 +113,7 @@ def test_the_rig_writes_a_recording_that_calibrates_and_estimates_offline(tmp_pa
     assert tactile_calibrate(["--recording", str(recording), "--output", str(calibration)]) == 0
     said = capsys.readouterr().out
     assert "learned response, rms misfit" in said and "neighbours' share row" in said and "offset bias " in said
+    assert "of the reading on strong ones" in said or "even over the signal" in said
     assert (
         tactile_estimate(["--calibration", str(calibration), "--recording", str(recording), "--output", str(estimates)])
         == 0
