@@ -572,7 +572,8 @@ def learn_response(
 def misfit_law(residuals_v: npt.ArrayLike, signals_v: npt.ArrayLike) -> tuple[float, float]:
     """(floor_v, per_signal): the least-squares fit of residual^2 = floor^2 + (per_signal * signal)^2
     over every cell of every frame (volts; the response's residuals at the recording's known poses and
-    its own prediction there). per_signal is 0 where the squared residual does not grow with the signal."""
+    its own prediction there). Where the squared residual does not grow with the signal, or the fit leaves
+    no floor above zero, the answer is even: (the rms residual, 0)."""
     r2 = np.square(np.asarray(residuals_v, dtype=np.float64)).reshape(-1)
     s2 = np.square(np.asarray(signals_v, dtype=np.float64)).reshape(-1)
     if r2.size != s2.size or r2.size < 2:
