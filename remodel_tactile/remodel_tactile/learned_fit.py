@@ -505,7 +505,8 @@ def learn_response(
         neighbour_leak=tuple(float(c) for c in leak) if learn_crosstalk else (),
     )
     if weight_by_misfit:
-        model = gains * np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
+        # The last round's model at the known poses (its residual is the misfit reported above).
+        model = gains * predicted
         floor_v, per_signal = misfit_law(frames - model, model)
         response = dataclasses.replace(response, misfit_floor_v=floor_v, misfit_per_signal=per_signal)
     if uncertainty_folds < 2 or n < 10 * uncertainty_folds:
