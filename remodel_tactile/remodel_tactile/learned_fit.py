@@ -95,7 +95,10 @@ TILT_PER_MM = 0.1  # the load's tilt is stated per 10 mm along the wire
 # 0.006 against 0.003, 0.0045 and 0.008 on the validation contacts of seeds 777 to 780 (against 0.012
 # to 0.05 on 777 and 778), the presets and bench/foreign_fingers.py's designs: near the pad's edge,
 # where the wire has cells on one side only, a tilt and a turn of the wire change the frame almost
-# alike, and a weaker prior lets the tilt take part of the angle (docs/BENCHMARKS.md).
+# alike, and a weaker prior lets the tilt take part of the angle (docs/BENCHMARKS.md). Session 40 tried
+# it the same for every frame (a share of the recording's mean energy), scaled with the frame's energy
+# to the powers 0.5, -0.5 and -1, and as a Bayesian spread of the tilt against the frame's expected
+# misfit (0.069 and 0.082) on the same draws: none better on both the targets missed and the shares.
 TILT_PRIOR = 0.006
 # Starts stop once one leaves no more misfit than the calibration frames had on average: chosen on the
 # validation split (1.0 against 0, 0.8, 1.5, 2 and 3: 30 % less time, the same errors but for the
