@@ -13,6 +13,10 @@ along the wire (WireContact.load_tilt uniform in +-0.3, as a cable pulled to one
 side presses one end of the chord harder). Prints a summary, then one JSON line.
 
     python bench/wire_accuracy.py [--finger profile] [--contacts 1000] [--seed 0] [--contact-seed 12345]
+                                  [--figure wire_accuracy.png]
+
+--figure also draws, for the learned estimator, where over the pad its errors lie (beside Algorithm
+1's) and how its reported deviation holds: the share of errors inside k sigma for every k.
 """
 
 from __future__ import annotations
@@ -20,8 +24,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import platform
 import time
+from pathlib import Path
 
 import numpy as np
 from remodel_common.progress import ProgressBar
@@ -60,6 +66,120 @@ def time_per_frame_us(estimate, frames, repeats: int = 7) -> float:  # type: ign
     return best * 1e6
 
 
+@dataclasses.dataclass(frozen=True)
+class LearnedErrors:
+    """The learned estimate on one set of contacts, where it found the wire: the true poses (mm, rad), the
+    signed errors (estimate - truth) and the reported standard deviations."""
+
+    true_offset_mm: np.ndarray
+    true_angle_rad: np.ndarray
+    offset_error_mm: np.ndarray
+    angle_error_rad: np.ndarray
+    offset_std_mm: np.ndarray
+    angle_std_rad: np.ndarray
+
+
+def draw_figure(
+    path: Path,
+    finger: str,
+    sets: dict[str, LearnedErrors],
+    seed_true_offset_mm: np.ndarray,
+    seed_offset_error_mm: np.ndarray,
+) -> None:
+    """Four panels: the learned estimate's |offset| and |angle| error over the pad (the whole-range set),
+    both estimators' offset error against the wire's offset, and the share of errors inside k reported
+    sigma against k for every set (a Gaussian's share drawn for comparison; the target band at 2 sigma)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+    from matplotlib.patches import Rectangle
+
+    whole = sets["whole"]
+    fig, axes = plt.subplots(2, 3, figsize=(17, 9.5))
+    for ax, error, unit, name in (
+        (axes[0, 0], np.abs(whole.offset_error_mm), "mm", "offset"),
+        (axes[0, 1], np.abs(whole.angle_error_rad), "rad", "angle"),
+    ):
+        low = max(float(np.percentile(error, 1)), 1e-6)
+        points = ax.scatter(
+            whole.true_offset_mm,
+            whole.true_angle_rad,
+            c=np.maximum(error, low),
+            s=9,
+            cmap=plt.get_cmap("viridis", 8),  # eight levels: easier to read off, and a small PNG
+            norm=LogNorm(vmin=low, vmax=max(float(error.max()), low * 10)),
+        )
+        fig.colorbar(points, ax=ax, label=f"|{name} error| ({unit})")
+        ax.add_patch(Rectangle((-1.0, -0.05), 2.0, 0.1, fill=False, edgecolor="red", linewidth=1.2))
+        ax.set_xlabel("true offset (mm)")
+        ax.set_ylabel("true angle (rad)")
+        ax.set_title(f"learned estimate: |{name} error| over the pad\n(red box: near the goal)")
+    ax = axes[1, 0]
+    found = np.isfinite(seed_offset_error_mm)
+    ax.scatter(
+        seed_true_offset_mm[found], np.abs(seed_offset_error_mm[found]) + 1e-5, s=6, color="tab:red",
+        alpha=0.5, label="Algorithm 1",
+    )  # fmt: skip
+    ax.scatter(
+        whole.true_offset_mm, np.abs(whole.offset_error_mm) + 1e-5, s=6, color="tab:blue", alpha=0.5,
+        label="learned",
+    )  # fmt: skip
+    ax.axhline(0.05, color="black", linestyle="--", linewidth=1, label="target MAE, whole range (0.05 mm)")
+    ax.set_yscale("log")
+    ax.set_xlabel("true offset (mm)")
+    ax.set_ylabel("|offset error| (mm)")
+    ax.set_title("offset error against the wire's offset (whole range)")
+    ax.legend(loc="lower right", fontsize=8)
+    # Near the goal, signed: a bias that the whole range's scatter hides shows as a trend.
+    for ax, truth_of, error_of, unit, name in (
+        (axes[0, 2], lambda e: e.true_offset_mm, lambda e: e.offset_error_mm, "mm", "offset"),
+        (axes[1, 1], lambda e: e.true_angle_rad, lambda e: e.angle_error_rad, "rad", "angle"),
+    ):
+        for set_name, colour in (("near", "tab:orange"), ("tilted", "tab:purple")):
+            if set_name in sets:
+                ax.scatter(
+                    truth_of(sets[set_name]), error_of(sets[set_name]), s=6, color=colour, alpha=0.5,
+                    label=f"{set_name} ({sets[set_name].true_offset_mm.size})",
+                )  # fmt: skip
+        ax.axhline(0.0, color="black", linewidth=0.8)
+        ax.set_xlabel(f"true {name} ({unit})")
+        ax.set_ylabel(f"{name} error, estimate - truth ({unit})")
+        ax.set_title(f"near the goal: the {name} error against the true {name}")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    ax = axes[1, 2]
+    k = np.linspace(0.0, 4.0, 161)
+    gaussian = np.array([math.erf(v / math.sqrt(2.0)) for v in k])
+    ax.plot(k, 100 * gaussian, color="black", linewidth=0.8, label="a Gaussian error with that sigma")
+    ax.fill_between([1.95, 2.05], 90, 98, color="green", alpha=0.3, label="target at 2 sigma: 90 to 98 %")
+    for (name, errors), colour in zip(sets.items(), ("tab:blue", "tab:orange", "tab:purple"), strict=False):
+        for ratio, style, what in (
+            (np.abs(errors.offset_error_mm) / errors.offset_std_mm, "-", "offset"),
+            (np.abs(errors.angle_error_rad) / errors.angle_std_rad, "--", "angle"),
+        ):
+            share = 100 * np.mean(ratio[None, :] <= k[:, None], axis=1)
+            ax.plot(k, share, style, color=colour, label=f"{name}, {what}")
+    ax.set_xlabel("k: |error| / reported sigma")
+    ax.set_ylabel("errors inside k sigma (%)")
+    ax.set_title("does the reported sigma hold? (solid: offset, dashed: angle)")
+    ax.set_xlim(0, 4)
+    ax.set_ylim(0, 101)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.suptitle(f"bench/wire_accuracy.py, finger model '{finger}': the learned estimator on fresh contacts")
+    fig.tight_layout()
+    fig.savefig(path, dpi=75)
+    plt.close(fig)
+    # A palette of 256 colours keeps the file about a third the size, the picture alike.
+    from PIL import Image
+
+    with Image.open(path) as picture:
+        palette = picture.convert("RGB").quantize(colors=256)
+    palette.save(path, optimize=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--contacts", type=int, default=1000)
@@ -76,6 +196,11 @@ def main() -> None:
         default=12345,
         help="seed of the test contacts and their noise (default 12345, the reported figures); another seed "
         "draws a fresh set, for choosing on a validation draw that the reported figures never saw",
+    )
+    parser.add_argument(
+        "--figure",
+        type=Path,
+        help="also draw the learned estimate's errors over the pad and its sigma's coverage into this PNG",
     )
     args = parser.parse_args()
 
@@ -146,11 +271,25 @@ def main() -> None:
 
     # Contacts the learned fit answered "no wire" on, per set (every test contact has a wire on the pad).
     learned_no_wire: dict[str, int] = {}
+    learned_sets: dict[str, LearnedErrors] = {}
 
     def learned_errors(frame_set, truth_set, name, estimator=learned_est):  # type: ignore[no-untyped-def]
         fits = [estimator.estimate(f) for f in frame_set]
         pairs = [(f, c) for f, c in zip(fits, truth_set, strict=True) if f.in_contact]
         learned_no_wire[name] = len(fits) - len(pairs)
+        learned_sets[name] = LearnedErrors(
+            *(
+                np.array(values)
+                for values in (
+                    [c.offset_mm for _, c in pairs],
+                    [c.angle_rad for _, c in pairs],
+                    [f.offset_mm - c.offset_mm for f, c in pairs],
+                    [f.angle_rad - c.angle_rad for f, c in pairs],
+                    [f.offset_std_mm for f, _ in pairs],
+                    [f.angle_std_rad for f, _ in pairs],
+                )
+            )
+        )
         offset_err = np.array([abs(f.offset_mm - c.offset_mm) for f, c in pairs])
         angle_err = np.array([abs(f.angle_rad - c.angle_rad) for f, c in pairs])
         inside = (
@@ -235,6 +374,17 @@ def main() -> None:
         f"learned {learned_no_wire['whole']} (near the goal: Algorithm 1 {int(np.isnan(near_seed_off).sum())}, "
         f"learned {learned_no_wire['near']}; tilted {int(np.isnan(tilt_seed_off).sum())}, {learned_no_wire['tilted']})"
     )
+    if args.figure is not None:
+        draw_figure(
+            args.figure,
+            args.finger,
+            {name: learned_sets[name] for name in ("whole", "near", "tilted")},
+            np.array([c.offset_mm for c in truth]),
+            np.array(
+                [f.offset_mm - c.offset_mm if f.in_contact else np.nan for f, c in zip(seed_fits, truth, strict=True)]
+            ),
+        )
+        print(f"figure: {args.figure}")
     print(
         f"machine: {platform.processor() or platform.machine()}, {platform.python_implementation()} "
         f"{platform.python_version()}"
