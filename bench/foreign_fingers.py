@@ -3,7 +3,9 @@
 Issue 14's targets will be checked on a finger model nobody on the project wrote. This bench stands in
 for that as well as the project can: fingers of another family (sim_serial.foundation_finger: a pad
 on an elastic foundation, crowned, with exponential optics, diagonal crosstalk and a common drift)
-and mechanical designs whose constants lie outside the presets' (sim_serial.finger_mechanics). Each is
+and mechanical designs whose constants lie outside the presets' (sim_serial.finger_mechanics), and a
+preset's pad on cells that rest high in the converter's range, so that firm presses are cut off at its
+top (ADC_CLIPPING_DESIGNS). Each is
 calibrated as tactile_calibrate calibrates the learned estimator (learn_response, the part of
 calibrate_finger it uses, on --calibration-poses rig poses, sampled in-process, not through a pty),
 then tested on --contacts fresh contacts over the whole range and --near-goal-contacts near the grasp
@@ -29,18 +31,26 @@ from remodel_common.progress import ProgressBar
 from remodel_tactile.learned_fit import AMPLITUDE_PRIOR_WEIGHT, LearnedWireEstimator, learn_response
 from remodel_tactile.protocol import counts_to_volts
 from sim_serial.calibration_rig import random_poses
-from sim_serial.finger_mechanics import OUTSIDE_PRESETS, MechanicalFinger
+from sim_serial.finger_mechanics import OUTSIDE_PRESETS, PRESETS, MechanicalFinger
 from sim_serial.foundation_finger import FOUNDATION_DESIGNS, FoundationFinger
 from sim_serial.tactile_physics import NO_CONTACT, WireContact
 from wire_accuracy import contacts
 
-DESIGNS = (*FOUNDATION_DESIGNS, *OUTSIDE_PRESETS)
+# A preset's pad on a board whose cells rest high in the converter's range (2.0 to 2.6 V instead of 0.45
+# to 1.2): a firm press drives the cells under the wire to 3.3 V, the 12-bit ADC's top, and their readings
+# are cut off there, as a lab that turns its LEDs up for sensitivity would find (session 41).
+ADC_CLIPPING_DESIGNS = {"thick_layer_adc_clipping": ("thick_layer", (2.0, 2.6))}
+DESIGNS = (*FOUNDATION_DESIGNS, *OUTSIDE_PRESETS, *ADC_CLIPPING_DESIGNS)
 FINGER_SEED = 3
+ADC_TOP_V = float(counts_to_volts(np.array([4095]))[0])
 
 
 def make_finger(design: str) -> FoundationFinger | MechanicalFinger:
     if design in FOUNDATION_DESIGNS:
         return FoundationFinger(FOUNDATION_DESIGNS[design], seed=FINGER_SEED)
+    if design in ADC_CLIPPING_DESIGNS:
+        preset, baselines_v = ADC_CLIPPING_DESIGNS[design]
+        return MechanicalFinger(PRESETS[preset], seed=FINGER_SEED, baseline_range_v=baselines_v)
     return MechanicalFinger(OUTSIDE_PRESETS[design], seed=FINGER_SEED)
 
 
@@ -57,7 +67,8 @@ def measure(design: str, args: argparse.Namespace) -> dict[str, float]:
     poses = np.array([[c.offset_mm, c.angle_rad] for c in rig])
     # What calibrate_finger learns for the learned estimator, with the prior's weight asked for.
     estimator = LearnedWireEstimator(learn_response(frames, poses, amplitude_prior_weight=args.amplitude_prior_weight))
-    result: dict[str, float] = {}
+    # Readings at the converter's top (cut off): none on a finger whose cells rest low in its range.
+    result: dict[str, float] = {"rig_share_at_adc_top": float(np.mean(frames + rest >= ADC_TOP_V - 1e-9))}
     for region, truth in (
         ("whole", contacts(args.contacts, rng)),
         ("near", contacts(args.near_goal_contacts, rng, max_offset_mm=1.0, max_angle_rad=0.05)),
