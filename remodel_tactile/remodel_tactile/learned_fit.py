@@ -59,6 +59,13 @@ layer that spreads a hard press differently): the recording's own residuals give
 sqrt(floor^2 + (per_signal * v)^2) at a reading of v (:func:`misfit_law`), and the final fit weights
 each cell by its inverse, so that the cells the response describes well decide more of the pose.
 
+A cell driven to its converter's limit (the 12-bit ADC's top or bottom) reads the same value however
+much harder it is pressed: such a reading says only that the signal went past. The recording shows
+which cells get there, as a pile of frames at exactly one extreme reading (:func:`find_cut_offs`); the
+response is learned without those readings, and a frame's final fit leaves out every cell that reads at
+(within 10 mV of) its cut-off. A finger whose cells rest high in the converter's range otherwise had its
+angle's p95 out of target (bench/foreign_fingers.py's ``thick_layer_adc_clipping``, docs/BENCHMARKS.md).
+
 The starts run in the order of their grid cost and stop once one explains the frame down to the
 calibration frames' own misfit (most frames need one); the grid's costs are computed in single
 precision (they only rank the starts).
@@ -130,6 +137,19 @@ NEIGHBOUR_KINDS = ("row", "column", "diagonal", "anti-diagonal")
 CORRECTION_KNOT_SPACING_MM = 1.0
 CORRECTION_RIDGES = (1.0, 0.1, 0.01, 0.001)
 CORRECTION_FOLDS = 5
+# A converter that cuts a cell off (the 12-bit ADC's top or bottom count) gives every such frame the very
+# same offset-removed reading, its limit less the cell's offset; optics that only saturate spread theirs
+# over the noise. A cell's extreme reading counts as a cut-off when at least this share of the frames (and
+# 3) read it to within CUT_OFF_SAME_V, more than twice as many as read within the one converter step
+# (CUT_OFF_STEP_V, 3.3 V / 4096) inside it, and it lies at least CUT_OFF_MIN_V from zero (a cell that
+# only ever reads noise piles up at its extremes too, a few mV from zero). In a frame to estimate, a cell
+# reading within CUT_OFF_MARGIN_V of its cut-off is left out of the final fit: the offset at rest moves by
+# a few mV between the calibration and use, and so does the cut-off in offset-removed volts.
+CUT_OFF_MIN_SHARE = 0.01
+CUT_OFF_SAME_V = 1e-6
+CUT_OFF_STEP_V = 3.3 / 4096
+CUT_OFF_MIN_V = 0.05
+CUT_OFF_MARGIN_V = 0.01
 
 
 @dataclass(frozen=True)
@@ -244,6 +264,12 @@ class LearnedResponse:
     # session 39, or a recording whose misfit does not grow with the signal): every cell alike.
     misfit_floor_v: float = 0.0
     misfit_per_signal: float = 0.0
+    # Cells the recording shows cut off by the converter (:func:`find_cut_offs`): (cell index, the
+    # offset-removed reading at the cut, volts, +1 at the converter's top or -1 at its bottom). The
+    # response was learned without those readings, and the estimate leaves a cell out of its final fit
+    # where it reads within CUT_OFF_MARGIN_V of its cut. Empty (files written before session 41, or a
+    # finger that never reaches its converter's limits): none.
+    cut_off_levels_v: tuple[tuple[int, float, int], ...] = ()
 
     @property
     def knots(self) -> FloatArray:
@@ -301,6 +327,26 @@ class LearnedResponse:
             raise InvalidValueError("learned response: misfit_per_signal needs a misfit_floor_v above zero")
         if values["cell_shifts_mm"] and len(values["cell_shifts_mm"]) != len(values["gains"]):  # type: ignore[arg-type]
             raise InvalidValueError("learned response: cell_shifts_mm needs one (dx, dy) per gain")
+        levels = []
+        for item in values.get("cut_off_levels_v", ()):  # type: ignore[attr-defined]
+            try:
+                cell, level, side = item
+                parsed_level = (int(cell), float(level), int(side))
+            except (TypeError, ValueError) as exc:
+                raise InvalidValueError(
+                    f"learned response: cut_off_levels_v needs [cell, volts, +1 or -1] items, got {item!r}"
+                ) from exc
+            if not (
+                0 <= parsed_level[0] < len(values["gains"])  # type: ignore[arg-type]
+                and math.isfinite(parsed_level[1])
+                and parsed_level[2] in (-1, 1)
+            ):
+                raise InvalidValueError(
+                    f"learned response: cut_off_levels_v item {item!r} needs a cell index below "
+                    f"{len(values['gains'])}, finite volts and a side of +1 or -1"  # type: ignore[arg-type]
+                )
+            levels.append(parsed_level)
+        values["cut_off_levels_v"] = tuple(levels)
         response = cls(**values)  # type: ignore[arg-type]
         expected = len(response.knots) + 2
         if not response.coefficients or any(len(row) != expected for row in response.coefficients):
@@ -348,6 +394,39 @@ def signed_distances(x: FloatArray, y: FloatArray, offset_mm: FloatArray, angle_
     return y * np.cos(t) - x * np.sin(t) - o
 
 
+def find_cut_offs(frames_v: npt.ArrayLike) -> tuple[tuple[int, float, int], ...]:
+    """The cells whose readings (N frames x cells, offset-removed volts) pile up at their largest or
+    smallest value, as a converter that cuts them off makes them (see :data:`CUT_OFF_MIN_SHARE`):
+    (cell index, that reading, +1 at the top or -1 at the bottom)."""
+    frames = np.asarray(frames_v, dtype=np.float64)
+    if frames.ndim != 2 or frames.shape[0] == 0:
+        raise InvalidValueError(f"find_cut_offs needs N frames x cells, got shape {frames.shape}")
+    needed = max(3, math.ceil(CUT_OFF_MIN_SHARE * frames.shape[0]))
+    found: list[tuple[int, float, int]] = []
+    for cell in range(frames.shape[1]):
+        readings = frames[:, cell]
+        if not np.all(np.isfinite(readings)):
+            continue
+        for side, extreme in ((1, float(readings.max())), (-1, float(readings.min()))):
+            depth = side * (extreme - readings)  # how far inside the extreme each reading lies, volts
+            at = int(np.sum(depth <= CUT_OFF_SAME_V))
+            next_step = int(np.sum((depth > 0.5 * CUT_OFF_STEP_V) & (depth <= 1.5 * CUT_OFF_STEP_V)))
+            if at >= needed and at > 2 * next_step and abs(extreme) >= CUT_OFF_MIN_V:
+                found.append((cell, extreme, side))
+    return tuple(found)
+
+
+def cut_off_mask(
+    frames_v: npt.ArrayLike, levels: tuple[tuple[int, float, int], ...], margin_v: float
+) -> npt.NDArray[np.bool_]:
+    """True where a reading (frames x cells, or one frame) lies within ``margin_v`` of its cell's cut-off."""
+    frames = np.asarray(frames_v, dtype=np.float64)
+    cut = np.zeros(frames.shape, dtype=bool)
+    for cell, level, side in levels:
+        cut[..., cell] |= side * (frames[..., cell] - level) >= -margin_v
+    return cut
+
+
 def learn_response(
     frames_v: npt.ArrayLike,
     poses: npt.ArrayLike,
@@ -367,6 +446,7 @@ def learn_response(
     crosstalk_ridge: float = CROSSTALK_RIDGE,
     bias_correction: bool = True,
     weight_by_misfit: bool = True,
+    cut_offs: tuple[tuple[int, float, int], ...] | None = None,
 ) -> LearnedResponse:
     """Learn gains and response functions from frames (N x cells, volts, offset removed) at known poses
     (N x 2 or more: offset_mm, angle_rad, ...). ``offset_std_form``, ``angle_std_form``: how the reported
@@ -379,7 +459,8 @@ def learn_response(
     ``bias_correction``: learn the offset's bias from the held-out folds (:func:`learn_bias_correction`;
     needs ``uncertainty_folds``); off: none. ``weight_by_misfit``: learn how the response's misfit grows
     with a cell's signal (:func:`misfit_law`), which the estimator's final fit weights the cells by;
-    off: every cell alike."""
+    off: every cell alike. ``cut_offs``: the cells the converter cuts off (:func:`find_cut_offs`); None:
+    found in the frames. Their cut-off readings are left out of the learning."""
     if not amplitude_prior_weight >= 0.0:
         raise InvalidValueError(f"amplitude_prior_weight must be >= 0, got {amplitude_prior_weight}")
     if not crosstalk_ridge >= 0.0:
@@ -392,6 +473,11 @@ def learn_response(
         )
     if frames.shape[0] < 20:
         raise InvalidValueError("learning a response needs at least 20 frames")
+    if cut_offs is None:
+        cut_offs = find_cut_offs(frames)
+    # 1 where a reading counts, 0 where the converter cut it off (it says only that the signal went past).
+    kept = (~cut_off_mask(frames, cut_offs, CUT_OFF_SAME_V)).astype(np.float64)
+    kept_rows = kept.reshape(-1)
     x, y = layout.cell_xy_mm()
     knots = np.arange(0.0, SPAN_MM + 1e-9, knot_spacing_mm)
     # Functions of the distance's size: even in d, so that a mix of them cannot mimic a shifted wire.
@@ -408,9 +494,12 @@ def learn_response(
         free[0, 1] = 1.0
     # Start: one function, the frames' mean profile; the others small and distinct.
     coef = np.zeros((functions, m))
-    flat = basis.reshape(n * cells, m) @ free
+    flat = (basis.reshape(n * cells, m) @ free) * kept_rows[:, None]
     coef[0] = (
-        free @ np.linalg.lstsq(flat.T @ flat + 1e-3 * np.eye(free.shape[1]), flat.T @ frames.reshape(-1), rcond=None)[0]
+        free
+        @ np.linalg.lstsq(
+            flat.T @ flat + 1e-3 * np.eye(free.shape[1]), flat.T @ (frames.reshape(-1) * kept_rows), rcond=None
+        )[0]
     )
     for j in range(1, functions):
         coef[j] = np.roll(coef[0], j) - np.roll(coef[0], -j)  # a different shape, to start from
@@ -430,7 +519,7 @@ def learn_response(
         responses = basis @ coef.T  # N x K x J
         design = gains[None, :, None] * responses
         for i in range(n):
-            amplitudes[i] = np.linalg.lstsq(design[i], frames[i], rcond=None)[0]
+            amplitudes[i] = np.linalg.lstsq(design[i] * kept[i, :, None], frames[i] * kept[i], rcond=None)[0]
         # Coefficients, with the amplitudes and gains held: rows (i, k), columns (j, m).
         rows = (gains[None, :, None, None] * amplitudes[:, None, :, None] * basis[:, :, None, :]).reshape(n * cells, -1)
         rows = rows @ free_all
@@ -441,26 +530,32 @@ def learn_response(
             # trade off, and only the pad's edges and the angles tell them apart).
             mixing = mixing_matrix(leak, pairs)
             model = np.einsum("nkj,nj->nk", design, amplitudes)
+            # A cut-off cell's own signal still leaks into its neighbours' readings: mixed first, then the
+            # cut-off readings left out.
             mixed_rows = np.einsum("kl,nlp->nkp", mixing, rows.reshape(n, cells, -1)).reshape(n * cells, -1)
-            leak_rows = np.einsum("pkl,nl->nkp", pairs, model).reshape(n * cells, -1)
+            mixed_rows *= kept_rows[:, None]
+            leak_rows = np.einsum("pkl,nl->nkp", pairs, model).reshape(n * cells, -1) * kept_rows[:, None]
             both = np.hstack([mixed_rows, leak_rows])
             q = mixed_rows.shape[1]
             ridge = crosstalk_ridge * float(np.sum(leak_rows * leak_rows)) / len(pairs)
             lhs = both.T @ both
             lhs[:q, :q] += smooth
             lhs[q:, q:] += ridge * np.eye(len(pairs))
-            rhs = both.T @ readings.reshape(-1)
+            rhs = both.T @ (readings.reshape(-1) * kept_rows)
             rhs[q:] -= ridge * leak
             solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rhs)
             coef = np.asarray(free_all @ solved[:q], dtype=np.float64).reshape(functions, m)
             leak = np.clip(leak + solved[q:], -MAX_NEIGHBOUR_LEAK, MAX_NEIGHBOUR_LEAK)
             frames = readings @ np.linalg.inv(mixing_matrix(leak, pairs)).T
         else:
+            rows *= kept_rows[:, None]
             lhs = rows.T @ rows + smooth
-            solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rows.T @ frames.reshape(-1))
+            solved = np.linalg.solve(lhs + 1e-9 * np.eye(lhs.shape[0]), rows.T @ (frames.reshape(-1) * kept_rows))
             coef = np.asarray(free_all @ solved, dtype=np.float64).reshape(functions, m)
         predicted = np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
-        gains = np.sum(frames * predicted, axis=0) / np.maximum(np.sum(predicted * predicted, axis=0), 1e-12)
+        gains = np.sum(kept * frames * predicted, axis=0) / np.maximum(
+            np.sum(kept * predicted * predicted, axis=0), 1e-12
+        )
         gains /= np.mean(gains)
         if learn_shifts:
             # Each cell's place, with the rest held: one Gauss-Newton step on its own residuals over all
@@ -468,8 +563,8 @@ def learn_response(
             d = signed_distances(x + shifts[:, 0], y + shifts[:, 1], pose[:, 0], pose[:, 1])
             slopes = _bspline_basis(np.abs(d), knots, slope=True)
             slope = np.einsum("nkm,jm,nj->nk", slopes, coef, amplitudes) * np.sign(d) * gains
-            jx, jy = -slope * sin_t, slope * cos_t  # d(model)/d(dx), d(model)/d(dy): N x K
-            r = frames - gains * np.einsum("nkm,jm,nj->nk", _bspline_basis(np.abs(d), knots), coef, amplitudes)
+            jx, jy = -slope * sin_t * kept, slope * cos_t * kept  # d(model)/d(dx), d(model)/d(dy): N x K
+            r = (frames - gains * np.einsum("nkm,jm,nj->nk", _bspline_basis(np.abs(d), knots), coef, amplitudes)) * kept
             prior = (residual if math.isfinite(residual) else 0.01) ** 2 / shift_prior_mm**2
             a00 = np.sum(jx * jx, axis=0) + prior
             a01 = np.sum(jx * jy, axis=0)
@@ -483,14 +578,16 @@ def learn_response(
                 np.abs(signed_distances(x + shifts[:, 0], y + shifts[:, 1], pose[:, 0], pose[:, 1])), knots
             )
             predicted = np.einsum("nkj,nj->nk", basis @ coef.T, amplitudes)
-        residual = float(np.sqrt(np.mean((frames - gains * predicted) ** 2)))
+        residual = float(np.sqrt(np.sum(kept * (frames - gains * predicted) ** 2) / max(float(kept.sum()), 1.0)))
     prior_mean: tuple[float, ...] = ()
     prior_precision: tuple[tuple[float, ...], ...] = ()
     if amplitude_prior_weight > 0.0:
         # The amplitudes each frame has at its known pose under the final response; their spread sets
         # the prior (a small floor keeps the covariance invertible where a function hardly varies).
         design = gains[None, :, None] * (basis @ coef.T)
-        final = np.array([np.linalg.lstsq(design[i], frames[i], rcond=None)[0] for i in range(n)])
+        final = np.array(
+            [np.linalg.lstsq(design[i] * kept[i, :, None], frames[i] * kept[i], rcond=None)[0] for i in range(n)]
+        )
         covariance = np.atleast_2d(np.cov(final.T)) + 1e-6 * np.eye(functions)
         precision = amplitude_prior_weight * residual**2 * np.linalg.inv(covariance)
         precision = 0.5 * (precision + precision.T)
@@ -506,11 +603,13 @@ def learn_response(
         amplitude_mean=prior_mean,
         amplitude_precision=prior_precision,
         neighbour_leak=tuple(float(c) for c in leak) if learn_crosstalk else (),
+        cut_off_levels_v=tuple(cut_offs),
     )
     if weight_by_misfit:
         # The last round's model at the known poses (its residual is the misfit reported above).
         model = gains * predicted
-        floor_v, per_signal = misfit_law(frames - model, model)
+        counted = kept > 0.0
+        floor_v, per_signal = misfit_law((frames - model)[counted], model[counted])
         response = dataclasses.replace(response, misfit_floor_v=floor_v, misfit_per_signal=per_signal)
     if uncertainty_folds < 2 or n < 10 * uncertainty_folds:
         return response
@@ -536,6 +635,7 @@ def learn_response(
             learn_crosstalk=learn_crosstalk,
             crosstalk_ridge=crosstalk_ridge,
             weight_by_misfit=weight_by_misfit,
+            cut_offs=cut_offs,
         )
         forms = dataclasses.replace(partial, offset_std_form=offset_std_form, angle_std_form=angle_std_form)
         estimator = LearnedWireEstimator(forms, layout)
@@ -762,6 +862,13 @@ class LearnedWireEstimator:
         # The final fit's weights: each cell by the inverse of its expected misfit (none: all alike).
         self._misfit_floor2 = response.misfit_floor_v**2
         self._misfit_signal2 = response.misfit_per_signal**2
+        # Which cells count in the final fit: all, unless a frame reads at a cell's cut-off.
+        self._kept = np.ones(layout.cell_count)
+        levels = response.cut_off_levels_v
+        self._cut_cells = np.array([cell for cell, _, _ in levels], dtype=np.intp)
+        self._cut_sides = np.array([side for _, _, side in levels], dtype=np.float64)
+        # side * reading must stay below this for the reading to count
+        self._cut_limits = np.array([side * level - CUT_OFF_MARGIN_V for _, level, side in levels], dtype=np.float64)
 
     def _design(self, offsets: FloatArray, angles: FloatArray) -> FloatArray:
         d = np.abs(signed_distances(self._x, self._y, offsets, angles))
@@ -785,6 +892,9 @@ class LearnedWireEstimator:
             return LearnedFit(False, 0.0, 0.0, math.nan, math.nan, 0.0, 0.0)
         out = self._out
         augmented = self._augmented
+        kept = self._kept
+        if self._cut_cells.size:
+            _mark_cut_offs(dv, self._cut_cells, self._cut_sides, self._cut_limits, kept)
         if self._unmix is None:
             augmented[: dv.size] = dv
         else:
@@ -793,7 +903,7 @@ class LearnedWireEstimator:
             augmented, self._prior_rows, self._x, self._y, self._gains, self._coef, self.response.knot_spacing_mm,
             self.response.span_mm, self._grid, self._angles_per_offset, self._grid_design, self._grid_gram_inv,
             self.iterations, self.starts, self.start_iterations, self._tilt_weight, TILT_PER_MM, self._enough_rms_v,
-            self._misfit_floor2, self._misfit_signal2, out,
+            self._misfit_floor2, self._misfit_signal2, kept, out,
         )  # fmt: skip
         offset, angle, offset_geometry, angle_geometry, rms, tilt = (float(v) for v in out[:6])
         response = self.response
@@ -849,6 +959,17 @@ def _response_at(x, y, gains, coef, h, span, offset, angle, tilt, tilt_per_mm, d
             b0, b1, b2, b3 = coef[j, cell], coef[j, cell + 1], coef[j, cell + 2], coef[j, cell + 3]
             design[k, j] = gain * (w0 * b0 + w1 * b1 + w2 * b2 + w3 * b3)
             d_design[k, j] = slope_scale * (v0 * b0 + v1 * b1 + v2 * b2 + v3 * b3)
+
+
+@compiled_fast
+def _mark_cut_offs(dv, cells, sides, limits, kept):  # type: ignore[no-untyped-def]
+    """kept[k] = 0 where cell k reads at its converter's cut-off (side * reading >= limit), else 1 (numpy's
+    indexing of these few cells cost 7 us a frame)."""
+    for k in range(kept.size):
+        kept[k] = 1.0
+    for i in range(cells.size):
+        if not sides[i] * dv[cells[i]] < limits[i]:
+            kept[cells[i]] = 0.0
 
 
 @compiled_fast
@@ -941,7 +1062,7 @@ def _choose_starts(costs, angles_per_offset, chosen):  # type: ignore[no-untyped
 @compiled
 def _learned_kernel(  # type: ignore[no-untyped-def]
     dv, prior_rows, x, y, gains, coef, h, span, grid, angles_per_offset, grid_design, grid_gram_inv, iterations, starts,
-    start_iterations, tilt_weight, tilt_per_mm, enough_rms_v, misfit_floor2, misfit_signal2, out,
+    start_iterations, tilt_weight, tilt_per_mm, enough_rms_v, misfit_floor2, misfit_signal2, kept, out,
 ):  # fmt: skip
     """out = (offset, angle, offset and angle deviations per volt of rms residual, rms residual, load tilt,
     the fit's whole cost): the coarse grid's projected cost, then
@@ -949,7 +1070,8 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
     cost wins (a narrow response has narrow valleys that one start can miss). dv holds the cells, then the
     amplitudes' prior's targets (one per row of prior_rows, none without a prior). With misfit_signal2
     above zero the final fit weights cell k by 1 / sqrt(misfit_floor2 + misfit_signal2 * dv_k^2), scaled
-    to a mean square of 1 (the starts stay unweighted: they only choose where it begins)."""
+    to a mean square of 1 (the starts stay unweighted: they only choose where it begins); a cell whose
+    ``kept`` is 0 (read at its converter's cut-off) has no weight in the final fit."""
     total = dv @ dv
     cells = x.size
     energy = 0.0
@@ -996,7 +1118,10 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
             out[:] = trial
         if out[4] <= enough_rms_v:
             break  # explained down to the finger's own misfit: no later start can do much better
-    if misfit_signal2 > 0.0:
+    counted = 0.0
+    for k in range(cells):
+        counted += kept[k]
+    if misfit_signal2 > 0.0 or counted < cells:
         # A weighted fit is the plain one of the weighted frame against the weighted gains (the model is
         # linear in each cell's gain); the prior's pseudo-cells keep their weight, and the tilt's prior
         # stays a share of the frame's energy as read (of the weighted frame's, it loosened the tilt with
@@ -1005,9 +1130,12 @@ def _learned_kernel(  # type: ignore[no-untyped-def]
         weights = np.empty(cells)
         mean_square = 0.0
         for k in range(cells):
-            weights[k] = 1.0 / (misfit_floor2 + misfit_signal2 * dv[k] * dv[k])
+            if misfit_signal2 > 0.0:
+                weights[k] = kept[k] / (misfit_floor2 + misfit_signal2 * dv[k] * dv[k])
+            else:
+                weights[k] = kept[k]
             mean_square += weights[k]
-        mean_square /= cells
+        mean_square /= max(counted, 1.0)
         dv = dv.copy()
         gains = gains.copy()
         for k in range(cells):
@@ -1191,3 +1319,5 @@ def warm_up() -> None:
     frame = np.zeros(layout.cell_count)
     frame[10:15] = 0.5
     LearnedWireEstimator(response).estimate(frame)
+    # and the cut-off check, which only a finger that reaches its converter's limits uses
+    LearnedWireEstimator(dataclasses.replace(response, cut_off_levels_v=((12, 2.0, 1),))).estimate(frame)

@@ -525,3 +525,68 @@ def test_a_misfit_that_grows_with_the_signal_weights_the_final_fit_and_keeps_a_t
         LearnedResponse.from_dict({**as_json, "misfit_per_signal": -0.1})
     with pytest.raises(InvalidValueError, match="needs a misfit_floor_v"):
         LearnedResponse.from_dict({**as_json, "misfit_floor_v": 0.0})
+
+
+def test_cut_off_cells_are_found_where_readings_pile_up_at_a_limit_and_nowhere_else():
+    from remodel_tactile.learned_fit import find_cut_offs
+
+    rng = np.random.default_rng(5)
+    step = 3.3 / 4096
+    frames = np.zeros((400, 25))
+    # Cell 0: a signal that the converter cuts off at 0.9 V (12 % of the frames read exactly that).
+    frames[:, 0] = np.minimum(rng.uniform(0.0, 1.02, 400), 0.9)
+    # Cell 1: optics that saturate, with noise, in the converter's steps: a spread, no pile.
+    frames[:, 1] = np.round((1.2 * np.tanh(rng.uniform(0.0, 3.0, 400)) + rng.normal(0, 0.002, 400)) / step) * step
+    # Cell 2: no wire ever near it, only noise a few steps wide (its extremes repeat, a few mV from zero).
+    frames[:, 2] = np.round(rng.normal(0, 0.0015, 400) / step) * step
+    # Cell 3: a converter's bottom, 0.7 V under the offset (a finger whose readings fall as it is pressed).
+    frames[:, 3] = np.maximum(-rng.uniform(0.0, 0.8, 400), -0.7)
+    found = find_cut_offs(frames)
+    assert [(cell, side) for cell, _, side in found] == [(0, 1), (3, -1)]
+    assert found[0][1] == pytest.approx(0.9) and found[1][1] == pytest.approx(-0.7)
+    with pytest.raises(InvalidValueError, match="N frames x cells"):
+        find_cut_offs(np.zeros(25))
+
+
+def test_readings_cut_off_by_the_converter_are_left_out_and_that_mends_a_finger_that_reaches_its_top():
+    """The thick layer's pad on cells resting at 2.0 to 2.6 V: firm presses reach 3.3 V, the ADC's top."""
+    finger = MechanicalFinger(make_finger_model("thick_layer", seed=0).mechanics, seed=0, baseline_range_v=(2.0, 2.6))
+    rng = np.random.default_rng(11)
+    rest, frames, poses = _in_process_recording(finger, rng, 300)
+    assert np.mean(frames + rest >= counts_to_volts(np.array([4095]))[0] - 1e-9) > 0.02
+    handled = learn_response(frames, poses, uncertainty_folds=0)
+    ignored = learn_response(frames, poses, uncertainty_folds=0, cut_offs=())
+    assert len(handled.cut_off_levels_v) >= 5 and ignored.cut_off_levels_v == ()
+    assert all(side == 1 for _, _, side in handled.cut_off_levels_v)
+    # Learned without its cut-off readings, the response explains the rest better.
+    assert handled.rms_residual_v < 0.7 * ignored.rms_residual_v
+    errors = {}
+    for name, response in (("handled", handled), ("ignored", ignored)):
+        estimator = LearnedWireEstimator(response)
+        check = np.random.default_rng(12)
+        rows = []
+        for _ in range(150):
+            contact = _off_centre_contact(check, 0.0, 7.0, 0.4)
+            fit = estimator.estimate(counts_to_volts(finger.sample_counts(contact, check)) - rest)
+            assert fit.in_contact
+            rows.append((abs(fit.offset_mm - contact.offset_mm), abs(fit.angle_rad - contact.angle_rad)))
+        errors[name] = np.mean(rows, axis=0)
+    assert errors["handled"][0] < 0.8 * errors["ignored"][0] and errors["handled"][1] < 0.8 * errors["ignored"][1]
+
+
+def test_cut_off_levels_survive_the_calibration_file_and_broken_ones_are_refused(thick_layer_rig):
+    import dataclasses
+    import json
+
+    from remodel_tactile.learned_fit import LearnedResponse
+
+    response, _ = thick_layer_rig
+    assert response.cut_off_levels_v == ()  # the presets rest low in the converter's range
+    with_cuts = dataclasses.replace(response, cut_off_levels_v=((3, 0.95, 1), (7, -0.6, -1)))
+    as_json = json.loads(json.dumps(dataclasses.asdict(with_cuts)))
+    assert LearnedResponse.from_dict(as_json) == with_cuts
+    old = LearnedResponse.from_dict({k: v for k, v in as_json.items() if k != "cut_off_levels_v"})
+    assert old.cut_off_levels_v == ()
+    for broken in ([[25, 0.9, 1]], [[3, 0.9, 0]], [[3, "x", 1]], [[3, 0.9]], [[3, float("inf"), 1]]):
+        with pytest.raises(InvalidValueError, match="cut_off_levels_v"):
+            LearnedResponse.from_dict(as_json | {"cut_off_levels_v": broken})
