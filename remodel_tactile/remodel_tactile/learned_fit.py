@@ -65,6 +65,7 @@ which cells get there, as a pile of frames at exactly one extreme reading (:func
 response is learned without those readings, and a frame's final fit leaves out every cell that reads at
 (within 10 mV of) its cut-off. A finger whose cells rest high in the converter's range otherwise had its
 angle's p95 out of target (bench/foreign_fingers.py's ``thick_layer_adc_clipping``, docs/BENCHMARKS.md).
+A cell stuck at one reading in every frame is cut off at both ends by the same rule, and never counts.
 
 The starts run in the order of their grid cost and stop once one explains the frame down to the
 calibration frames' own misfit (most frames need one); the grid's costs are computed in single

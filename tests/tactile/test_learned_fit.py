@@ -541,8 +541,10 @@ def test_cut_off_cells_are_found_where_readings_pile_up_at_a_limit_and_nowhere_e
     frames[:, 2] = np.round(rng.normal(0, 0.0015, 400) / step) * step
     # Cell 3: a converter's bottom, 0.7 V under the offset (a finger whose readings fall as it is pressed).
     frames[:, 3] = np.maximum(-rng.uniform(0.0, 0.8, 400), -0.7)
+    # Cell 4: stuck, one reading in every frame: cut off at both ends, so it never counts.
+    frames[:, 4] = 0.4
     found = find_cut_offs(frames)
-    assert [(cell, side) for cell, _, side in found] == [(0, 1), (3, -1)]
+    assert [(cell, side) for cell, _, side in found] == [(0, 1), (3, -1), (4, 1), (4, -1)]
     assert found[0][1] == pytest.approx(0.9) and found[1][1] == pytest.approx(-0.7)
     with pytest.raises(InvalidValueError, match="N frames x cells"):
         find_cut_offs(np.zeros(25))
