@@ -93,6 +93,7 @@ from remodel_common.compiled import compiled, compiled_fast
 
 from .errors import InvalidValueError
 from .layout import DEFAULT_LAYOUT, FloatArray, PadLayout
+from .protocol import VOLTS_PER_COUNT
 from .wire_fit import WireFit
 
 SPAN_MM = 15.0  # the response functions are learned over distances 0..SPAN_MM from the wire's line
@@ -142,13 +143,12 @@ CORRECTION_FOLDS = 5
 # same offset-removed reading, its limit less the cell's offset; optics that only saturate spread theirs
 # over the noise. A cell's extreme reading counts as a cut-off when at least this share of the frames (and
 # 3) read it to within CUT_OFF_SAME_V, more than twice as many as read within the one converter step
-# (CUT_OFF_STEP_V, 3.3 V / 4096) inside it, and it lies at least CUT_OFF_MIN_V from zero (a cell that
+# (the ADC's, protocol.VOLTS_PER_COUNT) inside it, and it lies at least CUT_OFF_MIN_V from zero (a cell that
 # only ever reads noise piles up at its extremes too, a few mV from zero). In a frame to estimate, a cell
 # reading within CUT_OFF_MARGIN_V of its cut-off is left out of the final fit: the offset at rest moves by
 # a few mV between the calibration and use, and so does the cut-off in offset-removed volts.
 CUT_OFF_MIN_SHARE = 0.01
 CUT_OFF_SAME_V = 1e-6
-CUT_OFF_STEP_V = 3.3 / 4096
 CUT_OFF_MIN_V = 0.05
 CUT_OFF_MARGIN_V = 0.01
 
@@ -411,7 +411,7 @@ def find_cut_offs(frames_v: npt.ArrayLike) -> tuple[tuple[int, float, int], ...]
         for side, extreme in ((1, float(readings.max())), (-1, float(readings.min()))):
             depth = side * (extreme - readings)  # how far inside the extreme each reading lies, volts
             at = int(np.sum(depth <= CUT_OFF_SAME_V))
-            next_step = int(np.sum((depth > 0.5 * CUT_OFF_STEP_V) & (depth <= 1.5 * CUT_OFF_STEP_V)))
+            next_step = int(np.sum((depth > 0.5 * VOLTS_PER_COUNT) & (depth <= 1.5 * VOLTS_PER_COUNT)))
             if at >= needed and at > 2 * next_step and abs(extreme) >= CUT_OFF_MIN_V:
                 found.append((cell, extreme, side))
     return tuple(found)

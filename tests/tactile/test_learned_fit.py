@@ -529,9 +529,10 @@ def test_a_misfit_that_grows_with_the_signal_weights_the_final_fit_and_keeps_a_t
 
 def test_cut_off_cells_are_found_where_readings_pile_up_at_a_limit_and_nowhere_else():
     from remodel_tactile.learned_fit import find_cut_offs
+    from remodel_tactile.protocol import VOLTS_PER_COUNT
 
     rng = np.random.default_rng(5)
-    step = 3.3 / 4096
+    step = VOLTS_PER_COUNT
     frames = np.zeros((400, 25))
     # Cell 0: a signal that the converter cuts off at 0.9 V (12 % of the frames read exactly that).
     frames[:, 0] = np.minimum(rng.uniform(0.0, 1.02, 400), 0.9)
