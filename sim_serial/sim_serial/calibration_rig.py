@@ -271,9 +271,21 @@ def main(argv: list[str] | None = None) -> int:
                 if learned.misfit_per_signal
                 else "even over the signal"
             )
+            # And the cells the converter cut off in the recording (v01..v25 as its columns), whose cut-off
+            # readings the learning and the fit leave out.
+            cut = {
+                side: ", ".join(f"v{cell + 1:02d}" for cell, _, s in learned.cut_off_levels_v if s == side)
+                for side in (1, -1)
+            }
+            cut_offs = (
+                "; ".join(f"{cells} at its {name}" for cells, name in ((cut[1], "top"), (cut[-1], "bottom")) if cells)
+                + " (those readings left out)"
+                if learned.cut_off_levels_v
+                else "none"
+            )
             print(
                 f"{finger_id}: learned response, rms misfit {1000 * learned.rms_residual_v:.1f} mV ({law}), "
-                f"neighbours' share {shares}, offset bias {bias}"
+                f"neighbours' share {shares}, offset bias {bias}, converter cut-offs {cut_offs}"
             )
     if args.output:
         print(f"wrote {args.output} in {time.monotonic() - start:.1f} s")

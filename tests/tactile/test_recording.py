@@ -114,6 +114,7 @@ def test_the_rig_writes_a_recording_that_calibrates_and_estimates_offline(tmp_pa
     said = capsys.readouterr().out
     assert "learned response, rms misfit" in said and "neighbours' share row" in said and "offset bias " in said
     assert "of the reading on strong ones" in said or "even over the signal" in said
+    assert "converter cut-offs none" in said
     assert (
         tactile_estimate(["--calibration", str(calibration), "--recording", str(recording), "--output", str(estimates)])
         == 0
@@ -148,3 +149,30 @@ def test_estimate_needs_a_finger_id_where_the_calibration_holds_several_and_writ
     assert tactile_estimate([*args, "--finger-id", "F007"]) == 1 and not output.exists()
     assert tactile_estimate([*args, "--finger-id", "F002"]) == 0 and output.exists()
     assert [p.name for p in Path(tmp_path).iterdir() if p.name.startswith(".")] == []  # no temporary left
+
+
+def test_a_recording_whose_cells_reach_the_converters_top_says_which_and_the_file_keeps_them(tmp_path, capsys):
+    """A lab's finger whose cells rest high in the ADC's range: firm presses read its top, 3.3 V."""
+    import json
+
+    from remodel_tactile.protocol import counts_to_volts
+    from sim_serial.calibration_rig import random_poses
+    from sim_serial.finger_mechanics import MechanicalFinger, make_finger_model
+    from sim_serial.tactile_physics import NO_CONTACT
+
+    finger = MechanicalFinger(make_finger_model("thick_layer", seed=0).mechanics, seed=0, baseline_range_v=(2.0, 2.6))
+    rng = np.random.default_rng(4)
+    rest = np.mean([counts_to_volts(finger.sample_counts(NO_CONTACT, rng)) for _ in range(30)], axis=0)
+    poses = random_poses(200, rng)
+    frames = np.array([counts_to_volts(finger.sample_counts(c, rng)) - rest for c in poses], dtype=np.float64)
+    table = np.array([[c.offset_mm, c.angle_rad, c.diameter_mm, c.force_n] for c in poses])
+    recording, calibration = tmp_path / "lab.csv", tmp_path / "cal.json"
+    write_recording(recording, frames, table)
+    assert tactile_calibrate(["--recording", str(recording), "--output", str(calibration)]) == 0
+    said = capsys.readouterr().out
+    line = next(row for row in said.splitlines() if "converter cut-offs" in row)
+    assert "at its top (those readings left out)" in line and "bottom" not in line
+    (learned,) = [cal["learned"] for cal in json.loads(calibration.read_text()).values()]
+    levels = learned["cut_off_levels_v"]
+    assert levels and all(side == 1 for _, _, side in levels)
+    assert all(f"v{cell + 1:02d}" in line for cell, _, _ in levels)
