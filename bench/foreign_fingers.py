@@ -29,7 +29,7 @@ import time
 import numpy as np
 from remodel_common.progress import ProgressBar
 from remodel_tactile.learned_fit import AMPLITUDE_PRIOR_WEIGHT, LearnedWireEstimator, learn_response
-from remodel_tactile.protocol import counts_to_volts
+from remodel_tactile.protocol import ADC_MAX_COUNT, counts_to_volts
 from sim_serial.calibration_rig import random_poses
 from sim_serial.finger_mechanics import OUTSIDE_PRESETS, PRESETS, MechanicalFinger
 from sim_serial.foundation_finger import FOUNDATION_DESIGNS, FoundationFinger
@@ -42,7 +42,7 @@ from wire_accuracy import contacts
 ADC_CLIPPING_DESIGNS = {"thick_layer_adc_clipping": ("thick_layer", (2.0, 2.6))}
 DESIGNS = (*FOUNDATION_DESIGNS, *OUTSIDE_PRESETS, *ADC_CLIPPING_DESIGNS)
 FINGER_SEED = 3
-ADC_TOP_V = float(counts_to_volts(np.array([4095]))[0])
+ADC_TOP_V = float(counts_to_volts(np.array([ADC_MAX_COUNT]))[0])
 
 
 def make_finger(design: str) -> FoundationFinger | MechanicalFinger:

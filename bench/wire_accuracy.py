@@ -290,11 +290,11 @@ def main() -> None:
                 )
             )
         )
-        offset_err = np.array([abs(f.offset_mm - c.offset_mm) for f, c in pairs])
-        angle_err = np.array([abs(f.angle_rad - c.angle_rad) for f, c in pairs])
+        found = learned_sets[name]
+        offset_err, angle_err = np.abs(found.offset_error_mm), np.abs(found.angle_error_rad)
         inside = (
-            float(np.mean(offset_err <= 2 * np.array([f.offset_std_mm for f, _ in pairs]))),
-            float(np.mean(angle_err <= 2 * np.array([f.angle_std_rad for f, _ in pairs]))),
+            float(np.mean(offset_err <= 2 * found.offset_std_mm)),
+            float(np.mean(angle_err <= 2 * found.angle_std_rad)),
         )
         return offset_err, angle_err, inside
 

@@ -417,15 +417,15 @@ def find_cut_offs(frames_v: npt.ArrayLike) -> tuple[tuple[int, float, int], ...]
     return tuple(found)
 
 
-def cut_off_mask(
-    frames_v: npt.ArrayLike, levels: tuple[tuple[int, float, int], ...], margin_v: float
-) -> npt.NDArray[np.bool_]:
-    """True where a reading (frames x cells, or one frame) lies within ``margin_v`` of its cell's cut-off."""
-    frames = np.asarray(frames_v, dtype=np.float64)
-    cut = np.zeros(frames.shape, dtype=bool)
-    for cell, level, side in levels:
-        cut[..., cell] |= side * (frames[..., cell] - level) >= -margin_v
-    return cut
+def _cut_off_limits(
+    levels: tuple[tuple[int, float, int], ...], margin_v: float
+) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
+    """The cut-off cells, their sides and the limits that side * reading must stay below to count (a reading
+    within ``margin_v`` of its cut-off does not): the arrays :func:`_mark_cut_offs` takes."""
+    cells = np.array([cell for cell, _, _ in levels], dtype=np.intp)
+    sides = np.array([side for _, _, side in levels], dtype=np.float64)
+    limits = np.array([side * level - margin_v for _, level, side in levels], dtype=np.float64)
+    return cells, sides, limits
 
 
 def learn_response(
@@ -477,7 +477,11 @@ def learn_response(
     if cut_offs is None:
         cut_offs = find_cut_offs(frames)
     # 1 where a reading counts, 0 where the converter cut it off (it says only that the signal went past).
-    kept = (~cut_off_mask(frames, cut_offs, CUT_OFF_SAME_V)).astype(np.float64)
+    kept = np.ones_like(frames)
+    if cut_offs:
+        limits = _cut_off_limits(cut_offs, CUT_OFF_SAME_V)
+        for frame, kept_cells in zip(frames, kept, strict=True):
+            _mark_cut_offs(frame, *limits, kept_cells)
     kept_rows = kept.reshape(-1)
     x, y = layout.cell_xy_mm()
     knots = np.arange(0.0, SPAN_MM + 1e-9, knot_spacing_mm)
@@ -865,11 +869,9 @@ class LearnedWireEstimator:
         self._misfit_signal2 = response.misfit_per_signal**2
         # Which cells count in the final fit: all, unless a frame reads at a cell's cut-off.
         self._kept = np.ones(layout.cell_count)
-        levels = response.cut_off_levels_v
-        self._cut_cells = np.array([cell for cell, _, _ in levels], dtype=np.intp)
-        self._cut_sides = np.array([side for _, _, side in levels], dtype=np.float64)
-        # side * reading must stay below this for the reading to count
-        self._cut_limits = np.array([side * level - CUT_OFF_MARGIN_V for _, level, side in levels], dtype=np.float64)
+        self._cut_cells, self._cut_sides, self._cut_limits = _cut_off_limits(
+            response.cut_off_levels_v, CUT_OFF_MARGIN_V
+        )
 
     def _design(self, offsets: FloatArray, angles: FloatArray) -> FloatArray:
         d = np.abs(signed_distances(self._x, self._y, offsets, angles))
